@@ -1,0 +1,61 @@
+# dog_gait developer targets. `make test` and `make demo` bootstrap .venv themselves.
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+BPY_SCRIPTS = $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts
+BLENDER_EXT = $(BPY_SCRIPTS)/addons_core/bl_pkg/cli/blender_ext.py
+# A real Blender, when given (BLENDER=/path/to/blender) or found on PATH; else the .venv module.
+BLENDER ?= $(shell command -v blender 2>/dev/null)
+
+SCIPY_VERSION := 1.15.3
+WHEEL_PLATFORMS := manylinux_2_17_x86_64 macosx_12_0_arm64 macosx_10_13_x86_64 win_amd64
+WHEELS_STAMP := wheels/.scipy-$(SCIPY_VERSION)
+DIST_DIR ?= dist
+
+.PHONY: setup test demo validate dist wheels clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: requirements-dev.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements-dev.txt
+	touch $@
+
+# scipy wheels bundled in the extension (Blender ships numpy, not scipy): cp311, for numpy 1.26.
+wheels: $(WHEELS_STAMP)
+
+$(WHEELS_STAMP): | setup
+	mkdir -p wheels
+	for platform in $(WHEEL_PLATFORMS); do \
+	  $(PY) -m pip download --quiet --no-deps --only-binary=:all: --dest wheels \
+	    --python-version 3.11 --implementation cp --abi cp311 --platform $$platform \
+	    scipy==$(SCIPY_VERSION) || exit 1; \
+	done
+	touch $@
+
+test: setup wheels
+	$(PY) -m pytest
+
+demo: setup
+	@echo "make demo: the rendered hurdle course arrives with the demo issue; nothing to render yet."
+
+validate: setup wheels
+ifneq ($(strip $(BLENDER)),)
+	$(BLENDER) --command extension validate .
+else
+	$(PY) $(BLENDER_EXT) validate .
+endif
+
+dist: setup wheels
+	mkdir -p $(DIST_DIR)
+ifneq ($(strip $(BLENDER)),)
+	$(BLENDER) --command extension build --split-platforms --source-dir . --output-dir $(DIST_DIR)
+else
+	$(PY) $(BLENDER_EXT) build --split-platforms --source-dir . --output-dir $(DIST_DIR)
+endif
+
+clean:
+	rm -rf dist out .pytest_cache
+	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -1,0 +1,118 @@
+"""Build a dog in the scene from a rig file: the armature and its polygon body."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+
+from ..core.rigspec import Rig
+from ..core.skeleton import Skeleton
+from ..core.skin import bone_weights
+
+BODY_RESOLUTION = 0.015  # m, metaball polygonisation step
+METABALL_THRESHOLD = 0.6
+METABALL_STIFFNESS = 2.0
+# A lone capsule's field s (1 - d^2/r^2)^3 meets the threshold t at d = r sqrt(1 - (t/s)^(1/3)):
+# the surface lies at this fraction of the element's radius.
+METABALL_SURFACE_RATIO = (1.0 - (METABALL_THRESHOLD / METABALL_STIFFNESS) ** (1.0 / 3.0)) ** 0.5
+BODY_COLOUR = (0.80, 0.58, 0.30, 1.0)  # a yellow Labrador's coat
+
+
+def build_dog(context: bpy.types.Context, rig: Rig, location=(0.0, 0.0, 0.0)) -> bpy.types.Object:
+    """Create the armature and its skinned body in the active collection; return the armature."""
+    for obj in context.view_layer.objects:
+        obj.select_set(False)
+    collection = context.collection
+    armature = bpy.data.armatures.new(rig.name)
+    armature.display_type = "OCTAHEDRAL"
+    rig_object = bpy.data.objects.new(rig.name.capitalize(), armature)
+    rig_object.location = location
+    rig_object.show_in_front = True
+    collection.objects.link(rig_object)
+    rig_object.dog_gait.rig = str(rig.path) if rig.path.parent.name != "rigs" else rig.name
+
+    _build_bones(context, rig_object, rig)
+    body = _build_body(context, rig_object, rig)
+    body.parent = rig_object
+    rig_object.select_set(True)
+    context.view_layer.objects.active = rig_object
+    return rig_object
+
+
+def _build_bones(context, rig_object, rig: Rig) -> None:
+    connected = Skeleton(rig).connected
+    view_layer = context.view_layer
+    previous_active = view_layer.objects.active
+    view_layer.objects.active = rig_object
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        edit_bones = rig_object.data.edit_bones
+        made = []
+        for j, name in enumerate(rig.names):
+            bone = edit_bones.new(name)
+            bone.head = rig.head[j]
+            bone.tail = rig.tail[j]
+            bone.roll = rig.roll[j]
+            made.append(bone)
+        for j, p in enumerate(rig.parent):
+            if p >= 0:
+                made[j].parent = made[p]
+                made[j].use_connect = bool(connected[j])
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+        view_layer.objects.active = previous_active
+    for pose_bone in rig_object.pose.bones:
+        pose_bone.rotation_mode = "QUATERNION"
+
+
+def _build_body(context, rig_object, rig: Rig) -> bpy.types.Object:
+    # A metaball capsule per bone blends into one smooth hull; it is then frozen into a mesh so
+    # that the armature deform only moves vertices.
+    metaball = bpy.data.metaballs.new(f"{rig_object.name}_body")
+    metaball.resolution = metaball.render_resolution = BODY_RESOLUTION
+    metaball.threshold = METABALL_THRESHOLD
+    for j in range(rig.bone_count):
+        head, tail = Vector(rig.head[j]), Vector(rig.tail[j])
+        element = metaball.elements.new(type="CAPSULE")
+        element.co = (head + tail) / 2
+        element.size_x = (tail - head).length / 2
+        element.rotation = Vector((1.0, 0.0, 0.0)).rotation_difference(tail - head)
+        element.stiffness = METABALL_STIFFNESS
+        element.radius = rig.radius[j] / METABALL_SURFACE_RATIO
+    blob = bpy.data.objects.new(f"{rig_object.name}_blob", metaball)
+    context.collection.objects.link(blob)
+    hull = bpy.data.meshes.new_from_object(blob.evaluated_get(context.evaluated_depsgraph_get()))
+    bpy.data.objects.remove(blob)
+    bpy.data.metaballs.remove(metaball)
+    hull.name = f"{rig_object.name}_body"
+    hull.shade_smooth()
+    hull.materials.append(_body_material())
+    body = bpy.data.objects.new(f"{rig_object.name}_body", hull)
+    context.collection.objects.link(body)
+
+    positions = np.empty(len(hull.vertices) * 3)
+    hull.vertices.foreach_get("co", positions)
+    weights = bone_weights(positions.reshape(-1, 3), rig)
+    for j, name in enumerate(rig.names):
+        group = body.vertex_groups.new(name=name)
+        influenced = np.flatnonzero(weights[:, j])
+        for vertex, weight in zip(influenced.tolist(), weights[influenced, j].tolist()):
+            group.add([vertex], weight, "REPLACE")
+
+    deform = body.modifiers.new("Armature", "ARMATURE")
+    deform.object = rig_object
+    body.matrix_parent_inverse = Matrix.Identity(4)
+    return body
+
+
+def _body_material() -> bpy.types.Material:
+    material = bpy.data.materials.get("DogGait Coat") or bpy.data.materials.new("DogGait Coat")
+    material.diffuse_color = BODY_COLOUR
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True  # always on from Blender 5.0
+    principled = material.node_tree.nodes.get("Principled BSDF") if material.node_tree else None
+    if principled is not None:
+        principled.inputs["Base Color"].default_value = BODY_COLOUR
+        principled.inputs["Roughness"].default_value = 0.8
+    return material

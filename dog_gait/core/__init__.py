@@ -1,0 +1,1 @@
+"""The bpy-free engine: rigs, skeleton, gait functions, contact, flight and planning."""

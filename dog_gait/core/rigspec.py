@@ -1,0 +1,250 @@
+"""Loading and validating rig files (``rigs/*.toml``).
+
+A rig file is the single place where a dog's bones are named and measured; see
+``rigs/labrador.toml`` for the conventions. Loading turns it into a :class:`Rig` of numpy arrays in
+radians and metres, with the bones in topological order (every parent before its children).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+PAW_ORDER = ("LF", "RF", "LH", "RH")
+AXES = ("x", "y", "z")
+RIGS_DIR = Path(__file__).resolve().parents[2] / "rigs"
+
+_BONE_FIELDS = {"name", "parent", "head", "tail", "roll", "mass", "weight", "radius", "limits", "anatomical"}
+_REQUIRED_BONE_FIELDS = ("parent", "head", "tail", "roll", "mass", "weight", "radius", "limits")
+_MASS_SUM_TOLERANCE = 1e-3
+_MIN_LENGTH = 1e-4  # m; shorter bones have no usable direction
+
+
+class RigError(ValueError):
+    """A rig file that cannot be used; the message is one line naming file, bone and field."""
+
+
+@dataclass(frozen=True, eq=False)
+class Rig:
+    """A validated rig. Per-bone arrays are indexed in ``names`` order (parents first)."""
+
+    name: str
+    path: Path
+    digest: str                 # sha256 of the file's bytes, for caches keyed by rig data
+    body_mass: float            # kg
+    withers_height: float       # m
+    names: tuple[str, ...]
+    parent: np.ndarray          # (J,) int, -1 for the root
+    head: np.ndarray            # (J, 3) rest, armature space
+    tail: np.ndarray            # (J, 3)
+    roll: np.ndarray            # (J,) radians
+    mass: np.ndarray            # (J,) fractions of body mass
+    weight: np.ndarray          # (J,) alpha weights W_n
+    radius: np.ndarray          # (J,) skin half-thickness, m
+    limits: np.ndarray          # (J, 3, 2) radians, [axis, (min, max)] about local x, y, z
+    paw_bone: np.ndarray        # (4,) int, LF, RF, LH, RH
+    paw_offset: np.ndarray      # (4, 3) contact point minus bone tail, rest armature axes
+    anatomical: dict = field(default_factory=dict)  # bone -> (joint, rest angle rad, sign)
+
+    @property
+    def length(self) -> np.ndarray:
+        return np.linalg.norm(self.tail - self.head, axis=1)
+
+    @property
+    def bone_count(self) -> int:
+        return len(self.names)
+
+    def index(self, bone: str) -> int:
+        try:
+            return self.names.index(bone)
+        except ValueError:
+            raise KeyError(f"rig '{self.name}' has no bone '{bone}'") from None
+
+
+def resolve_rig_path(rig: str | Path) -> Path:
+    """A rig name under ``rigs/`` (``"labrador"``) or a path to a rig file."""
+    candidate = Path(rig)
+    if candidate.suffix == ".toml" or candidate.exists():
+        return candidate
+    return RIGS_DIR / f"{rig}.toml"
+
+
+def load_rig(rig: str | Path) -> Rig:
+    path = resolve_rig_path(rig)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise RigError(f"{path}: cannot read rig file ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise RigError(f"{path}: not valid TOML ({exc})") from None
+    return _parse(path, data, hashlib.sha256(raw).hexdigest())
+
+
+def _number(path, where, fieldname, value, *, positive=False, nonnegative=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise RigError(f"{path}: {where}: field '{fieldname}' must be a number, got {value!r}")
+    if positive and value <= 0:
+        raise RigError(f"{path}: {where}: field '{fieldname}' must be > 0, got {value}")
+    if nonnegative and value < 0:
+        raise RigError(f"{path}: {where}: field '{fieldname}' must be >= 0, got {value}")
+    return float(value)
+
+
+def _vector(path, where, fieldname, value) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != 3:
+        raise RigError(f"{path}: {where}: field '{fieldname}' must be a list of 3 numbers, got {value!r}")
+    return np.array([_number(path, where, fieldname, v) for v in value])
+
+
+def _limits(path, where, value) -> np.ndarray:
+    if not isinstance(value, dict):
+        raise RigError(f"{path}: {where}: field 'limits' must be a table of x, y, z ranges, got {value!r}")
+    unknown = set(value) - set(AXES)
+    if unknown:
+        raise RigError(f"{path}: {where}: field 'limits' has unknown axis '{sorted(unknown)[0]}' (allowed: x, y, z)")
+    out = np.zeros((3, 2))
+    for i, axis in enumerate(AXES):
+        pair = value.get(axis, [0.0, 0.0])
+        name = f"limits.{axis}"
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise RigError(f"{path}: {where}: field '{name}' must be [min, max] in degrees, got {pair!r}")
+        lo, hi = (_number(path, where, name, v) for v in pair)
+        if lo > hi:
+            raise RigError(f"{path}: {where}: field '{name}' is inverted: min {lo} > max {hi}")
+        if lo < -180 or hi > 180:
+            raise RigError(f"{path}: {where}: field '{name}' must lie within [-180, 180] degrees, got [{lo}, {hi}]")
+        out[i] = np.radians([lo, hi])
+    return out
+
+
+def _parse(path: Path, data: dict, digest: str) -> Rig:
+    header = data.get("rig", {})
+    if not isinstance(header, dict):
+        raise RigError(f"{path}: [rig] must be a table")
+    rig_name = str(header.get("name", path.stem))
+    body_mass = _number(path, "[rig]", "mass", header.get("mass", 30.0), positive=True)
+    withers = _number(path, "[rig]", "withers_height", header.get("withers_height", 0.58), positive=True)
+
+    bones = data.get("bone")
+    if not isinstance(bones, list) or not bones:
+        raise RigError(f"{path}: no [[bone]] entries")
+
+    entries: dict[str, dict] = {}
+    for k, bone in enumerate(bones):
+        name = bone.get("name")
+        if not isinstance(name, str) or not name:
+            raise RigError(f"{path}: bone #{k + 1}: field 'name' is missing or empty")
+        where = f"bone '{name}'"
+        if name in entries:
+            raise RigError(f"{path}: {where}: duplicate bone name")
+        unknown = set(bone) - _BONE_FIELDS
+        if unknown:
+            raise RigError(f"{path}: {where}: unknown field '{sorted(unknown)[0]}'")
+        for fieldname in _REQUIRED_BONE_FIELDS:
+            if fieldname not in bone:
+                raise RigError(f"{path}: {where}: missing field '{fieldname}'")
+        entries[name] = bone
+
+    for name, bone in entries.items():
+        parent = bone["parent"]
+        if not isinstance(parent, str):
+            raise RigError(f"{path}: bone '{name}': field 'parent' must be a bone name or \"\" for the root")
+        if parent and parent not in entries:
+            raise RigError(f"{path}: bone '{name}': field 'parent' names unknown bone '{parent}'")
+        if parent == name:
+            raise RigError(f"{path}: bone '{name}': field 'parent' is the bone itself (a cycle)")
+
+    order = _topological_order(path, entries)
+    index = {name: i for i, name in enumerate(order)}
+    J = len(order)
+    parent_idx = np.full(J, -1, dtype=np.int64)
+    head = np.zeros((J, 3))
+    tail = np.zeros((J, 3))
+    roll = np.zeros(J)
+    mass = np.zeros(J)
+    weight = np.zeros(J)
+    radius = np.zeros(J)
+    limits = np.zeros((J, 3, 2))
+    anatomical = {}
+    for i, name in enumerate(order):
+        bone = entries[name]
+        where = f"bone '{name}'"
+        parent_idx[i] = index[bone["parent"]] if bone["parent"] else -1
+        head[i] = _vector(path, where, "head", bone["head"])
+        tail[i] = _vector(path, where, "tail", bone["tail"])
+        length = float(np.linalg.norm(tail[i] - head[i]))
+        if length < _MIN_LENGTH:
+            raise RigError(f"{path}: {where}: fields 'head'/'tail': length must be positive, got {length:.6f} m")
+        roll[i] = math.radians(_number(path, where, "roll", bone["roll"]))
+        mass[i] = _number(path, where, "mass", bone["mass"], nonnegative=True)
+        weight[i] = _number(path, where, "weight", bone["weight"], nonnegative=True)
+        radius[i] = _number(path, where, "radius", bone["radius"], positive=True)
+        limits[i] = _limits(path, where, bone["limits"])
+        if "anatomical" in bone:
+            anatomical[name] = _anatomical(path, where, bone["anatomical"])
+
+    total = mass.sum()
+    if abs(total - 1.0) > _MASS_SUM_TOLERANCE:
+        raise RigError(f"{path}: field 'mass': bone mass fractions must sum to 1 (+/- {_MASS_SUM_TOLERANCE}), got {total:.4f}")
+
+    paws = data.get("paws")
+    if not isinstance(paws, dict):
+        raise RigError(f"{path}: [paws] must give the contact bones {', '.join(PAW_ORDER)}")
+    paw_bone = np.zeros(4, dtype=np.int64)
+    paw_offset = np.zeros((4, 3))
+    for k, paw in enumerate(PAW_ORDER):
+        spec = paws.get(paw)
+        if not isinstance(spec, dict) or "bone" not in spec:
+            raise RigError(f"{path}: paw '{paw}': field 'bone' is missing (allowed paws: {', '.join(PAW_ORDER)})")
+        if spec["bone"] not in index:
+            raise RigError(f"{path}: paw '{paw}': field 'bone' names unknown bone '{spec['bone']}'")
+        paw_bone[k] = index[spec["bone"]]
+        paw_offset[k] = _vector(path, f"paw '{paw}'", "offset", spec.get("offset", [0.0, 0.0, 0.0]))
+    unknown_paws = set(paws) - set(PAW_ORDER)
+    if unknown_paws:
+        raise RigError(f"{path}: [paws]: unknown paw '{sorted(unknown_paws)[0]}' (allowed: {', '.join(PAW_ORDER)})")
+
+    return Rig(
+        name=rig_name, path=path, digest=digest, body_mass=body_mass, withers_height=withers,
+        names=tuple(order), parent=parent_idx, head=head, tail=tail, roll=roll, mass=mass,
+        weight=weight, radius=radius, limits=limits, paw_bone=paw_bone, paw_offset=paw_offset,
+        anatomical=anatomical,
+    )
+
+
+def _anatomical(path, where, value) -> tuple[str, float, float]:
+    if not isinstance(value, dict) or not isinstance(value.get("joint"), str):
+        raise RigError(f"{path}: {where}: field 'anatomical' must be {{ joint = name, rest = deg, sign = 1 or -1 }}")
+    rest = _number(path, where, "anatomical.rest", value.get("rest"))
+    sign = value.get("sign")
+    if sign not in (1, -1):
+        raise RigError(f"{path}: {where}: field 'anatomical.sign' must be 1 or -1, got {sign!r}")
+    return value["joint"], math.radians(rest), float(sign)
+
+
+def _topological_order(path: Path, entries: dict[str, dict]) -> list[str]:
+    roots = [name for name, bone in entries.items() if not bone["parent"]]
+    children: dict[str, list[str]] = {name: [] for name in entries}
+    for name, bone in entries.items():
+        if bone["parent"]:
+            children[bone["parent"]].append(name)
+    order: list[str] = []
+    stack = list(reversed(roots))
+    while stack:
+        name = stack.pop()
+        order.append(name)
+        stack.extend(reversed(children[name]))
+    reached = set(order)
+    unreached = [name for name in entries if name not in reached]
+    if unreached:
+        raise RigError(f"{path}: bone '{unreached[0]}': field 'parent' forms a cycle (the bone never reaches a root)")
+    if len(roots) != 1:
+        raise RigError(f"{path}: bone '{roots[1]}': field 'parent': a rig has exactly one root bone, found {len(roots)}: {', '.join(roots)}")
+    return order

@@ -1,0 +1,190 @@
+"""Forward kinematics of a rig, vectorised over frames.
+
+Bone frames follow Blender exactly, so that a local rotation computed here is the pose bone's
+``matrix_basis`` rotation in Blender: a bone's rest matrix has its Y axis along head->tail and its
+X/Z axes from Blender's roll convention, and a posed bone's armature-space matrix is
+
+    M[j] = M[parent] @ (Rest[parent]^-1 @ Rest[j]) @ R[j]
+
+with the root's matrix given directly (the pelvis carries the dog through the world).
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from .rigspec import Rig
+
+
+def bone_rest_matrix(head: np.ndarray, tail: np.ndarray, roll: float) -> np.ndarray:
+    """The 4x4 armature-space rest matrix Blender gives a bone (``Bone.matrix_local``)."""
+    rotation = _vec_roll_to_mat3(tail - head, roll)
+    out = np.eye(4)
+    out[:3, :3] = rotation
+    out[:3, 3] = head
+    return out
+
+
+def _vec_roll_to_mat3(vector: np.ndarray, roll: float) -> np.ndarray:
+    # The same construction as Blender's vec_roll_to_mat3_normalized: the shortest-arc rotation
+    # from +Y to the bone, with its special case near -Y, then the roll about the bone.
+    x, y, z = vector / np.linalg.norm(vector)
+    theta = 1.0 + y
+    theta_alt = x * x + z * z
+    if theta > 6.1e-3 or theta_alt > 2.5e-4**2:
+        if theta <= 6.1e-3:
+            theta = theta_alt * 0.5 + theta_alt * theta_alt * 0.125
+        base = np.array([
+            [1 - x * x / theta, x, -x * z / theta],
+            [-x, y, -z],
+            [-x * z / theta, z, 1 - z * z / theta],
+        ])
+    else:
+        base = np.diag([-1.0, -1.0, 1.0])
+    return axis_angle_matrix(np.array([x, y, z]), roll) @ base
+
+
+def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
+    """Rotation matrices about a unit axis (3,) or axes (..., 3) by angle(s), right-handed."""
+    axis = np.asarray(axis, dtype=float)
+    angle = np.asarray(angle, dtype=float)
+    x, y, z = np.moveaxis(np.broadcast_to(axis, np.broadcast_shapes(axis.shape, angle.shape + (3,))), -1, 0)
+    c, s = np.cos(angle), np.sin(angle)
+    t = 1.0 - c
+    return np.stack([
+        np.stack([t * x * x + c, t * x * y - s * z, t * x * z + s * y], -1),
+        np.stack([t * x * y + s * z, t * y * y + c, t * y * z - s * x], -1),
+        np.stack([t * x * z - s * y, t * y * z + s * x, t * z * z + c], -1),
+    ], -2)
+
+
+def euler_xyz_matrix(angles: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from Blender 'XYZ' Euler angles (..., 3): Rz @ Ry @ Rx."""
+    angles = np.asarray(angles, dtype=float)
+    cx, cy, cz = np.moveaxis(np.cos(angles), -1, 0)
+    sx, sy, sz = np.moveaxis(np.sin(angles), -1, 0)
+    return np.stack([
+        np.stack([cy * cz, sx * sy * cz - cx * sz, cx * sy * cz + sx * sz], -1),
+        np.stack([cy * sz, sx * sy * sz + cx * cz, cx * sy * sz - sx * cz], -1),
+        np.stack([-sy, sx * cy, cx * cy], -1),
+    ], -2)
+
+
+def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) as (w, x, y, z), w >= 0, from rotation matrices (..., 3, 3)."""
+    m = np.asarray(m, dtype=float)
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    candidates = np.stack([
+        np.stack([1 + trace, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+        np.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
+        np.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], m[..., 1, 2] + m[..., 2, 1]], -1),
+        np.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2]], -1),
+    ], -2)
+    # Each row is 4|q| * q scaled by a different component; take the best-conditioned row.
+    diag = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
+    best = np.argmax(diag, axis=-1)
+    q = np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+class Skeleton:
+    """Rest frames and FK for one rig."""
+
+    def __init__(self, rig: Rig):
+        self.rig = rig
+        J = rig.bone_count
+        self.rest = np.stack([bone_rest_matrix(rig.head[j], rig.tail[j], rig.roll[j]) for j in range(J)])
+        self.rest_inverse = np.linalg.inv(self.rest)
+        # Parent-relative rest transform of every bone (identity placement for the root).
+        self.relative_rest = np.stack([
+            self.rest_inverse[p] @ self.rest[j] if p >= 0 else np.eye(4) for j, p in enumerate(rig.parent)
+        ])
+        self.connected = np.array([
+            p >= 0 and np.allclose(rig.head[j], rig.tail[p], atol=1e-6) for j, p in enumerate(rig.parent)
+        ])
+        depth = np.zeros(J, dtype=np.int64)
+        for j, p in enumerate(rig.parent):  # parents come first in a Rig
+            depth[j] = depth[p] + 1 if p >= 0 else 0
+        self.levels = [np.flatnonzero(depth == d) for d in range(1, depth.max() + 1)]
+        # Each paw's contact point in its bone's local frame.
+        self.paw_local = np.stack([
+            self.rest_inverse[b] @ np.append(rig.tail[b] + rig.paw_offset[k], 1.0)
+            for k, b in enumerate(rig.paw_bone)
+        ])[:, :3]
+
+    @cached_property
+    def leaves(self) -> np.ndarray:
+        has_child = np.zeros(self.rig.bone_count, dtype=bool)
+        has_child[self.rig.parent[self.rig.parent >= 0]] = True
+        return np.flatnonzero(~has_child)
+
+    @cached_property
+    def point_names(self) -> tuple[str, ...]:
+        """Every bone head, then the tail of each leaf bone as ``"<bone>.tail"``."""
+        names = self.rig.names
+        return tuple(names) + tuple(f"{names[j]}.tail" for j in self.leaves)
+
+    @cached_property
+    def point_radii(self) -> np.ndarray:
+        return np.concatenate([self.rig.radius, self.rig.radius[self.leaves]])
+
+    def rest_root(self) -> np.ndarray:
+        """The root bone's world matrix in the rest pose."""
+        return self.rest[0].copy()
+
+    def forward(self, rotations: np.ndarray, root: np.ndarray) -> np.ndarray:
+        """World matrices (F, J, 4, 4) from local rotations (F, J, 3, 3) and root matrices (F, 4, 4).
+
+        ``rotations[:, 0]`` is ignored: the root's full matrix is ``root``.
+        """
+        rotations = np.asarray(rotations, dtype=float)
+        root = np.asarray(root, dtype=float)
+        F, J = rotations.shape[:2]
+        # Rotations and translations kept apart: mixing an index array with ``:3, 3`` would
+        # move numpy's advanced-index axis to the front.
+        world_r = np.empty((F, J, 3, 3))
+        world_t = np.empty((F, J, 3))
+        world_r[:, 0] = root[:, :3, :3]
+        world_t[:, 0] = root[:, :3, 3]
+        rel_r = self.relative_rest[:, :3, :3]
+        rel_t = self.relative_rest[:, :3, 3]
+        for level in self.levels:
+            parent = self.rig.parent[level]
+            parent_r = world_r[:, parent]
+            # R_world = R_parent @ R_rel @ R_local;  t_world = R_parent @ t_rel + t_parent
+            world_r[:, level] = parent_r @ (rel_r[level] @ rotations[:, level])
+            world_t[:, level] = np.einsum("fjab,jb->fja", parent_r, rel_t[level]) + world_t[:, parent]
+        world = np.zeros((F, J, 4, 4))
+        world[..., :3, :3] = world_r
+        world[..., :3, 3] = world_t
+        world[..., 3, 3] = 1.0
+        return world
+
+    def heads(self, world: np.ndarray) -> np.ndarray:
+        return world[..., :3, 3]
+
+    def tails(self, world: np.ndarray) -> np.ndarray:
+        length = self.rig.length
+        return world[..., :3, 3] + world[..., :3, 1] * length[:, None]
+
+    def points(self, world: np.ndarray) -> np.ndarray:
+        """(F, P, 3) world positions named by :attr:`point_names`."""
+        return np.concatenate([self.heads(world), self.tails(world)[:, self.leaves]], axis=1)
+
+    def centre_of_mass(self, world: np.ndarray) -> np.ndarray:
+        """(F, 3) whole-body centre of mass, each segment's mass at its midpoint."""
+        mid = 0.5 * (self.heads(world) + self.tails(world))
+        return np.einsum("fja,j->fa", mid, self.rig.mass) / self.rig.mass.sum()
+
+    def paws(self, world: np.ndarray) -> np.ndarray:
+        """(F, 4, 3) world contact points, LF, RF, LH, RH."""
+        bone_world = world[:, self.rig.paw_bone]
+        return np.einsum("fkab,kb->fka", bone_world[..., :3, :3], self.paw_local) + bone_world[..., :3, 3]
+
+    def rest_pose(self, frames: int = 1) -> np.ndarray:
+        """World matrices of the rest pose, repeated over ``frames``."""
+        rotations = np.broadcast_to(np.eye(3), (frames, self.rig.bone_count, 3, 3))
+        return self.forward(rotations, np.broadcast_to(self.rest_root(), (frames, 4, 4)))
