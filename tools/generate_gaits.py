@@ -1,0 +1,306 @@
+"""Generate the Labrador's gait files from paw paths, leg IK and the pantograph constraint.
+
+The literature gives footfall timing, duty factors, ranges and curve shapes, not joint-angle tables a
+project may redistribute (shared/research/dog-kinematics.md). So the limb samples are derived: in
+stance the paw is fixed on the ground while the body passes over it, in swing it follows a lifted
+arc; the rig's leg IK, with the pantograph constraint (scapula parallel to the forearm, femur
+parallel to the metatarsus), turns the paw paths into joint angles. The axial joints (spine, neck,
+head, tail) follow low-order curves whose amplitudes are this project's estimates.
+
+Run:  .venv/bin/python tools/generate_gaits.py      (rewrites rigs/labrador/gaits/*.toml)
+The tests check the result against the published figures.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from dog_gait.core.rigspec import PAW_ORDER, load_rig  # noqa: E402
+
+RIG = load_rig("labrador")
+OUT = Path(__file__).resolve().parents[1] / "rigs" / "labrador" / "gaits"
+N = 24
+
+FORE = ("scapula", "humerus", "radius", "metacarpus", "fore_digits")
+HIND = ("femur", "tibia", "metatarsus", "hind_digits")
+
+# Per gait: timing [V] from dog-kinematics.md section 3, stride from speed * period, swing lift and
+# the axial curves [EST]. Literature ranges are written into each file for the tests.
+GAITS = {
+    "walk": dict(
+        period=0.70, period_range=[0.50, 1.10], speed=0.9, froude=[0.0, 0.25],
+        footfall={"LH": 0.0, "LF": 0.22, "RH": 0.50, "RF": 0.72}, duty=0.65, lift=0.05, drop=0.04,
+        literature=dict(duty=[0.60, 0.75], phase={"LF": [0.19, 0.25], "RH": [0.45, 0.55], "RF": [0.69, 0.75]}),
+        source="Walk: lateral sequence LH 0, LF 0.19-0.25, RH 0.50, RF 0.69-0.75, duty 0.60-0.75 "
+               "(Usherwood & Smith 2018) [V]; walk up to 0.93-1.21 m/s (gait transitions, 22 dogs) [V].",
+        axial={"spine.001.z": (2.0, 1, 0.0), "spine.002.z": (2.0, 1, 0.0), "spine.003.z": (1.5, 1, 0.0),
+               "neck.001.x": (3.0, 2, 0.25), "head.x": (-2.0, 2, 0.25), "tail.001.z": (6.0, 1, 0.1),
+               "tail.002.z": (6.0, 1, 0.2), "tail.003.z": (6.0, 1, 0.3)},
+    ),
+    "trot": dict(
+        period=0.50, period_range=[0.36, 0.70], speed=2.0, froude=[0.25, 1.3],
+        footfall={"LH": 0.0, "RF": 0.0, "RH": 0.50, "LF": 0.50}, duty=0.40, lift=0.08, drop=0.04,
+        literature=dict(duty=[0.35, 0.45], phase={"RF": [-0.05, 0.05], "RH": [0.45, 0.55], "LF": [0.45, 0.55]}),
+        source="Trot: diagonal pairs in phase, 0.5 between pairs, duty 0.35-0.45 with suspension "
+               "(40 German Shepherds, VCOT Open 2020) [V]; trot to gallop at 1.5-2.6 m/s [V].",
+        axial={"spine.001.x": (1.5, 2, 0.1), "spine.002.x": (1.5, 2, 0.1), "neck.001.x": (2.0, 2, 0.3),
+               "head.x": (-1.5, 2, 0.3), "tail.001.z": (4.0, 1, 0.1), "tail.002.z": (4.0, 1, 0.2),
+               "tail.003.z": (4.0, 1, 0.3)},
+    ),
+    "pace": dict(
+        period=0.50, period_range=[0.38, 0.70], speed=1.5, froude=[0.0, 0.0],
+        footfall={"LH": 0.0, "LF": 0.03, "RH": 0.50, "RF": 0.53}, duty=0.55, lift=0.07, drop=0.04,
+        literature=dict(duty=[0.50, 0.60], phase={"LF": [0.0, 0.10], "RH": [0.45, 0.55], "RF": [0.50, 0.60]}),
+        source="Pace: lateral pairs nearly in phase, duty 0.5-0.6 (dog-kinematics.md section 3).",
+        axial={"spine.001.z": (3.0, 1, 0.0), "spine.002.z": (3.0, 1, 0.0), "spine.003.z": (2.0, 1, 0.0),
+               "neck.001.x": (2.0, 2, 0.3), "tail.001.z": (5.0, 1, 0.1), "tail.002.z": (5.0, 1, 0.2)},
+    ),
+    "gallop": dict(
+        period=0.44, period_range=[0.40, 0.55], speed=4.5, froude=[1.3, 20.0],
+        footfall={"RH": 0.90, "LH": 0.0, "LF": 0.36, "RF": 0.47}, duty=0.18, lift=0.09, drop=0.03,
+        literature=dict(duty=[0.15, 0.25], order=["RH", "LH", "LF", "RF"], frequency=[2.2, 2.3]),
+        source="Rotary gallop RH -> LH -> LF -> RF, duty 0.15-0.25, stride frequency 2.2-2.3 Hz "
+               "(Zink & Van Dyke 2018; Maes 2008, J Exp Biol 211:138) [V].",
+        axial={"spine.001.x": (9.0, 1, 0.15), "spine.002.x": (7.0, 1, 0.15), "spine.003.x": (4.0, 1, 0.15),
+               "neck.001.x": (-8.0, 1, 0.15), "head.x": (6.0, 1, 0.15), "tail.001.x": (10.0, 1, 0.3),
+               "tail.002.x": (8.0, 1, 0.35)},
+    ),
+}
+
+
+def inclination(vector):
+    """Angle of a sagittal vector (y, z) from straight down, positive towards +Y (caudal)."""
+    return math.atan2(vector[0], -vector[1])
+
+
+def unit(angle):
+    return np.array([math.sin(angle), -math.cos(angle)])
+
+
+def sagittal(point):
+    return np.array([point[1], point[2]])
+
+
+def chain(side, names):
+    return [RIG.index(f"{n}.{side}") for n in names]
+
+
+def rest_inclinations(bones):
+    return np.array([inclination(sagittal(RIG.tail[b] - RIG.head[b])) for b in bones])
+
+
+def paw_path(phase_local, duty, stride, lift, neutral, drop):
+    """Contact point (y, z) in the body frame over the paw's own phase (0 = touchdown); the body
+    runs ``drop`` lower than it stands, as dogs do in motion [EST]."""
+    stance_length = stride * duty        # the body travels this far while the paw is planted
+    if phase_local < duty:
+        s = phase_local / duty
+        return np.array([neutral - stance_length / 2 + stance_length * s, drop]), True, s
+    s = (phase_local - duty) / (1 - duty)
+    eased = 0.5 - 0.5 * math.cos(math.pi * s)
+    return np.array([neutral + stance_length / 2 - stance_length * eased, drop + lift * math.sin(math.pi * s) ** 1.5]), False, s
+
+
+def solve_leg(pivot, target, lengths, preferences, guess):
+    """Inclinations of a 3-segment chain from ``pivot`` whose end reaches ``target`` exactly,
+    closest (least squares) to the ``preferences(incl)`` residuals, such as the pantograph."""
+
+    def residual(incl):
+        end = pivot + sum(lengths[i] * unit(incl[i]) for i in range(3))
+        return np.r_[1e4 * (end - target), preferences(incl)]
+
+    solution = least_squares(residual, guess, xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    incl = solution.x
+    miss = np.linalg.norm(pivot + sum(lengths[i] * unit(incl[i]) for i in range(3)) - target)
+    if miss > 1e-6:
+        raise RuntimeError(f"leg IK cannot reach {target}: misses by {miss:.4f} m")
+    return incl
+
+
+def pantograph(rest, weight=1.0):
+    """The lower segment turns as the upper one (scapula with forearm, femur with metatarsus)."""
+    return lambda incl: [weight * ((incl[2] - rest[2]) - (incl[0] - rest[0]))]
+
+
+def limb_samples(gait, side, paw):
+    """Local x rotations (degrees, N samples) of one limb's bones."""
+    spec = GAITS[gait]
+    offset = spec["footfall"][paw]
+    stride = spec["speed"] * spec["period"]
+    fore = paw.endswith("F")
+    names = FORE if fore else HIND
+    bones = chain(side, names)
+    rest = rest_inclinations(bones)
+    lengths = RIG.length[bones]
+    contact = RIG.paw_bone[PAW_ORDER.index(paw)]
+    rest_contact = sagittal(RIG.tail[contact] + RIG.paw_offset[PAW_ORDER.index(paw)])
+    digit_vector = rest_contact - sagittal(RIG.head[bones[-1]])
+    turn_of = inclination(digit_vector) - rest[-1]
+
+    def contact_arm(digit_inclination):
+        """The contact point's offset from the digits' base when the digits lie at this angle."""
+        return np.linalg.norm(digit_vector) * unit(digit_inclination + turn_of)
+    neutral = rest_contact[0] + (spec.get("fore_shift", -0.02) if fore else spec.get("hind_shift", 0.01))
+    pivot = sagittal(RIG.head[bones[0]])
+
+    def solve_pass(preferences_for):
+        out = np.zeros((N, len(bones)))
+        guess = None
+        for i in range(N):
+            local = (i / N - offset) % 1.0
+            point, planted, s = paw_path(local, spec["duty"], stride, spec["lift"], neutral, spec["drop"])
+            # The digits stay flat while planted and curl in swing [EST].
+            digit_turn = 0.0 if planted else math.radians(35.0) * math.sin(math.pi * s)
+            incl = rest.copy()
+            if fore:
+                incl[4] = rest[4] + digit_turn
+                forearm_turn = 0.0 if guess is None else guess[2] - rest[2]
+                for _ in range(50):
+                    # Carpus: turns with the forearm, a little hyperextension under load, a
+                    # strong fold in swing [EST, inside JAEG's 32-196].
+                    fold = (-math.radians(5.0) * math.sin(math.pi * s) if planted
+                            else math.radians(85.0) * math.sin(math.pi * s) ** 2)
+                    incl[3] = rest[3] + forearm_turn + fold
+                    wrist = point - contact_arm(incl[4]) - lengths[3] * unit(incl[3])
+                    upper = solve_leg(pivot, wrist, lengths[:3], preferences_for(i),
+                                      rest[:3] if guess is None else guess[:3])
+                    if abs((upper[2] - rest[2]) - forearm_turn) < 1e-10:
+                        break
+                    forearm_turn = upper[2] - rest[2]
+            else:
+                incl[3] = rest[3] + digit_turn
+                upper = solve_leg(pivot, point - contact_arm(incl[3]), lengths[:3], preferences_for(i),
+                                  rest[:3] if guess is None else guess[:3])
+            incl[:3] = upper
+            guess = incl.copy()
+            delta = incl - rest
+            out[i] = np.degrees(np.r_[delta[0], np.diff(delta)])
+        return out
+
+    # A strict pantograph with the scapula pivoting on the trunk makes shoulder and elbow turn
+    # together, so the shoulder shares the elbow's two extension peaks (the tests report it).
+    out = solve_pass(lambda i: pantograph(rest, weight=1e3))
+    return dict(zip([f"{n}.{side}" for n in names], out.T))
+
+
+def axial_samples(gait):
+    out = {}
+    for channel, (amplitude, harmonic, lag) in GAITS[gait]["axial"].items():
+        phase = np.arange(N) / N
+        out[channel] = amplitude * np.sin(2 * np.pi * harmonic * (phase - lag))
+    return out
+
+
+def format_list(values):
+    return "[" + ", ".join(f"{v:.2f}" for v in values) + "]"
+
+
+HEADER = """# Generated by tools/generate_gaits.py from paw paths, the rig's leg IK and the pantograph
+# constraint; edit that script's table and rerun it rather than this file.
+#
+# Angle convention (all gait files): each joint channel "<bone>.<axis>" is the bone's rotation away
+# from its rest pose in rigs/labrador.toml, in degrees, about its local axis (x: flexion/extension,
+# positive swings the bone's tip caudally; y: twist; z: side bend). Samples are evenly spaced over
+# one stride; phase 0 is the left hind paw's touchdown. Footfall phase is each paw's touchdown as a
+# fraction of the stride, duty its fraction of the stride on the ground.
+"""
+
+
+def write_cyclic(gait):
+    spec = GAITS[gait]
+    joints = {}
+    for paw in PAW_ORDER:
+        side = "L" if paw[0] == "L" else "R"
+        joints.update(limb_samples(gait, side, paw))
+    joints.update(axial_samples(gait))
+    lines = [HEADER, f"# Source: {spec['source']}",
+             "# Limb samples: derived (see the script); axial curves: this project's estimates [EST].", "",
+             "[gait]", f'name = "{gait}"', 'kind = "cyclic"', f"period = {spec['period']}  # s at alpha = 1",
+             f"period_range = {spec['period_range']}", f"speed = {spec['speed']}  # m/s at alpha = 1",
+             f"froude = {spec['froude']}  # automatic gait choice by Fr = v^2 / (g h); [0, 0] = never", "",
+             "[literature]  # the published ranges the tests hold this file to"]
+    lit = spec["literature"]
+    lines.append(f"duty = {lit['duty']}")
+    if "phase" in lit:
+        lines.append("phase = { " + ", ".join(f"{k} = {v}" for k, v in lit["phase"].items()) + " }")
+    if "order" in lit:
+        lines.append("order = [" + ", ".join(f'"{p}"' for p in lit["order"]) + "]")
+    if "frequency" in lit:
+        lines.append(f"frequency = {lit['frequency']}  # Hz")
+    lines += ["", "[footfall]"]
+    for paw in PAW_ORDER:
+        lines.append(f"{paw} = {{ phase = {spec['footfall'][paw]:.2f}, duty = {spec['duty']:.2f} }}")
+    lines += ["", f"[joints]  # {N} samples per stride, degrees"]
+    for channel, values in joints.items():
+        if channel.count(".") == 1 and not channel.endswith((".x", ".y", ".z")):
+            channel = f"{channel}.x"
+        lines.append(f'"{channel}" = {format_list(values)}')
+    (OUT / f"{gait}.toml").write_text("\n".join(lines) + "\n")
+
+
+# The jump: postures at normalised times. take-off 0-0.3 (hind legs drive, forelegs fold), flight
+# 0.3-0.78 (tucked: stifle and hock most flexed), landing 0.78-1 (forelegs reach, carpus extended).
+JUMP_TIMES = [0.0, 0.08, 0.16, 0.24, 0.30, 0.40, 0.50, 0.60, 0.70, 0.78, 0.86, 0.93, 1.0]
+# Anatomical targets (degrees, 180 = straight) for the limb joints at each time [V where noted].
+JUMP_ANATOMY = {
+    # shoulder: protracted for take-off, folded in flight, reaching forward for landing
+    "shoulder": [110, 125, 135, 140, 120, 100, 95, 100, 120, 140, 130, 118, 110],
+    "elbow":    [140, 120, 100, 90, 80, 75, 75, 85, 120, 155, 150, 145, 140],
+    # carpus most extended on landing (police German Shepherds) [V]
+    "carpus":   [188, 170, 140, 120, 100, 95, 95, 110, 160, 192, 194, 190, 188],
+    "hip":      [105, 95, 110, 135, 150, 120, 95, 85, 90, 100, 108, 106, 105],
+    # stifle and hock most flexed in flight, about 57 and 55 deg (police German Shepherds) [V]
+    "stifle":   [146, 120, 135, 155, 130, 80, 57, 70, 100, 125, 140, 146, 146],
+    "tarsus":   [150, 120, 135, 158, 130, 75, 55, 70, 100, 125, 140, 150, 150],
+}
+JUMP_AXIAL = {  # degrees of local rotation [EST]; the spine extends at landing (Birch 2016) [V]
+    "spine.001.x": [0, 4, 6, 2, -4, -6, -6, -4, -2, -6, -8, -4, 0],
+    "spine.002.x": [0, 3, 4, 1, -3, -4, -4, -3, -1, -4, -5, -3, 0],
+    "neck.001.x":  [0, -6, -10, -12, -8, -4, 0, 4, 8, 6, 2, 0, 0],
+    "head.x":      [0, 4, 6, 6, 4, 2, 0, -2, -4, -4, -2, 0, 0],
+    "tail.001.x":  [0, -5, -10, -15, -15, -10, -5, 0, 5, 5, 3, 0, 0],
+}
+JUMP_CONTACT = {"LF": [[0.0, 0.10], [0.80, 1.0]], "RF": [[0.0, 0.12], [0.82, 1.0]],
+                "LH": [[0.0, 0.28], [0.90, 1.0]], "RH": [[0.0, 0.30], [0.92, 1.0]]}
+
+
+def write_jump():
+    joints = {}
+    # Anatomical angles are between neighbouring segments and rig rotations are relative to the
+    # parent, so each maps directly; the scapula follows half the forearm's turn (pantograph).
+    for bone, (joint, rest, sign) in RIG.anatomical.items():
+        joints[f"{bone}.x"] = np.degrees((np.radians(JUMP_ANATOMY[joint]) - rest) / sign)
+    for side in ("L", "R"):
+        joints[f"scapula.{side}.x"] = 0.5 * joints[f"radius.{side}.x"]
+    joints.update({channel: np.array(values, float) for channel, values in JUMP_AXIAL.items()})
+    lines = [HEADER.replace("evenly spaced over\n# one stride", "at the normalised times in 'time'"),
+             "# Source: stifle and hock most flexed in flight (about 57 and 55 deg), carpus most extended on",
+             "# landing (police German Shepherds over a 55 cm bar) [V]; lumbar spine more extended at",
+             "# landing (Birch, Carter, Boyd 2016) [V]; the other postures are this project's estimates.", "",
+             f"time = {JUMP_TIMES}  # normalised time of each posture", "",
+             "[gait]", 'name = "jump"', 'kind = "jump"', "period = 0.9  # s, take-off to settled landing",
+             "period_range = [0.6, 1.4]", "", "[phases]",
+             "takeoff = [0.0, 0.30]", "flight = [0.30, 0.78]", "landing = [0.78, 1.0]", "",
+             "[contact]  # normalised time spans with each paw on the ground"]
+    lines += [f"{paw} = {JUMP_CONTACT[paw]}" for paw in PAW_ORDER]
+    lines += ["", "[joints]  # degrees at each time"]
+    lines += [f'"{channel}" = {format_list(values)}' for channel, values in joints.items()]
+    (OUT / "jump.toml").write_text("\n".join(lines) + "\n")
+
+
+def main():
+    OUT.mkdir(parents=True, exist_ok=True)
+    for gait in GAITS:
+        write_cyclic(gait)
+    write_jump()
+    print(f"wrote {len(GAITS) + 1} gait files to {OUT}")
+
+
+if __name__ == "__main__":
+    main()
