@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from .rigspec import AXES, PAW_ORDER, RIGS_DIR, Rig
+from .rigspec import AXES, PAW_ORDER, Rig
 
 MIN_SAMPLES = 20
 G = 9.81
