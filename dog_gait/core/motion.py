@@ -144,13 +144,13 @@ class JointTrack:
         next_change = np.r_[changed[1:], F]
         n = 0
         for start, following in zip(changed, next_change):
+            if start < n:
+                continue  # already inside a transient that is being followed
             cycle = int(np.ceil(period[start] / dt))
             steady = slice(start + settle[start], min(following, start + settle[start] + _STEADY_CYCLES * cycle) - 1)
             limit = steps[steady].max(initial=0.0)
             if settle[start] or limit == 0.0:
                 limit = max(limit, steps[max(0, start - cycle): start - 1].max(initial=0.0))
-            if start < n:
-                continue  # already inside a transient that is being followed
             n = start
             current = out[n - 1]
             while n < F:
