@@ -181,9 +181,8 @@ def _extension_peaks(rig, gait, bone):
 
 
 # Allen, DeCamp, Braden, Balms 1994: two extension peaks per trot stride for elbow, stifle and
-# tarsus, one for carpus and hip. (The shoulder, also one in the data, is not asserted: see the
-# generator's note on the strict pantograph.)
-TROT_PEAKS = {"radius": 2, "tibia": 2, "metatarsus": 2, "metacarpus": 1, "femur": 1}
+# tarsus, one for carpus, shoulder and hip.
+TROT_PEAKS = {"radius": 2, "tibia": 2, "metatarsus": 2, "metacarpus": 1, "humerus": 1, "femur": 1}
 
 
 @pytest.mark.parametrize("bone", sorted(TROT_PEAKS))
@@ -258,3 +257,26 @@ def test_bad_gait_file_gives_one_clear_line(tmp_path, rig, gaits, case):
     message = str(caught.value)
     assert "\n" not in message and message.startswith(str(path))
     assert expected in message, message
+
+
+# Fischer & Lilje 2011: the scapula moves parallel to the forearm and the femur parallel to the
+# metatarsus. The hind chain is solved with it strictly; the forelimb keeps it as a preference so
+# that the shoulder can keep its single trot extension peak (see tools/generate_gaits.py).
+PANTOGRAPH = {"fore": (("scapula",), ("scapula", "humerus", "radius"), 12.0),
+              "hind": (("femur",), ("femur", "tibia", "metatarsus"), 0.5)}
+
+
+@pytest.mark.parametrize("limb", sorted(PANTOGRAPH))
+@pytest.mark.parametrize("gait", ["walk", "trot", "pace", "gallop"])
+@pytest.mark.parametrize("side", ["L", "R"])
+def test_pantograph_keeps_the_upper_segment_parallel_to_the_lower(gaits, gait, limb, side):
+    upper, lower, bound = PANTOGRAPH[limb]
+    g = gaits[gait]
+
+    def inclination(bones):
+        return sum(g.samples[:, g.channel_names.index(f"{b}.{side}.x")] for b in bones)
+
+    a, b = np.degrees(inclination(upper)), np.degrees(inclination(lower))
+    assert np.max(np.abs(a - b)) <= bound
+    assert np.corrcoef(a, b)[0, 1] >= 0.95
+    assert np.ptp(a) >= 4 * bound

@@ -26,6 +26,9 @@ from dog_gait.core.rigspec import PAW_ORDER, load_rig  # noqa: E402
 RIG = load_rig("labrador")
 OUT = Path(__file__).resolve().parents[1] / "rigs" / "labrador" / "gaits"
 N = 24
+SHOULDER_HOLD = 5.0  # weight of the one-peak shoulder curve against the pantograph [EST]
+FORE_VAULT = 0.8  # the forequarters ride over the planted forepaw [EST]
+SHOULDER_RISE = 4.0  # degrees the shoulder extends through stance [EST]
 
 FORE = ("scapula", "humerus", "radius", "metacarpus", "fore_digits")
 HIND = ("femur", "tibia", "metatarsus", "hind_digits")
@@ -95,13 +98,16 @@ def rest_inclinations(bones):
     return np.array([inclination(sagittal(RIG.tail[b] - RIG.head[b])) for b in bones])
 
 
-def paw_path(phase_local, duty, stride, lift, neutral, drop):
+def paw_path(phase_local, duty, stride, lift, neutral, drop, vault=0.0, leg=0.5):
     """Contact point (y, z) in the body frame over the paw's own phase (0 = touchdown); the body
-    runs ``drop`` lower than it stands, as dogs do in motion [EST]."""
+    runs ``drop`` lower than it stands, as dogs do in motion [EST]. With ``vault`` the body rises
+    over the planted paw by that fraction of the arc a rigid leg of length ``leg`` would swing."""
     stance_length = stride * duty        # the body travels this far while the paw is planted
     if phase_local < duty:
         s = phase_local / duty
-        return np.array([neutral - stance_length / 2 + stance_length * s, drop]), True, s
+        sagitta = leg - math.sqrt(leg ** 2 - (stance_length / 2) ** 2)
+        rise = vault * sagitta * (1.0 - (2.0 * s - 1.0) ** 2)
+        return np.array([neutral - stance_length / 2 + stance_length * s, drop - rise]), True, s
     s = (phase_local - duty) / (1 - duty)
     eased = 0.5 - 0.5 * math.cos(math.pi * s)
     return np.array([neutral + stance_length / 2 - stance_length * eased, drop + lift * math.sin(math.pi * s) ** 1.5]), False, s
@@ -113,7 +119,7 @@ def solve_leg(pivot, target, lengths, preferences, guess):
 
     def residual(incl):
         end = pivot + sum(lengths[i] * unit(incl[i]) for i in range(3))
-        return np.r_[1e4 * (end - target), preferences(incl)]
+        return np.r_[1e6 * (end - target), preferences(incl)]
 
     solution = least_squares(residual, guess, xtol=1e-14, ftol=1e-14, gtol=1e-14)
     incl = solution.x
@@ -154,7 +160,8 @@ def limb_samples(gait, side, paw):
         guess = None
         for i in range(N):
             local = (i / N - offset) % 1.0
-            point, planted, s = paw_path(local, spec["duty"], stride, spec["lift"], neutral, spec["drop"])
+            point, planted, s = paw_path(local, spec["duty"], stride, spec["lift"], neutral, spec["drop"],
+                                         FORE_VAULT if fore else 0.0, pivot[1] - spec["drop"])
             # The digits stay flat while planted and curl in swing [EST].
             digit_turn = 0.0 if planted else math.radians(35.0) * math.sin(math.pi * s)
             incl = rest.copy()
@@ -183,9 +190,26 @@ def limb_samples(gait, side, paw):
             out[i] = np.degrees(np.r_[delta[0], np.diff(delta)])
         return out
 
-    # A strict pantograph with the scapula pivoting on the trunk makes shoulder and elbow turn
-    # together, so the shoulder shares the elbow's two extension peaks (the tests report it).
-    out = solve_pass(lambda i: pantograph(rest, weight=1e3))
+    # A strict pantograph makes the shoulder angle change exactly as the elbow's, so the shoulder
+    # would share the elbow's two extension peaks where the trot data show one (Allen 1994). So
+    # the strict pass only shapes the swing: through stance the shoulder is held to a ramp that
+    # keeps extending until lift-off, the elbow takes the mid-stance yield, and the pantograph
+    # stays a preference (the tests bound how far the scapula leaves the forearm's line).
+    strict = solve_pass(lambda i: pantograph(rest, weight=1e3))
+    if not fore:
+        return dict(zip([f"{n}.{side}" for n in names], strict.T))
+    _, _, sign = RIG.anatomical[f"humerus.{side}"]
+    extension = sign * np.radians(strict[:, 1])
+    local = (np.arange(N) / N - offset) % 1.0
+    touchdown = int(np.argmin(local))
+    late = np.flatnonzero((local > spec["duty"] / 2) & (local < spec["duty"] + 1.5 / N))
+    peak = late[np.argmax(extension[late])]
+    span = (touchdown + np.arange((peak - touchdown) % N + 1)) % N
+    ramp = np.linspace(extension[touchdown], extension[peak] + math.radians(SHOULDER_RISE), len(span))
+    extension[span] = np.maximum(extension[span], ramp)
+    shoulder = sign * extension
+    out = solve_pass(lambda i: lambda incl: [(incl[2] - rest[2]) - (incl[0] - rest[0]),
+                                             SHOULDER_HOLD * ((incl[1] - incl[0]) - (rest[1] - rest[0]) - shoulder[i])])
     return dict(zip([f"{n}.{side}" for n in names], out.T))
 
 
