@@ -26,7 +26,7 @@ from dog_gait.core.rigspec import PAW_ORDER, load_rig  # noqa: E402
 RIG = load_rig("labrador")
 OUT = Path(__file__).resolve().parents[1] / "rigs" / "labrador" / "gaits"
 N = 24
-SHOULDER_HOLD = 5.0  # weight of the one-peak shoulder curve against the pantograph [EST]
+SHOULDER_HOLD = 4.0  # weight of the one-peak shoulder curve against the pantograph [EST]
 FORE_VAULT = 0.8  # the forequarters ride over the planted forepaw [EST]
 SHOULDER_RISE = 4.0  # degrees the shoulder extends through stance [EST]
 
@@ -38,7 +38,7 @@ HIND = ("femur", "tibia", "metatarsus", "hind_digits")
 GAITS = {
     "walk": dict(
         period=0.70, period_range=[0.50, 1.10], speed=0.9, froude=[0.0, 0.25],
-        footfall={"LH": 0.0, "LF": 0.22, "RH": 0.50, "RF": 0.72}, duty=0.65, lift=0.05, drop=0.04,
+        footfall={"LH": 0.0, "LF": 0.22, "RH": 0.50, "RF": 0.72}, duty=0.65, lift=0.05, drop=0.05, hind_shift=0.0,
         literature=dict(duty=[0.60, 0.75], phase={"LF": [0.19, 0.25], "RH": [0.45, 0.55], "RF": [0.69, 0.75]}),
         source="Walk: lateral sequence LH 0, LF 0.19-0.25, RH 0.50, RF 0.69-0.75, duty 0.60-0.75 "
                "(Usherwood & Smith 2018) [V]; walk up to 0.93-1.21 m/s (gait transitions, 22 dogs) [V].",
@@ -113,17 +113,19 @@ def paw_path(phase_local, duty, stride, lift, neutral, drop, vault=0.0, leg=0.5)
     return np.array([neutral + stance_length / 2 - stance_length * eased, drop + lift * math.sin(math.pi * s) ** 1.5]), False, s
 
 
-def solve_leg(pivot, target, lengths, preferences, guess):
-    """Inclinations of a 3-segment chain from ``pivot`` whose end reaches ``target`` exactly,
-    closest (least squares) to the ``preferences(incl)`` residuals, such as the pantograph."""
+def solve_leg(pivot, target, lengths, preferences, guess, distal=lambda incl: 0.0):
+    """Inclinations of a 3-segment chain from ``pivot`` whose end, plus the ``distal(incl)``
+    offset of the segments below it, reaches ``target`` exactly, closest (least squares) to the
+    ``preferences(incl)`` residuals, such as the pantograph."""
+
+    def end(incl):
+        return pivot + sum(lengths[i] * unit(incl[i]) for i in range(3)) + distal(incl)
 
     def residual(incl):
-        end = pivot + sum(lengths[i] * unit(incl[i]) for i in range(3))
-        return np.r_[1e6 * (end - target), preferences(incl)]
+        return np.r_[1e6 * (end(incl) - target), preferences(incl)]
 
-    solution = least_squares(residual, guess, xtol=1e-14, ftol=1e-14, gtol=1e-14)
-    incl = solution.x
-    miss = np.linalg.norm(pivot + sum(lengths[i] * unit(incl[i]) for i in range(3)) - target)
+    incl = least_squares(residual, guess, xtol=1e-14, ftol=1e-14, gtol=1e-14).x
+    miss = np.linalg.norm(end(incl) - target)
     if miss > 1e-6:
         raise RuntimeError(f"leg IK cannot reach {target}: misses by {miss:.4f} m")
     return incl
@@ -167,19 +169,18 @@ def limb_samples(gait, side, paw):
             incl = rest.copy()
             if fore:
                 incl[4] = rest[4] + digit_turn
-                forearm_turn = 0.0 if guess is None else guess[2] - rest[2]
-                for _ in range(50):
-                    # Carpus: turns with the forearm, a little hyperextension under load, a
-                    # strong fold in swing [EST, inside JAEG's 32-196].
-                    fold = (-math.radians(5.0) * math.sin(math.pi * s) if planted
-                            else math.radians(85.0) * math.sin(math.pi * s) ** 2)
-                    incl[3] = rest[3] + forearm_turn + fold
-                    wrist = point - contact_arm(incl[4]) - lengths[3] * unit(incl[3])
-                    upper = solve_leg(pivot, wrist, lengths[:3], preferences_for(i),
-                                      rest[:3] if guess is None else guess[:3])
-                    if abs((upper[2] - rest[2]) - forearm_turn) < 1e-10:
-                        break
-                    forearm_turn = upper[2] - rest[2]
+                # Carpus: turns with the forearm, a little hyperextension under load, a strong
+                # fold in swing [EST, inside JAEG's 32-196].
+                fold = (-math.radians(5.0) * math.sin(math.pi * s) if planted
+                        else math.radians(85.0) * math.sin(math.pi * s) ** 2)
+
+                def carpus(upper, fold=fold):
+                    return rest[3] + (upper[2] - rest[2]) + fold
+
+                upper = solve_leg(pivot, point - contact_arm(incl[4]), lengths[:3], preferences_for(i),
+                                  rest[:3] if guess is None else guess[:3],
+                                  distal=lambda upper: lengths[3] * unit(carpus(upper)))
+                incl[3] = carpus(upper)
             else:
                 incl[3] = rest[3] + digit_turn
                 upper = solve_leg(pivot, point - contact_arm(incl[3]), lengths[:3], preferences_for(i),

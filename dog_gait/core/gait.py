@@ -108,12 +108,6 @@ def stance_schedule(phase: np.ndarray, offsets: np.ndarray, duty: np.ndarray):
     return stance, progress
 
 
-def stance_coverage(offsets: np.ndarray, duty: np.ndarray, resolution: int = 2000) -> float:
-    """The fraction of the stride during which at least one paw is planted."""
-    stance, _ = stance_schedule(np.arange(resolution) / resolution, offsets, duty)
-    return float(stance.any(axis=1).mean())
-
-
 @dataclass(frozen=True, eq=False)
 class Gait:
     name: str
@@ -317,11 +311,10 @@ def leg_twist(progress: np.ndarray, stance: np.ndarray, amplitude: np.ndarray) -
 def twist_amplitude(turn_per_stride: np.ndarray, gait: Gait) -> np.ndarray:
     """The leg twist amplitude a (per frame) that turns the body by ``turn_per_stride``.
 
-    While any paw is planted the heading turns at 2a / (duty T); over a stride that is
-    2a * coverage / duty, coverage being the fraction of the stride with a paw down.
+    A planted leg untwists by 2a over its stance, duty * T, so the heading turns at 2a / (duty T)
+    while a paw is down, and keeps that rate through a flight: 2a / duty per stride.
     """
-    duty = float(np.mean(gait.duty))
-    return np.asarray(turn_per_stride) * duty / (2.0 * stance_coverage(gait.offsets, gait.duty))
+    return np.asarray(turn_per_stride) * float(np.mean(gait.duty)) / 2.0
 
 
 def accumulate_phase(period: np.ndarray, dt: float, start: float = 0.0) -> np.ndarray:

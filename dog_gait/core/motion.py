@@ -166,10 +166,13 @@ class JointTrack:
         return out
 
     def local_rotations(self, skeleton, motion: JointMotion) -> np.ndarray:
+        return self.compose(skeleton, motion.angles, motion.yaw)
+
+    def compose(self, skeleton, angles: np.ndarray, yaw: np.ndarray) -> np.ndarray:
         """(F, J, 3, 3) local rotations: Euler XYZ angles, then each leg's yaw about the body's
         vertical axis at its shoulder or hip."""
-        rotations = euler_xyz_matrix(motion.angles)
+        rotations = euler_xyz_matrix(angles)
         up_local = np.einsum("jba,b->ja", skeleton.rest[self.twist_bones, :3, :3], np.array([0.0, 0.0, 1.0]))
-        twist = axis_angle_matrix(up_local[None, :, :], motion.yaw)       # (F, 4, 3, 3)
+        twist = axis_angle_matrix(up_local[None, :, :], yaw)       # (F, 4, 3, 3)
         rotations[:, self.twist_bones] = twist @ rotations[:, self.twist_bones]
         return rotations

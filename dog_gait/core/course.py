@@ -1,0 +1,192 @@
+"""Course files: what a dog does over time (no bpy).
+
+A course is JSON::
+
+    {"rig": "labrador", "fps": 30, "duration": 12.0,
+     "gait": "trot", "alpha": 1.0, "period": 0.5, "turn": 0.0,
+     "start": {"position": [0.0, 0.0], "heading": 0.0},
+     "keys": [{"time": 4.0, "turn": 15.0}, {"time": 8.0, "gait": "walk"}]}
+
+Heading 0 faces -Y; positive headings and turns are counter-clockwise seen from above. A key
+changes the listed controls from its time on; a key that changes the gait without a period
+resets the period to the new gait's own. Every problem is a :class:`CourseError` whose message is
+one line naming the file, the field and the allowed range.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .gait import Gait, GaitError, load_gaits
+from .rigspec import Rig, RigError, load_rig
+
+ALPHA_RANGE = (0.5, 1.5)
+TURN_RANGE = (-45.0, 45.0)       # degrees of heading per stride
+FPS_RANGE = (1.0, 240.0)
+DURATION_RANGE = (0.1, 3600.0)   # s
+START_RANGE = 1.0e4              # m, either way along x and y
+
+_FIELDS = {"rig", "fps", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles", "target"}
+_KEY_FIELDS = {"time", "gait", "alpha", "period", "turn"}
+_START_FIELDS = {"position", "heading"}
+
+
+class CourseError(ValueError):
+    """A course that cannot be run; one line naming the file and the field."""
+
+
+@dataclass(frozen=True, eq=False)
+class Course:
+    source: str                  # file name, or "<course>" for a dict
+    rig: Rig
+    gaits: dict[str, Gait]
+    fps: float
+    duration: float
+    gait: str
+    alpha: float
+    period: float
+    turn: float                  # degrees per stride
+    start_position: tuple[float, float]
+    start_heading: float         # degrees
+    keys: tuple[dict, ...] = ()
+    hurdles: tuple[dict, ...] = ()
+    data: dict = field(default_factory=dict)
+
+    @property
+    def frame_count(self) -> int:
+        return int(math.floor(self.duration * self.fps + 1e-9)) + 1
+
+    def controls(self):
+        """Per-frame controls: gait names (F,) and alpha, period, turn (F,) in effect at each frame."""
+        F = self.frame_count
+        time = np.arange(F) / self.fps
+        gait = np.full(F, self.gait, dtype=object)
+        alpha = np.full(F, self.alpha)
+        period = np.full(F, self.period)
+        turn = np.full(F, self.turn)
+        for key in self.keys:
+            frames = time >= key["time"] - 1e-9
+            if "gait" in key:
+                gait[frames] = key["gait"]
+            for name, values in (("alpha", alpha), ("period", period), ("turn", turn)):
+                if name in key:
+                    values[frames] = key[name]
+        return gait, alpha, period, turn
+
+
+def load_course(path: str | Path) -> Course:
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise CourseError(f"{path}: cannot read course file ({exc.strerror})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CourseError(f"{path}: not valid JSON ({exc})") from None
+    return parse_course(data, source=str(path), base=path.parent)
+
+
+def parse_course(data, source: str = "<course>", base: Path | None = None) -> Course:
+    def fail(where, problem):
+        raise CourseError(f"{source}: {where}: {problem}")
+
+    def number(where, value, low, high):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            fail(where, f"must be a number in [{low:g}, {high:g}], got {json.dumps(value)}")
+        if not low <= value <= high:
+            fail(where, f"{value:g} is out of range [{low:g}, {high:g}]")
+        return float(value)
+
+    if not isinstance(data, dict):
+        fail("course", "must be a JSON object")
+    unknown = sorted(set(data) - _FIELDS)
+    if unknown:
+        fail(unknown[0], f"unknown field (allowed: {', '.join(sorted(_FIELDS))})")
+
+    rig_name = data.get("rig", "labrador")
+    if not isinstance(rig_name, str) or not rig_name:
+        fail("rig", "must be a rig name under rigs/ or a path to a rig file")
+    rig_path = Path(rig_name)
+    if base is not None and rig_path.suffix == ".toml" and not rig_path.is_absolute() and (base / rig_path).exists():
+        rig_name = str(base / rig_path)
+    try:
+        rig = load_rig(rig_name)
+        gaits = load_gaits(rig)
+    except (RigError, GaitError) as exc:
+        fail("rig", f"cannot load '{data.get('rig', 'labrador')}': {exc}")
+    cyclic = sorted(name for name, g in gaits.items() if g.kind == "cyclic")
+
+    def gait_name(where, value):
+        if value not in cyclic:
+            fail(where, f"unknown gait {json.dumps(value)} (allowed: {', '.join(cyclic)})")
+        return value
+
+    def period_of(where, value, gait):
+        low, high = gaits[gait].period_range
+        return number(where, value, low, high)
+
+    fps = number("fps", data.get("fps", 30), *FPS_RANGE)
+    duration = number("duration", data.get("duration", 10.0), *DURATION_RANGE)
+    gait = gait_name("gait", data.get("gait", "trot"))
+    alpha = number("alpha", data.get("alpha", 1.0), *ALPHA_RANGE)
+    period = period_of("period", data.get("period", gaits[gait].period), gait)
+    turn = number("turn", data.get("turn", 0.0), *TURN_RANGE)
+
+    start = data.get("start", {})
+    if not isinstance(start, dict):
+        fail("start", 'must be an object {"position": [x, y], "heading": degrees}')
+    unknown = sorted(set(start) - _START_FIELDS)
+    if unknown:
+        fail(f"start.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_START_FIELDS))})")
+    position = start.get("position", [0.0, 0.0])
+    if not isinstance(position, list) or len(position) != 2:
+        fail("start.position", "must be [x, y] in metres")
+    position = tuple(number(f"start.position[{i}]", v, -START_RANGE, START_RANGE) for i, v in enumerate(position))
+    heading = number("start.heading", start.get("heading", 0.0), -360.0, 360.0)
+
+    keys_in = data.get("keys", [])
+    if not isinstance(keys_in, list):
+        fail("keys", 'must be a list of {"time": s, ...}')
+    keys = []
+    current_gait, previous_time = gait, -math.inf
+    for i, key in enumerate(keys_in):
+        where = f"keys[{i}]"
+        if not isinstance(key, dict):
+            fail(where, 'must be an object {"time": s, ...}')
+        unknown = sorted(set(key) - _KEY_FIELDS)
+        if unknown:
+            fail(f"{where}.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_KEY_FIELDS))})")
+        if "time" not in key:
+            fail(f"{where}.time", f"missing (seconds in [0, {duration:g}])")
+        time = number(f"{where}.time", key["time"], 0.0, duration)
+        if time <= previous_time:
+            fail(f"{where}.time", f"{time:g} is not after the previous key's {previous_time:g}: keys must be in time order")
+        previous_time = time
+        if len(key) == 1:
+            fail(where, "changes nothing: give alpha, period, turn or gait")
+        out = {"time": time}
+        if "gait" in key:
+            current_gait = out["gait"] = gait_name(f"{where}.gait", key["gait"])
+            if "period" not in key:
+                out["period"] = gaits[current_gait].period
+        if "alpha" in key:
+            out["alpha"] = number(f"{where}.alpha", key["alpha"], *ALPHA_RANGE)
+        if "period" in key:
+            out["period"] = period_of(f"{where}.period", key["period"], current_gait)
+        if "turn" in key:
+            out["turn"] = number(f"{where}.turn", key["turn"], *TURN_RANGE)
+        keys.append(out)
+
+    if "target" in data:
+        fail("target", "stride and speed targets need the hurdle planner, which this version does not have yet")
+    hurdles = data.get("hurdles", [])
+    if hurdles:
+        fail("hurdles", "hurdle courses need the hurdle planner, which this version does not have yet")
+
+    return Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, gait=gait, alpha=alpha,
+                  period=period, turn=turn, start_position=position, start_heading=heading, keys=tuple(keys),
+                  data=data)
