@@ -1,0 +1,61 @@
+"""Command line: ``python -m dog_gait simulate COURSE.json -o MOTION.npz`` and
+``python -m dog_gait metrics MOTION.npz [--json]``. Bad input exits with code 2 and one line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .core.course import CourseError, load_course
+from .core.metrics import format_metrics, load_motion, metrics, save_motion
+from .core.simulation import Simulation
+
+_PROGRESS_FRAMES = 3000   # courses longer than this print progress
+
+
+def _simulate(args) -> int:
+    course = load_course(args.course)
+    simulation = Simulation(course)
+    progress = None
+    if simulation.frame_count > _PROGRESS_FRAMES:
+        def progress(done, total):
+            if done == total or done % (32 * 64) == 0:
+                print(f"simulate: frame {done}/{total}", file=sys.stderr, flush=True)
+    motion = simulation.run(progress)
+    save_motion(args.output, motion)
+    print(f"wrote {args.output}: {simulation.frame_count} frames at {course.fps:g} fps")
+    return 0
+
+
+def _metrics(args) -> int:
+    try:
+        motion = load_motion(args.motion)
+    except (OSError, ValueError) as exc:
+        raise CourseError(f"{args.motion}: cannot read motion file ({exc})") from None
+    figures = metrics(motion)
+    print(json.dumps(figures, indent=2) if args.json else format_metrics(figures))
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m dog_gait", description="Procedural dog locomotion.")
+    commands = parser.add_subparsers(dest="command", required=True)
+    simulate = commands.add_parser("simulate", help="run a course file into a motion file (.npz)")
+    simulate.add_argument("course")
+    simulate.add_argument("-o", "--output", required=True)
+    simulate.set_defaults(run=_simulate)
+    figures = commands.add_parser("metrics", help="print a motion file's quality figures")
+    figures.add_argument("motion")
+    figures.add_argument("--json", action="store_true")
+    figures.set_defaults(run=_metrics)
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except CourseError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

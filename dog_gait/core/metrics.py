@@ -1,0 +1,111 @@
+"""Quality figures of a motion file (no bpy): skate, penetration, flight, stride and footfall."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .gait import G
+from .rigspec import PAW_ORDER
+
+MOTION_FIELDS = ("fps", "time", "point_names", "points", "radii", "paws", "contact", "com", "root", "heading",
+                 "phase", "gait", "alpha", "period", "turn", "hurdles", "events")
+
+
+def save_motion(path: str | Path, motion: dict) -> None:
+    np.savez_compressed(path, **motion)
+
+
+def load_motion(path: str | Path) -> dict:
+    with np.load(path, allow_pickle=False) as data:
+        motion = {key: data[key] for key in data.files}
+    missing = [key for key in MOTION_FIELDS if key not in motion]
+    if missing:
+        raise ValueError(f"{path}: not a dog_gait motion file (missing {', '.join(missing)})")
+    return motion
+
+
+def _touchdowns(contact: np.ndarray) -> list[np.ndarray]:
+    starts = contact & ~np.vstack([np.zeros((1, contact.shape[1]), bool), contact[:-1]])
+    return [np.flatnonzero(starts[:, k]) for k in range(contact.shape[1])]
+
+
+def flight_error(com: np.ndarray, contact: np.ndarray, fps: float) -> float:
+    """Largest distance (m) of the centre of mass from the ballistic parabola through each
+    flight's take-off position and velocity (backward difference at the take-off frame)."""
+    dt = 1.0 / fps
+    airborne = ~contact.any(axis=1)
+    edges = np.diff(np.r_[0, airborne.astype(np.int8), 0])
+    worst = 0.0
+    for start, end in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+        takeoff = start - 1
+        if takeoff < 1:
+            continue
+        velocity = (com[takeoff] - com[takeoff - 1]) / dt
+        tau = (np.arange(start, end) - takeoff)[:, None] * dt
+        expected = com[takeoff] + velocity * tau + 0.5 * np.array([0.0, 0.0, -G]) * tau * tau
+        worst = max(worst, float(np.linalg.norm(com[start:end] - expected, axis=1).max()))
+    return worst
+
+
+def metrics(motion: dict) -> dict:
+    fps = float(motion["fps"])
+    paws, contact, com = motion["paws"], motion["contact"].astype(bool), motion["com"]
+    F = len(paws)
+    held = contact[1:] & contact[:-1]
+    drift = np.linalg.norm(paws[1:, :, :2] - paws[:-1, :, :2], axis=2)
+    skate = {}
+    for k, paw in enumerate(PAW_ORDER):
+        steps = drift[held[:, k], k] * 1e3
+        skate[paw] = {"max_mm": float(steps.max(initial=0.0)), "mean_mm": float(steps.mean()) if steps.size else 0.0}
+    lowest = min(float(motion["points"][..., 2].min()), float(paws[..., 2].min()))
+    planted_height = np.abs(np.where(contact, paws[..., 2], 0.0)).max() * 1e3
+
+    touchdowns = _touchdowns(contact)
+    reference = touchdowns[PAW_ORDER.index("LH")]
+    strides = np.diff(reference)
+    result = {
+        "frames": F, "fps": fps, "duration_s": (F - 1) / fps,
+        "skate": skate,
+        "planted_height_mm": float(planted_height),
+        "penetration_mm": float(max(0.0, -lowest) * 1e3),
+        "flight_com_error_mm": flight_error(com, contact, fps) * 1e3,
+        "speed_m_s": float(np.linalg.norm(com[-1, :2] - com[0, :2]) / max((F - 1) / fps, 1e-9)),
+        "duty": {paw: float(contact[:, k].mean()) for k, paw in enumerate(PAW_ORDER)},
+    }
+    if len(reference) >= 2:
+        lh = paws[reference, PAW_ORDER.index("LH"), :2]
+        result["stride_m"] = float(np.linalg.norm(np.diff(lh, axis=0), axis=1).mean())
+        result["stride_s"] = float(strides.mean() / fps)
+        heading = motion["heading"][reference]
+        result["heading_per_stride_deg"] = float(np.diff(heading).mean())
+        phases = {}
+        for k, paw in enumerate(PAW_ORDER):
+            values = []
+            for a, b in zip(reference[:-1], reference[1:]):
+                inside = touchdowns[k][(touchdowns[k] >= a) & (touchdowns[k] < b)]
+                values.extend((inside - a) / (b - a))
+            phases[paw] = float(np.mean(values)) if values else None
+        result["phase"] = phases
+    else:
+        result.update(stride_m=None, stride_s=None, heading_per_stride_deg=None, phase=None)
+    return result
+
+
+def format_metrics(figures: dict) -> str:
+    lines = [f"frames {figures['frames']} at {figures['fps']:g} fps ({figures['duration_s']:.2f} s)",
+             "skate (mm/frame):   " + "  ".join(f"{paw} max {v['max_mm']:.4f} mean {v['mean_mm']:.4f}"
+                                              for paw, v in figures["skate"].items()),
+             f"planted paw height: {figures['planted_height_mm']:.4f} mm",
+             f"penetration:        {figures['penetration_mm']:.4f} mm",
+             f"flight COM error:   {figures['flight_com_error_mm']:.4f} mm",
+             f"speed:              {figures['speed_m_s']:.3f} m/s"]
+    if figures["stride_m"] is not None:
+        lines += [f"stride:             {figures['stride_m']:.3f} m in {figures['stride_s']:.3f} s",
+                  f"heading per stride: {figures['heading_per_stride_deg']:.2f} deg"]
+        lines.append("footfall:           " + "  ".join(
+            f"{paw} phase {figures['phase'][paw]:.3f} duty {figures['duty'][paw]:.3f}"
+            if figures["phase"][paw] is not None else f"{paw} duty {figures['duty'][paw]:.3f}"
+            for paw in PAW_ORDER))
+    return "\n".join(lines)

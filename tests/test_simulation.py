@@ -1,0 +1,177 @@
+"""The contact solver, the course file, the simulation API, the motion file and the metrics CLI."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dog_gait.__main__ import main
+from dog_gait.core.course import CourseError, parse_course
+from dog_gait.core.metrics import MOTION_FIELDS, flight_error, load_motion, metrics
+from dog_gait.core.rigspec import PAW_ORDER
+from dog_gait.core.simulation import Simulation
+
+SKATE_MM = 0.1          # issue 4: horizontal drift of a planted paw per frame
+PLANTED_HEIGHT_MM = 0.5
+GROUND_MM = 1.0
+
+
+def run(course: dict):
+    return Simulation(parse_course(course)).run()
+
+
+def assert_planted_paws_hold(motion, skate_mm=SKATE_MM):
+    figures = metrics(motion)
+    for paw in PAW_ORDER:
+        assert figures["skate"][paw]["max_mm"] <= skate_mm, (paw, figures["skate"])
+    assert figures["planted_height_mm"] <= PLANTED_HEIGHT_MM
+    assert figures["penetration_mm"] <= GROUND_MM
+    assert np.isfinite(motion["points"]).all()
+    return figures
+
+
+def test_walk_with_three_paws_down_has_zero_skate():
+    motion = run({"gait": "walk", "duration": 8, "turn": 10})
+    assert (motion["contact"].sum(axis=1) == 3).mean() > 0.3
+    assert_planted_paws_hold(motion, skate_mm=0.01)
+
+
+@pytest.mark.parametrize("course", [
+    {"gait": "trot", "duration": 6, "keys": [{"time": 2.1, "period": 0.4}, {"time": 3.3, "alpha": 1.3, "turn": -15}]},
+    {"gait": "pace", "duration": 5, "alpha": 0.8, "turn": 12},
+    {"gait": "walk", "duration": 8, "keys": [{"time": 3, "gait": "trot"}, {"time": 6, "period": 0.6}]},
+], ids=["trot-keys", "pace-turn", "walk-to-trot"])
+def test_planted_paws_stay_put_and_nothing_goes_below_ground(course):
+    assert_planted_paws_hold(run(course))
+
+
+def test_seek_equals_sequential():
+    course = parse_course({"gait": "trot", "duration": 3, "turn": 8, "keys": [{"time": 1.2, "alpha": 1.2}]})
+    sequential = Simulation(course).run()
+    backwards = Simulation(course)
+    frames = range(sequential["points"].shape[0] - 1, -1, -1)
+    for frame in frames:
+        pose = backwards.pose(frame)
+        np.testing.assert_allclose(pose.points, sequential["points"][frame], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(pose.rotations, sequential["rotations"][frame], atol=1e-9, rtol=0)
+    alone = Simulation(course).pose(47)
+    np.testing.assert_allclose(alone.points, sequential["points"][47], atol=1e-9, rtol=0)
+    np.testing.assert_allclose(alone.root, sequential["root"][47], atol=1e-9, rtol=0)
+
+
+def test_constant_turn_walks_a_circle_of_the_expected_radius():
+    turn = 15.0
+    motion = run({"gait": "walk", "duration": 24, "turn": turn})
+    figures = metrics(motion)
+    assert figures["heading_per_stride_deg"] == pytest.approx(turn, rel=0.10)
+    xy = motion["com"][:, :2]
+    # Least-squares circle through the ground track: x^2 + y^2 = 2 a x + 2 b y + c.
+    A = np.c_[2 * xy, np.ones(len(xy))]
+    (a, b, c), *_ = np.linalg.lstsq(A, (xy ** 2).sum(axis=1), rcond=None)
+    radius = math.sqrt(c + a * a + b * b)
+    spread = np.linalg.norm(xy - [a, b], axis=1)
+    assert spread.std() < 0.02 * radius
+    assert radius == pytest.approx(figures["stride_m"] / math.radians(turn), rel=0.10)
+
+
+BAD_COURSES = {
+    "unknown-field": ({"gait": "trot", "speed": 3}, "speed: unknown field"),
+    "wrong-type": ({"alpha": "fast"}, "alpha: must be a number in [0.5, 1.5]"),
+    "alpha-range": ({"alpha": 1.8}, "alpha: 1.8 is out of range [0.5, 1.5]"),
+    "period-range": ({"gait": "trot", "period": 2.0}, "period: 2 is out of range [0.36, 0.7]"),
+    "turn-range": ({"turn": 90}, "turn: 90 is out of range [-45, 45]"),
+    "key-order": ({"keys": [{"time": 3, "alpha": 1.1}, {"time": 2, "alpha": 0.9}]},
+                  "keys[1].time: 2 is not after the previous key's 3"),
+    "key-field": ({"keys": [{"time": 1, "speed": 2}]}, "keys[0].speed: unknown field"),
+    "key-time": ({"duration": 5, "keys": [{"time": 9, "turn": 2}]}, "keys[0].time: 9 is out of range [0, 5]"),
+    "unknown-gait": ({"gait": "canter"}, 'gait: unknown gait "canter" (allowed: gallop, pace, trot, walk)'),
+    "unknown-rig": ({"rig": "poodle"}, "rig: cannot load 'poodle'"),
+    "hurdles": ({"hurdles": [{"distance": 5, "height": 0.3}]}, "hurdles: hurdle courses need the hurdle planner"),
+    "start": ({"start": {"position": [0]}}, "start.position: must be [x, y] in metres"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_COURSES))
+def test_bad_course_file_gives_one_line_and_exit_code_2(tmp_path, capsys, case):
+    data, expected = BAD_COURSES[case]
+    path = tmp_path / "course.json"
+    path.write_text(json.dumps(data))
+    assert main(["simulate", str(path), "-o", str(tmp_path / "out.npz")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"{path}: {expected}" in err, err
+    assert not (tmp_path / "out.npz").exists()
+
+
+def test_not_json_is_refused(tmp_path, capsys):
+    path = tmp_path / "course.json"
+    path.write_text("{gait: trot")
+    assert main(["simulate", str(path), "-o", str(tmp_path / "m.npz")]) == 2
+    assert "not valid JSON" in capsys.readouterr().err
+
+
+def test_course_error_is_a_value_error_with_the_source():
+    with pytest.raises(CourseError, match=r"^<course>: fps: 0 is out of range \[1, 240\]$"):
+        parse_course({"fps": 0})
+
+
+def test_simulate_writes_every_motion_field_and_metrics_reads_it(tmp_path, capsys):
+    course = tmp_path / "course.json"
+    course.write_text(json.dumps({"gait": "walk", "duration": 3, "fps": 24, "start": {"position": [1, 2], "heading": 90}}))
+    out = tmp_path / "motion.npz"
+    assert main(["simulate", str(course), "-o", str(out)]) == 0
+    motion = load_motion(out)
+    F = 3 * 24 + 1
+    assert set(MOTION_FIELDS) <= set(motion)
+    P = len(motion["point_names"])
+    shapes = {"time": (F,), "points": (F, P, 3), "radii": (P,), "paws": (F, 4, 3), "contact": (F, 4),
+              "com": (F, 3), "root": (F, 4, 4), "heading": (F,), "phase": (F,), "gait": (F,),
+              "alpha": (F,), "period": (F,), "turn": (F,), "hurdles": (0, 5), "events": (0, 2)}
+    for key, shape in shapes.items():
+        assert motion[key].shape == shape, key
+    assert motion["contact"].dtype == bool and motion["gait"][0] == "walk"
+    assert motion["heading"][0] == pytest.approx(90.0)
+    np.testing.assert_allclose(motion["com"][0, :2], [1, 2], atol=0.05)
+    # Heading 90 faces +X: the dog walks towards +X.
+    assert motion["com"][-1, 0] - motion["com"][0, 0] > 1.5
+    capsys.readouterr()
+    assert main(["metrics", str(out), "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert figures == json.loads(json.dumps(metrics(motion)))
+
+
+def _hand_made_motion():
+    """30 fps: LH planted for frames 0-9, a 10-frame flight, then LH planted again."""
+    fps, F = 30.0, 31
+    dt = 1 / fps
+    contact = np.zeros((F, 4), bool)
+    contact[:10, 2] = contact[20:, 2] = True
+    com = np.zeros((F, 3))
+    com[:10] = [[0.0, -0.5 * n * dt, 0.5 + 0.6 * n * dt] for n in range(10)]
+    v = (com[9] - com[8]) / dt
+    for n in range(10, 20):
+        tau = (n - 9) * dt
+        com[n] = com[9] + v * tau + [0, 0, -0.5 * 9.81 * tau * tau]
+    com[20:] = com[19]
+    paws = np.full((F, 4, 3), 0.1)
+    paws[:, 2] = [0.2, 0.3, 0.0]
+    paws[20:, 2, 0] = 0.2 + 0.0004 * np.arange(11)   # skates 0.4 mm a frame
+    points = np.full((F, 3, 3), 0.2)
+    points[25, 1, 2] = -0.003                         # 3 mm below ground
+    return dict(fps=np.float64(fps), time=np.arange(F) * dt, point_names=np.array(["a", "b", "c"]),
+                points=points, radii=np.ones(3), paws=paws, contact=contact, com=com, root=np.tile(np.eye(4), (F, 1, 1)),
+                heading=np.zeros(F), phase=np.zeros(F), gait=np.array(["trot"] * F), alpha=np.ones(F),
+                period=np.full(F, 0.5), turn=np.zeros(F), hurdles=np.zeros((0, 5)), events=np.zeros((0, 2), int))
+
+
+def test_metrics_match_a_hand_made_motion():
+    motion = _hand_made_motion()
+    figures = metrics(motion)
+    assert figures["skate"]["LH"]["max_mm"] == pytest.approx(0.4)
+    assert figures["skate"]["LH"]["mean_mm"] == pytest.approx(0.4 * 10 / 19)
+    assert figures["skate"]["LF"]["max_mm"] == 0.0
+    assert figures["penetration_mm"] == pytest.approx(3.0)
+    assert figures["flight_com_error_mm"] == pytest.approx(0.0, abs=1e-9)
+    assert figures["duty"]["LH"] == pytest.approx(21 / 31)
+    motion["com"][14, 2] += 0.002
+    assert flight_error(motion["com"], motion["contact"], 30.0) == pytest.approx(0.002)
