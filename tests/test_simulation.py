@@ -46,6 +46,14 @@ def test_planted_paws_stay_put_and_nothing_goes_below_ground(course):
     assert_planted_paws_hold(run(course))
 
 
+def test_trot_suspension_is_a_ballistic_flight():
+    motion = run({"gait": "trot", "duration": 6, "turn": 10, "keys": [{"time": 2.5, "period": 0.42}]})
+    airborne = ~motion["contact"].any(axis=1)
+    assert airborne.sum() >= 20
+    assert metrics(motion)["flight_com_error_mm"] <= 1.0
+    assert_planted_paws_hold(motion)
+
+
 def test_seek_equals_sequential():
     course = parse_course({"gait": "trot", "duration": 3, "turn": 8, "keys": [{"time": 1.2, "alpha": 1.2}]})
     sequential = Simulation(course).run()

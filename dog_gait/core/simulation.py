@@ -1,10 +1,9 @@
 """A course run as motion: joint angles, body placement, leg IK and the world pose (no bpy).
 
-``Simulation(course)`` makes one vectorised pass over the whole course: the joint angles and the
-body's placement at every frame (its checkpoints, a few numbers per frame). The leg IK and the
-world pose of a frame are then computed on demand in fixed blocks of frames and cached, so a
-frame is the same whether it is computed in order, in reverse or alone, and a cached one is a
-lookup.
+``Simulation(course)`` makes one vectorised pass over the whole course: the joint angles, the
+body's placement and the leg IK at every frame (its checkpoints). The world pose of a frame is
+then computed on demand in fixed blocks of frames and cached, so a frame is the same whether it
+is computed in order, in reverse or alone, and a cached one is a lookup.
 """
 
 from __future__ import annotations
@@ -14,13 +13,14 @@ from functools import partial
 
 import numpy as np
 
-from .contact import LegIK, place_body
+from .contact import LANDING_TIME, LegIK, place_body, runs, smoothstep
+from .gait import G
 from .course import Course
 from .motion import JointTrack
 from .skeleton import Skeleton, matrix_to_quaternion
 
-BLOCK = 32           # frames per IK block
-_BODY_CHUNK = 4096   # frames per body-frame FK chunk, to bound memory
+BLOCK = 32           # frames per cached block of world poses
+_BODY_CHUNK = 4096   # frames per FK and IK chunk, to bound memory
 
 
 @dataclass
@@ -57,8 +57,10 @@ class Simulation:
         self.placement = place_body(paws, com, self.joints.stance, self.joints.progress, self.joints.yaw,
                                     self.period, self.fps, course.start_position,
                                     np.radians(course.start_heading))
-        self.root = self.placement.matrix() @ self.body_root
         self.ik = LegIK(self.skeleton, self.compose)
+        self.root = self.placement.matrix() @ self.body_root
+        self.angles = self._solve_legs()
+        self._keep_flights_ballistic()
         self._blocks: dict[int, dict[str, np.ndarray]] = {}
 
     def _body_frame(self):
@@ -72,14 +74,60 @@ class Simulation:
             com[frames] = self.skeleton.centre_of_mass(world)
         return paws, com
 
+    def _solve_legs(self):
+        angles = np.empty_like(self.joints.angles)
+        p = self.placement
+        for start in range(0, self.frame_count, _BODY_CHUNK):
+            frames = slice(start, min(self.frame_count, start + _BODY_CHUNK))
+            angles[frames] = self.ik.solve(self.joints.angles[frames], self.joints.yaw[frames], self.root[frames],
+                                           p.targets[frames], p.pinned[frames])
+        return angles
+
+    def _keep_flights_ballistic(self):
+        """The leg IK moves the limbs and so, a little, the centre of mass: shift each flight's
+        body so that the centre of mass, measured after the IK, follows the take-off parabola,
+        and let the shift fade out over the landing."""
+        dt = 1.0 / self.fps
+        fade = max(2, int(np.ceil(10 * LANDING_TIME / dt)))
+        for start, end in runs(self.placement.flight):
+            takeoff = start - 1
+            if takeoff < 1:
+                continue
+            frames = np.arange(takeoff - 1, min(self.frame_count, end + fade))
+            com = self._com(frames)
+            velocity = (com[1] - com[0]) / dt
+            tau = ((frames[2:] - takeoff) * dt)[:, None]
+            parabola = com[1] + velocity * tau + 0.5 * np.array([0.0, 0.0, -G]) * tau * tau
+            shift = parabola[: end - start] - com[2: 2 + end - start]
+            landing = frames[2 + end - start:]
+            if len(landing):
+                weight = 1.0 - smoothstep((np.arange(len(landing)) + 1) / fade)
+                shift = np.vstack([shift, shift[-1] * weight[:, None]])
+            self.root[start:start + len(shift), :3, 3] += shift
+            self.placement.translation[start:start + len(shift)] += shift
+            # The swinging paws move with the body, and stay above the ground.
+            air = np.arange(start, end)
+            targets, pinned = self.placement.targets, self.placement.pinned
+            targets[air] += shift[: end - start, None, :]
+            below = targets[air, :, 2] < 0.0
+            targets[air, :, 2] = np.where(below, 0.0, targets[air, :, 2])
+            pinned[air] |= below
+            self.angles[air] = self.ik.solve(self.angles[air], self.joints.yaw[air], self.root[air],
+                                             targets[air], pinned[air])
+            if len(landing):   # the landing paws stay pinned where they touched down
+                self.angles[landing] = self.ik.solve(
+                    self.angles[landing], self.joints.yaw[landing], self.root[landing],
+                    self.placement.targets[landing], self.placement.pinned[landing])
+
+    def _com(self, frames):
+        local = self.compose(self.angles[frames], self.joints.yaw[frames])
+        return self.skeleton.centre_of_mass(self.skeleton.forward(local, self.root[frames]))
+
     def _block(self, index: int) -> dict[str, np.ndarray]:
         block = self._blocks.get(index)
         if block is None:
             frames = slice(index * BLOCK, min(self.frame_count, (index + 1) * BLOCK))
-            p = self.placement
-            angles = self.ik.solve(self.joints.angles[frames], self.joints.yaw[frames], self.root[frames],
-                                   p.targets[frames], p.pinned[frames])
-            local = self.compose(angles, self.joints.yaw[frames])
+            local = self.compose(self.angles[frames], self.joints.yaw[frames])
             world = self.skeleton.forward(local, self.root[frames])
             block = dict(rotations=matrix_to_quaternion(local), points=self.skeleton.points(world),
                          paws=self.skeleton.paws(world), com=self.skeleton.centre_of_mass(world))
