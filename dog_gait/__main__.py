@@ -17,12 +17,11 @@ _PROGRESS_FRAMES = 3000   # courses longer than this print progress
 def _simulate(args) -> int:
     course = load_course(args.course)
     simulation = Simulation(course)
-    progress = None
-    if simulation.frame_count > _PROGRESS_FRAMES:
-        def progress(done, total):
-            if done == total or done % (32 * 64) == 0:
-                print(f"simulate: frame {done}/{total}", file=sys.stderr, flush=True)
-    motion = simulation.run(progress)
+    def progress(done, total):
+        if done == total or done % (32 * 64) == 0:
+            print(f"simulate: frame {done}/{total}", file=sys.stderr, flush=True)
+
+    motion = simulation.run(progress if simulation.frame_count > _PROGRESS_FRAMES else None)
     save_motion(args.output, motion)
     print(f"wrote {args.output}: {simulation.frame_count} frames at {course.fps:g} fps")
     return 0

@@ -193,7 +193,6 @@ def _absorb_landing(curve, air_value, air_step, touchdown, dt):
 def _ground_track(R, paws, com, stance, weights, dt, start_xy):
     """Horizontal position of the body origin: no-slip steps while paws are planted, the take-off
     velocity of the centre of mass while none is."""
-    F = len(paws)
     planted = stance & np.roll(stance, 1, axis=0)
     planted[0] = False
     w = np.where(planted, np.maximum(weights, 1e-3), 0.0)
