@@ -57,12 +57,9 @@ class Placement:
     targets: np.ndarray        # (F, 4, 3) world targets for the paws
     pinned: np.ndarray         # (F, 4) bool, the IK must move this paw to its target
 
-    def rotation(self) -> np.ndarray:
-        return rotation(self.heading)
-
     def matrix(self) -> np.ndarray:
         m = np.zeros((len(self.heading), 4, 4))
-        m[:, :3, :3] = self.rotation()
+        m[:, :3, :3] = rotation(self.heading)
         m[:, :3, 3] = self.translation
         m[:, 3, 3] = 1.0
         return m
@@ -88,6 +85,19 @@ def last_index(mask: np.ndarray) -> np.ndarray:
     """For each frame, the index of the latest frame at or before it where ``mask`` holds (-1 if none)."""
     index = np.where(mask, np.arange(len(mask)).reshape((-1,) + (1,) * (mask.ndim - 1)), -1)
     return np.maximum.accumulate(index, axis=0)
+
+
+def before(mask: np.ndarray) -> np.ndarray:
+    """The mask one frame earlier: ``before(m)[n] = m[n - 1]``, False at frame 0."""
+    out = np.roll(mask, 1, axis=0)
+    out[0] = False
+    return out
+
+
+def ballistic(position: np.ndarray, velocity: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """(M, 3) free-fall positions ``tau`` (M,) seconds after leaving ``position`` at ``velocity``."""
+    tau = np.asarray(tau)[:, None]
+    return position + velocity * tau - 0.5 * np.array([0.0, 0.0, G]) * tau * tau
 
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -131,8 +141,7 @@ def place_body(paws: np.ndarray, com: np.ndarray, stance: np.ndarray, progress: 
 
 def _heading(stance, yaw, start_heading):
     """A planted leg twisting by d relative to the body turns the body by -d over the paw."""
-    planted = stance & np.roll(stance, 1, axis=0)
-    planted[0] = False
+    planted = stance & before(stance)
     dyaw = np.diff(yaw, axis=0, prepend=yaw[:1])
     count = planted.sum(axis=1)
     rate = np.where(count > 0, -(planted * dyaw).sum(axis=1) / np.maximum(count, 1), np.nan)
@@ -193,8 +202,7 @@ def _absorb_landing(curve, air_value, air_step, touchdown, dt):
 def _ground_track(R, paws, com, stance, weights, dt, start_xy):
     """Horizontal position of the body origin: no-slip steps while paws are planted, the take-off
     velocity of the centre of mass while none is."""
-    planted = stance & np.roll(stance, 1, axis=0)
-    planted[0] = False
+    planted = stance & before(stance)
     w = np.where(planted, np.maximum(weights, 1e-3), 0.0)
     world_paws = np.einsum("fab,fkb->fka", R, paws)[..., :2]
     paw_step = np.diff(world_paws, axis=0, prepend=world_paws[:1])
@@ -214,16 +222,14 @@ def _ground_track(R, paws, com, stance, weights, dt, start_xy):
 def _paw_targets(world, stance, progress):
     """Targets for the leg IK: planted paws where they touched down, on the ground; swinging paws
     where the body puts them, above the ground, with the lift-off correction fading out."""
-    touchdown = stance & ~np.roll(stance, 1, axis=0)
-    touchdown[0] = stance[0]
+    touchdown = stance & ~before(stance)
     since = last_index(touchdown)                                  # (F, 4)
     anchors = world[np.maximum(since, 0), np.arange(4)[None, :]]
     anchors[..., 2] = 0.0
     targets = np.where(stance[..., None], anchors, world)
     pinned = stance.copy()
 
-    liftoff = ~stance & np.roll(stance, 1, axis=0)
-    liftoff[0] = False
+    liftoff = ~stance & before(stance)
     left = last_index(liftoff)
     has = (~stance) & (left >= 0)
     last_stance = np.maximum(left - 1, 0)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .gait import G
+from .contact import ballistic, before, runs
 from .rigspec import PAW_ORDER
 
 MOTION_FIELDS = ("fps", "time", "point_names", "points", "radii", "paws", "contact", "com", "root", "heading",
@@ -27,7 +27,7 @@ def load_motion(path: str | Path) -> dict:
 
 
 def _touchdowns(contact: np.ndarray) -> list[np.ndarray]:
-    starts = contact & ~np.vstack([np.zeros((1, contact.shape[1]), bool), contact[:-1]])
+    starts = contact & ~before(contact)
     return [np.flatnonzero(starts[:, k]) for k in range(contact.shape[1])]
 
 
@@ -35,16 +35,13 @@ def flight_error(com: np.ndarray, contact: np.ndarray, fps: float) -> float:
     """Largest distance (m) of the centre of mass from the ballistic parabola through each
     flight's take-off position and velocity (backward difference at the take-off frame)."""
     dt = 1.0 / fps
-    airborne = ~contact.any(axis=1)
-    edges = np.diff(np.r_[0, airborne.astype(np.int8), 0])
     worst = 0.0
-    for start, end in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+    for start, end in runs(~contact.any(axis=1)):
         takeoff = start - 1
         if takeoff < 1:
             continue
         velocity = (com[takeoff] - com[takeoff - 1]) / dt
-        tau = (np.arange(start, end) - takeoff)[:, None] * dt
-        expected = com[takeoff] + velocity * tau + 0.5 * np.array([0.0, 0.0, -G]) * tau * tau
+        expected = ballistic(com[takeoff], velocity, (np.arange(start, end) - takeoff) * dt)
         worst = max(worst, float(np.linalg.norm(com[start:end] - expected, axis=1).max()))
     return worst
 

@@ -165,9 +165,6 @@ class JointTrack:
                 n = stop
         return out
 
-    def local_rotations(self, skeleton, motion: JointMotion) -> np.ndarray:
-        return self.compose(skeleton, motion.angles, motion.yaw)
-
     def compose(self, skeleton, angles: np.ndarray, yaw: np.ndarray) -> np.ndarray:
         """(F, J, 3, 3) local rotations: Euler XYZ angles, then each leg's yaw about the body's
         vertical axis at its shoulder or hip."""

@@ -13,8 +13,7 @@ from functools import partial
 
 import numpy as np
 
-from .contact import LANDING_TIME, LegIK, place_body, runs, smoothstep
-from .gait import G
+from .contact import LANDING_TIME, LegIK, ballistic, place_body, runs, smoothstep
 from .course import Course
 from .motion import JointTrack
 from .skeleton import Skeleton, matrix_to_quaternion
@@ -96,8 +95,7 @@ class Simulation:
             frames = np.arange(takeoff - 1, min(self.frame_count, end + fade))
             com = self._com(frames)
             velocity = (com[1] - com[0]) / dt
-            tau = ((frames[2:] - takeoff) * dt)[:, None]
-            parabola = com[1] + velocity * tau + 0.5 * np.array([0.0, 0.0, -G]) * tau * tau
+            parabola = ballistic(com[1], velocity, (frames[2:] - takeoff) * dt)
             shift = parabola[: end - start] - com[2: 2 + end - start]
             landing = frames[2 + end - start:]
             if len(landing):
