@@ -15,6 +15,7 @@ from dog_gait.core.gait import (
     stance_schedule)
 from dog_gait.core.motion import JointTrack
 from dog_gait.core.rigspec import PAW_ORDER, load_rig
+from dog_gait.core.skeleton import Skeleton, euler_xyz_matrix
 
 FPS = 30.0
 
@@ -262,21 +263,29 @@ def test_bad_gait_file_gives_one_clear_line(tmp_path, rig, gaits, case):
 # Fischer & Lilje 2011: the scapula moves parallel to the forearm and the femur parallel to the
 # metatarsus. The hind chain is solved with it strictly; the forelimb keeps it as a preference so
 # that the shoulder can keep its single trot extension peak (see tools/generate_gaits.py).
-PANTOGRAPH = {"fore": (("scapula",), ("scapula", "humerus", "radius"), 12.0),
-              "hind": (("femur",), ("femur", "tibia", "metatarsus"), 0.5)}
+PANTOGRAPH = {"fore": ("scapula", "radius", 12.0), "hind": ("femur", "metatarsus", 0.5)}
 
 
 @pytest.mark.parametrize("limb", sorted(PANTOGRAPH))
 @pytest.mark.parametrize("gait", ["walk", "trot", "pace", "gallop"])
 @pytest.mark.parametrize("side", ["L", "R"])
-def test_pantograph_keeps_the_upper_segment_parallel_to_the_lower(gaits, gait, limb, side):
+def test_pantograph_keeps_the_upper_segment_parallel_to_the_lower(rig, gaits, gait, limb, side):
+    """Measured on the posed skeleton, so that the spine's own motion, which carries the
+    shoulders, is part of it."""
     upper, lower, bound = PANTOGRAPH[limb]
     g = gaits[gait]
+    skeleton = Skeleton(rig)
+    angles = np.zeros((len(g.samples), rig.bone_count, 3))
+    angles[:, g.channel_bone, g.channel_axis] = g.samples
+    world = skeleton.forward(euler_xyz_matrix(angles), np.broadcast_to(skeleton.rest_root(), (len(angles), 4, 4)))
 
-    def inclination(bones):
-        return sum(g.samples[:, g.channel_names.index(f"{b}.{side}.x")] for b in bones)
+    def swing(bone):
+        """The bone's sagittal inclination from its rest inclination, degrees."""
+        j = rig.index(f"{bone}.{side}")
+        posed, rest = world[:, j, :3, 1], skeleton.rest[j, :3, 1]
+        return np.degrees(np.arctan2(posed[:, 1], -posed[:, 2]) - np.arctan2(rest[1], -rest[2]))
 
-    a, b = np.degrees(inclination(upper)), np.degrees(inclination(lower))
+    a, b = swing(upper), swing(lower)
     assert np.max(np.abs(a - b)) <= bound
     assert np.corrcoef(a, b)[0, 1] >= 0.95
     assert np.ptp(a) >= 4 * bound

@@ -21,12 +21,15 @@ import numpy as np
 from scipy.optimize import least_squares
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from dog_gait.core.gait import G  # noqa: E402
 from dog_gait.core.rigspec import PAW_ORDER, load_rig  # noqa: E402
+from dog_gait.core.skeleton import Skeleton, euler_xyz_matrix  # noqa: E402
 
 RIG = load_rig("labrador")
+SKELETON = Skeleton(RIG)
 OUT = Path(__file__).resolve().parents[1] / "rigs" / "labrador" / "gaits"
-N = 24
-SHOULDER_HOLD = 4.0  # weight of the one-peak shoulder curve against the pantograph [EST]
+SAMPLES = 24  # per stride; a gait may ask for more (its 'samples')
+SHOULDER_HOLD = 4.0  # weight of the one-peak shoulder curve against the pantograph; a gait may set its own [EST]
 FORE_VAULT = 0.8  # the forequarters ride over the planted forepaw [EST]
 SHOULDER_RISE = 4.0  # degrees the shoulder extends through stance [EST]
 
@@ -52,7 +55,7 @@ GAITS = {
         literature=dict(duty=[0.35, 0.45], phase={"RF": [-0.05, 0.05], "RH": [0.45, 0.55], "LF": [0.45, 0.55]}),
         source="Trot: diagonal pairs in phase, 0.5 between pairs, duty 0.35-0.45 with suspension "
                "(40 German Shepherds, VCOT Open 2020) [V]; trot to gallop at 1.5-2.6 m/s [V].",
-        axial={"spine.001.x": (1.5, 2, 0.1), "spine.002.x": (1.5, 2, 0.1), "neck.001.x": (2.0, 2, 0.3),
+        axial={"spine.001.z": (1.5, 1, 0.0), "spine.002.z": (1.5, 1, 0.0), "neck.001.x": (2.0, 2, 0.3),
                "head.x": (-1.5, 2, 0.3), "tail.001.z": (4.0, 1, 0.1), "tail.002.z": (4.0, 1, 0.2),
                "tail.003.z": (4.0, 1, 0.3)},
     ),
@@ -67,10 +70,13 @@ GAITS = {
     "gallop": dict(
         period=0.44, period_range=[0.40, 0.55], speed=4.5, froude=[1.3, 20.0],
         footfall={"RH": 0.90, "LH": 0.0, "LF": 0.36, "RF": 0.47}, duty=0.18, lift=0.09, drop=0.03,
+        samples=72,  # a stance is 0.18 of the stride: enough samples to resolve it
+        bounce=True,
+        shoulder_hold=2.0,  # the short stance and the swinging thorax leave the pantograph less room
         literature=dict(duty=[0.15, 0.25], order=["RH", "LH", "LF", "RF"], frequency=[2.2, 2.3]),
         source="Rotary gallop RH -> LH -> LF -> RF, duty 0.15-0.25, stride frequency 2.2-2.3 Hz "
                "(Zink & Van Dyke 2018; Maes 2008, J Exp Biol 211:138) [V].",
-        axial={"spine.001.x": (9.0, 1, 0.15), "spine.002.x": (7.0, 1, 0.15), "spine.003.x": (4.0, 1, 0.15),
+        axial={"spine.001.x": (4.5, 1, 0.45), "spine.002.x": (3.5, 1, 0.45), "spine.003.x": (2.0, 1, 0.45),
                "neck.001.x": (-8.0, 1, 0.15), "head.x": (6.0, 1, 0.15), "tail.001.x": (10.0, 1, 0.3),
                "tail.002.x": (8.0, 1, 0.35)},
     ),
@@ -113,6 +119,42 @@ def paw_path(phase_local, duty, stride, lift, neutral, drop, vault=0.0, leg=0.5)
     return np.array([neutral + stance_length / 2 - stance_length * eased, drop + lift * math.sin(math.pi * s) ** 1.5]), False, s
 
 
+def bounce(gait, phase):
+    """The body's rise (m) at stride ``phase`` so that every flight is free fall: a symmetric
+    parabola under g through each span with no paw down, and a smooth dip (cubic Hermite,
+    matching height and vertical speed at both ends) through each supported span between flights.
+    Only gaits that ask for it (``bounce``) do: without it the trot's 0.05 s suspension falls
+    3 mm, which the landing absorbs, while the gallop's 0.08-0.11 s flights would fall 3-6 cm."""
+    spec = GAITS[gait]
+    if not spec.get("bounce", False):
+        return 0.0
+    grid = (np.arange(4000) + 0.5) / 4000
+    supported = np.zeros(len(grid), dtype=bool)
+    for paw, offset in spec["footfall"].items():
+        supported |= ((grid - offset) % 1.0) < spec["duty"]
+    if supported.all():
+        return 0.0
+    # Spans as (start, end, airborne) in phase, starting at a take-off.
+    change = np.flatnonzero(supported != np.roll(supported, 1))
+    first = change[np.argmax(~supported[change])]
+    order = np.roll(change, -list(change).index(first))
+    edges = grid[order] - 0.5 / 4000
+    bounds = np.r_[edges[0] + (edges - edges[0]) % 1.0, edges[0] + 1.0]
+    spans = [(a, b, not supported[order[i]]) for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))]
+    T = spec["period"]
+    launch = {i: 0.5 * G * (b - a) * T for i, (a, b, air) in enumerate(spans) if air}   # take-off speed
+    u = (phase - bounds[0]) % 1.0 + bounds[0]
+    for i, (a, b, air) in enumerate(spans):
+        if a <= u < b:
+            t, D = (u - a) * T, (b - a) * T
+            if air:
+                return launch[i] * t - 0.5 * G * t * t
+            arriving, leaving = -launch[(i - 1) % len(spans)], launch[(i + 1) % len(spans)]
+            x = t / D
+            return D * ((x ** 3 - 2 * x ** 2 + x) * arriving + (x ** 3 - x ** 2) * leaving)
+    raise AssertionError(phase)
+
+
 def solve_leg(pivot, target, lengths, preferences, guess, distal=lambda incl: 0.0):
     """Inclinations of a 3-segment chain from ``pivot`` whose end, plus the ``distal(incl)``
     offset of the segments below it, reaches ``target`` exactly, closest (least squares) to the
@@ -136,9 +178,28 @@ def pantograph(rest, weight=1.0):
     return lambda incl: [weight * ((incl[2] - rest[2]) - (incl[0] - rest[0]))]
 
 
+def girdle(gait, bone):
+    """Where the spine's own motion puts ``bone``'s head (N, 2) and how far it pitches its
+    parent's frame (N,), radians: the forelimbs hang from the thorax, which the gallop's spine
+    flexion swings up and down relative to the pelvis."""
+    axial = axial_samples(gait)
+    N = GAITS[gait].get("samples", SAMPLES)
+    angles = np.zeros((N, RIG.bone_count, 3))
+    for channel, values in axial.items():
+        name, _, axis = channel.rpartition(".")
+        angles[:, RIG.index(name), "xyz".index(axis)] = np.radians(values)
+    j = RIG.index(bone)
+    world = SKELETON.forward(euler_xyz_matrix(angles), np.broadcast_to(SKELETON.rest_root(), (N, 4, 4)))
+    parent = world[:, RIG.parent[j]]
+    head = np.einsum("fab,b->fa", parent, SKELETON.relative_rest[j] @ np.array([0.0, 0.0, 0.0, 1.0]))
+    turned = parent[:, :3, :3] @ SKELETON.rest[RIG.parent[j], :3, :3].T     # the parent's turn from rest
+    return head[:, 1:3], np.arctan2(turned[:, 2, 1], turned[:, 1, 1])
+
+
 def limb_samples(gait, side, paw):
-    """Local x rotations (degrees, N samples) of one limb's bones."""
+    """Local x rotations (degrees, one row per sample) of one limb's bones."""
     spec = GAITS[gait]
+    N = spec.get("samples", SAMPLES)
     offset = spec["footfall"][paw]
     stride = spec["speed"] * spec["period"]
     fore = paw.endswith("F")
@@ -155,15 +216,17 @@ def limb_samples(gait, side, paw):
         """The contact point's offset from the digits' base when the digits lie at this angle."""
         return np.linalg.norm(digit_vector) * unit(digit_inclination + turn_of)
     neutral = rest_contact[0] + (spec.get("fore_shift", -0.02) if fore else spec.get("hind_shift", 0.01))
-    pivot = sagittal(RIG.head[bones[0]])
+    pivots, pitch = girdle(gait, f"{names[0]}.{side}")
 
     def solve_pass(preferences_for):
         out = np.zeros((N, len(bones)))
         guess = None
         for i in range(N):
+            pivot = pivots[i]
             local = (i / N - offset) % 1.0
             point, planted, s = paw_path(local, spec["duty"], stride, spec["lift"], neutral, spec["drop"],
-                                         FORE_VAULT if fore else 0.0, pivot[1] - spec["drop"])
+                                         FORE_VAULT if fore else 0.0, RIG.head[bones[0]][2] - spec["drop"])
+            point[1] -= bounce(gait, i / N)
             # The digits stay flat while planted and curl in swing [EST].
             digit_turn = 0.0 if planted else math.radians(35.0) * math.sin(math.pi * s)
             incl = rest.copy()
@@ -188,7 +251,7 @@ def limb_samples(gait, side, paw):
             incl[:3] = upper
             guess = incl.copy()
             delta = incl - rest
-            out[i] = np.degrees(np.r_[delta[0], np.diff(delta)])
+            out[i] = np.degrees(np.r_[delta[0] - pitch[i], np.diff(delta)])
         return out
 
     # A strict pantograph makes the shoulder angle change exactly as the elbow's, so the shoulder
@@ -209,12 +272,14 @@ def limb_samples(gait, side, paw):
     ramp = np.linspace(extension[touchdown], extension[peak] + math.radians(SHOULDER_RISE), len(span))
     extension[span] = np.maximum(extension[span], ramp)
     shoulder = sign * extension
+    hold = spec.get("shoulder_hold", SHOULDER_HOLD)
     out = solve_pass(lambda i: lambda incl: [(incl[2] - rest[2]) - (incl[0] - rest[0]),
-                                             SHOULDER_HOLD * ((incl[1] - incl[0]) - (rest[1] - rest[0]) - shoulder[i])])
+                                             hold * ((incl[1] - incl[0]) - (rest[1] - rest[0]) - shoulder[i])])
     return dict(zip([f"{n}.{side}" for n in names], out.T))
 
 
 def axial_samples(gait):
+    N = GAITS[gait].get("samples", SAMPLES)
     out = {}
     for channel, (amplitude, harmonic, lag) in GAITS[gait]["axial"].items():
         phase = np.arange(N) / N
@@ -261,7 +326,7 @@ def write_cyclic(gait):
     lines += ["", "[footfall]"]
     for paw in PAW_ORDER:
         lines.append(f"{paw} = {{ phase = {spec['footfall'][paw]:.2f}, duty = {spec['duty']:.2f} }}")
-    lines += ["", f"[joints]  # {N} samples per stride, degrees"]
+    lines += ["", f"[joints]  # {spec.get('samples', SAMPLES)} samples per stride, degrees"]
     for channel, values in joints.items():
         if channel.count(".") == 1 and not channel.endswith((".x", ".y", ".z")):
             channel = f"{channel}.x"

@@ -11,9 +11,11 @@ paws may be planted at once and the period may change at any time:
   planted paws changes. The trunk stays level: its pitch and roll are the spine's joint angles;
 - ground track: the body moves so that the planted paws, on average, do not move (exact no-slip
   increments, summed);
-- flight (no paw planted): the centre of mass falls freely from its take-off position and
-  velocity, and the body turns about it at its take-off rate; the first touchdown ends it, and the
-  difference from the supported fit is absorbed over the first part of the landing;
+- flight (no paw planted): the body pushes off, in the last frames before take-off, with the
+  vertical speed whose free fall meets the supported height at the scheduled touchdown; the
+  centre of mass then falls freely from its take-off position and velocity, and the body turns
+  about it at its take-off rate; the touchdown ends it, and the difference in vertical speed is
+  absorbed before the next take-off;
 - leg IK, last: each planted paw is pinned exactly to where it touched down, a swinging paw is
   kept above the ground, and the correction a leg carried at lift-off fades out early in its swing.
 
@@ -30,12 +32,16 @@ from .gait import G
 from .skeleton import Skeleton, euler_xyz_matrix
 
 WEIGHT_RAMP = 0.2          # fraction of a stance over which a paw's weight eases in and out
-LANDING_TIME = 0.03        # s, time constant of the critically damped landing absorption
+LANDING_TIME = 0.03        # s; a landing is absorbed within ten of these, or before the next take-off
 LIFTOFF_FADE = 0.3         # fraction of a swing over which the stance correction fades out
 HEIGHT_PRIOR = 1e-2        # weight pulling the fit towards the course's running height
 IK_ITERATIONS = 6
 IK_TOLERANCE = 1e-7        # m
 IK_DAMPING = 1e-3          # m
+REACH = 0.9               # of a leg's straight length, as far as the IK is asked to reach
+CEILING_RATE = 0.3         # m/s, how fast the body lowers to let a leg reach
+CEILING_RANGE = 0.1        # m, the largest such lowering eased in
+_MIN_SPEED = 0.05          # m/s; slower than this a turn has no usable centre
 # (bone, axis, weight) per leg: the sagittal chain, one abduction, and the digits, which roll
 # (heel-off) only when the rest of the leg cannot reach.
 LEG_JOINTS = {
@@ -55,7 +61,7 @@ class Placement:
     contact: np.ndarray        # (F, 4) bool
     flight: np.ndarray         # (F,) bool, no paw planted
     targets: np.ndarray        # (F, 4, 3) world targets for the paws
-    pinned: np.ndarray         # (F, 4) bool, the IK must move this paw to its target
+    pinned: np.ndarray         # (F, 4, 3) bool, the IK must bring this paw's coordinate to its target
 
     def matrix(self) -> np.ndarray:
         m = np.zeros((len(self.heading), 4, 4))
@@ -114,89 +120,186 @@ def support_weights(stance: np.ndarray, progress: np.ndarray) -> np.ndarray:
     return np.divide(weight, top, out=np.where(stance, 1.0, 0.0), where=top > 1e-9)
 
 
-def place_body(paws: np.ndarray, com: np.ndarray, stance: np.ndarray, progress: np.ndarray,
-               yaw: np.ndarray, period: np.ndarray, fps: float, start_xy, start_heading: float) -> Placement:
+def place_body(paws: np.ndarray, posed: np.ndarray, com: np.ndarray, hips: np.ndarray, reach: np.ndarray,
+               stance: np.ndarray, progress: np.ndarray, yaw: np.ndarray, period: np.ndarray, fps: float,
+               start_xy, start_heading: float, curve: np.ndarray, girdle_turn: np.ndarray) -> Placement:
     """Place the body frame at every frame.
 
-    ``paws`` (F, 4, 3) and ``com`` (F, 3) are in the body frame (the pose's own shape, body level
-    and facing -Y); ``stance``/``progress`` the paws' schedule; ``yaw`` (F, 4) the legs' twists.
+    In the body frame (the pose's own shape, pelvis level and facing -Y): ``paws`` (F, 4, 3) are
+    the paws as the joint angles put them without the legs' turning twist, ``posed`` with it,
+    and ``com`` (F, 3) the centre of mass; ``hips`` (F, 4, 3) are where the legs hang from,
+    ``reach`` (4,) how far each leg reaches from there, and ``girdle_turn`` (F, 4) how far the
+    spine turns each girdle. ``stance``/``progress`` are the paws' schedule, ``yaw`` (F, 4) the
+    legs' twists and ``curve`` (F,) the path's curvature.
     """
     F = len(paws)
     dt = 1.0 / fps
     weights = support_weights(stance, progress)
     flight = ~stance.any(axis=1)
 
-    heading = _heading(stance, yaw, start_heading)
-    height = _height(paws, com, weights, stance, flight, period, dt)
+    # The twist turns the path; the pelvis, behind the centre of mass, points along the path there.
+    hip_lead = com[:, 1] - hips[:, 2:, 1].mean(axis=1)
+    heading = start_heading + np.cumsum(heading_steps(stance, yaw)) + curve * hip_lead
+    paws = _bend(paws, hips, girdle_turn, curve)
+    height = _height(paws, com, weights, stance, flight, period, dt, _reachable_height(paws, hips, reach, stance, dt))
     R = rotation(heading)
     translation = np.zeros((F, 3))
     translation[:, 2] = height
     translation[:, :2] = _ground_track(R, paws, com, stance, weights, dt, start_xy)
 
     world = np.einsum("fab,fkb->fka", R, paws) + translation[:, None, :]
-    targets, pinned = _paw_targets(world, stance, progress)
+    reached = np.einsum("fab,fkb->fka", R, posed) + translation[:, None, :]
+    targets, pinned = _paw_targets(world, reached, stance, progress)
     return Placement(heading=heading, translation=translation, contact=stance.copy(),
                      flight=flight, targets=targets, pinned=pinned)
 
 
-def _heading(stance, yaw, start_heading):
-    """A planted leg twisting by d relative to the body turns the body by -d over the paw."""
+def _bend(paws, girdles, girdle_turn, curve):
+    """The straight-ahead paw paths bent around the turn's centre.
+
+    On a path of curvature k the ground turns about a centre 1 / k to the side, so planted paws,
+    which in the straight gait slide back along lines, must slide along arcs about that centre,
+    all at the same rate, or no body placement keeps more than one of them still. Each paw's
+    path is bent about its own girdle (``girdles`` (F, 4, 3), which the spine already turns by
+    ``girdle_turn`` (F, 4) onto the arc): a point s ahead of the girdle moves to the angle k s
+    around the centre. With no turn this is the identity."""
+    c, s = np.cos(girdle_turn), np.sin(girdle_turn)
+    dx, dy = paws[..., 0] - girdles[..., 0], paws[..., 1] - girdles[..., 1]
+    side, ahead = c * dx + s * dy, s * dx - c * dy             # in the girdle's own heading
+    angle = curve[:, None] * ahead
+    side_bent = side * np.cos(angle) + ahead * 0.5 * angle * np.sinc(angle / (2 * np.pi)) ** 2
+    ahead_bent = ahead * np.sinc(angle / np.pi) - side * np.sin(angle)
+    bent = paws.copy()
+    bent[..., 0] = girdles[..., 0] + c * side_bent + s * ahead_bent
+    bent[..., 1] = girdles[..., 1] + s * side_bent - c * ahead_bent
+    return bent
+
+
+def heading_steps(stance, yaw):
+    """(F,) heading change into each frame: a planted leg twisting by d relative to the body turns
+    the body by -d over the paw (the mean over the planted legs); unsupported frames keep the rate
+    the body had when it left the ground."""
     planted = stance & before(stance)
     dyaw = np.diff(yaw, axis=0, prepend=yaw[:1])
     count = planted.sum(axis=1)
     rate = np.where(count > 0, -(planted * dyaw).sum(axis=1) / np.maximum(count, 1), np.nan)
-    # Unsupported frames keep the rate the body had when it left the ground.
     known = last_index(~np.isnan(rate))
     step = np.where(known >= 0, rate[np.maximum(known, 0)], 0.0)
     step[0] = 0.0
-    return start_heading + np.cumsum(step)
+    return step
+
+
+def _paw_speed(paws, stance, dt):
+    """(F,) how fast the planted paws slide back under the body (the body's speed), m/s."""
+    planted = stance & before(stance)
+    count = planted.sum(axis=1)
+    back = np.diff(paws[..., 1], axis=0, prepend=paws[:1, :, 1]) / dt      # paws slide towards +Y
+    speed = np.where(count > 0, (planted * back).sum(axis=1) / np.maximum(count, 1), np.nan)
+    known = last_index(~np.isnan(speed))
+    return np.where(known >= 0, speed[np.maximum(known, 0)], 0.0)
+
+
+def _stride_average(values, period, dt):
+    """Centred moving average of ``values`` (F,) over one stride around each frame."""
+    F = len(values)
+    half = np.maximum(1, np.round(0.5 * period / dt)).astype(np.int64)
+    lo = np.clip(np.arange(F) - half, 0, F)
+    hi = np.clip(np.arange(F) + half + 1, 0, F)
+    sums = np.r_[0.0, np.cumsum(values)]
+    return (sums[hi] - sums[lo]) / (hi - lo)
+
+
+def curvature(paws, stance, yaw, period, dt):
+    """(F,) curvature of the path, 1/m, positive turning left: heading rate over speed, averaged
+    over a stride. ``paws`` are the straight-ahead paws in the body frame."""
+    speed = _paw_speed(paws, stance, dt)
+    rate = heading_steps(stance, yaw) / dt
+    raw = np.where(speed > _MIN_SPEED, rate / np.maximum(speed, _MIN_SPEED), 0.0)
+    return _stride_average(raw, period, dt)
 
 
 def _running_height(paws, stance, period, dt):
     """The planted paws' mean depth below the body, averaged over a stride around each frame."""
-    count = stance.sum(axis=1)
-    raw = -(np.where(stance, paws[..., 2], 0.0)).sum(axis=1)
-    F = len(raw)
-    half = np.maximum(1, np.round(0.5 * period / dt)).astype(np.int64)
-    lo = np.clip(np.arange(F) - half, 0, F)
-    hi = np.clip(np.arange(F) + half + 1, 0, F)
-    sums = np.r_[0.0, np.cumsum(raw)]
-    counts = np.r_[0, np.cumsum(count)]
-    total = counts[hi] - counts[lo]
-    return np.where(total > 0, (sums[hi] - sums[lo]) / np.maximum(total, 1), -paws[..., 2].min(axis=1))
+    depth = _stride_average(-(np.where(stance, paws[..., 2], 0.0)).sum(axis=1), period, dt)
+    count = _stride_average(stance.sum(axis=1).astype(float), period, dt)
+    return np.where(count > 0, depth / np.maximum(count, 1e-12), -paws[..., 2].min(axis=1))
 
 
-def _height(paws, com, weights, stance, flight, period, dt):
-    """Height of the body origin: the weighted fit that puts the planted paws on the ground, and
-    free fall of the centre of mass while none is planted."""
+def _reachable_height(paws, hips, reach, stance, dt):
+    """(F,) the highest body origin from which every planted leg still reaches the ground; the
+    body starts lowering early, at most ``CEILING_RATE``, rather than drop at a touchdown."""
+    across = np.linalg.norm(paws[..., :2] - hips[..., :2], axis=2)
+    drop = np.sqrt(np.maximum(reach[None, :] ** 2 - across ** 2, 0.0))
+    ceiling = np.where(stance, drop - hips[..., 2], np.inf).min(axis=1)
+    step = CEILING_RATE * dt
+    eased = ceiling.copy()
+    for shift in range(1, int(np.ceil(CEILING_RANGE / step)) + 1):
+        eased[:-shift] = np.minimum(eased[:-shift], ceiling[shift:] + shift * step)
+        eased[shift:] = np.minimum(eased[shift:], ceiling[:-shift] + shift * step)
+    return eased
+
+
+def _height(paws, com, weights, stance, flight, period, dt, ceiling):
+    """Height of the body origin: the weighted fit that puts the planted paws on the ground, no
+    higher than ``ceiling``, and free fall of the centre of mass while none is planted."""
     reference = _running_height(paws, stance, period, dt)
     height = ((weights * -paws[..., 2]).sum(axis=1) + HEIGHT_PRIOR * reference) / (weights.sum(axis=1) + HEIGHT_PRIOR)
+    height = np.minimum(height, ceiling)
     F = len(height)
     com_z = com[:, 2]
-    for start, end in runs(flight):
+    flights = runs(flight)
+    for n, (start, end) in enumerate(flights):
         takeoff = start - 1
         if takeoff < 1:
             continue  # a course cannot start in the air
         lift = height[takeoff] + com_z[takeoff]
         climb = (lift - height[takeoff - 1] - com_z[takeoff - 1]) / dt
+        if end < F:
+            # Push off so that the free fall meets the supported height at the touchdown.
+            airtime = (end - takeoff) * dt
+            needed = (height[end] + com_z[end] - lift) / airtime + 0.5 * G * airtime
+            since = flights[n - 1][1] if n > 0 else 0
+            _prepare_launch(height, needed - climb, takeoff, max(since, takeoff - int(np.ceil(10 * LANDING_TIME / dt))), dt)
+            climb = needed
         stop = min(end + 1, F)            # the touchdown frame too, to measure the landing's offset
         tau = (np.arange(start, stop) - takeoff) * dt
         air = lift + climb * tau - 0.5 * G * tau * tau - com_z[start:stop]
         height[start:end] = air[:end - start]
         if end < F - 1:
             step = air[-1] - (air[-2] if len(air) > 1 else height[takeoff])
-            _absorb_landing(height, air[-1], step, end, dt)
+            settled = flights[n + 1][0] - 2 if n + 1 < len(flights) else F - 1
+            _absorb_landing(height, air[-1], step, end, settled, dt)
     return height
 
 
-def _absorb_landing(curve, air_value, air_step, touchdown, dt):
+def _prepare_launch(curve, change, takeoff, first, dt):
+    """Bend the supported ``curve`` over frames ``first``..``takeoff`` (cubic Hermite, zero value
+    and rate at the start, zero value at take-off) so that its take-off rate, the backward
+    difference at ``takeoff``, grows by ``change``."""
+    length = takeoff - first
+    if length < 1:
+        return
+    if length == 1:
+        curve[takeoff - 1] -= change * dt
+        return
+    u = np.arange(length + 1) / length
+    amplitude = change * length * dt / (1.0 - 1.0 / length) ** 2
+    curve[first:takeoff + 1] += amplitude * (u ** 3 - u ** 2)
+
+
+def _absorb_landing(curve, air_value, air_step, touchdown, settled, dt):
     """Carry the flight's value and rate at touchdown into the supported ``curve`` and let the
-    difference die away, critically damped, so neither position nor velocity jumps."""
+    difference die away (cubic Hermite), so neither position nor velocity jumps. It is gone, with
+    zero rate, by frame ``settled``, so the next take-off leaves with the gait's own velocity and
+    one landing's error does not feed the next flight."""
+    length = min(settled, touchdown + int(np.ceil(10 * LANDING_TIME / dt))) - touchdown
+    if length < 1:
+        return
     offset = air_value - curve[touchdown]
     rate = (air_step - (curve[touchdown + 1] - curve[touchdown])) / dt
-    count = min(len(curve) - touchdown, int(np.ceil(10 * LANDING_TIME / dt)) + 1)
-    tau = np.arange(count) * dt
-    curve[touchdown:touchdown + count] += (offset + (rate + offset / LANDING_TIME) * tau) * np.exp(-tau / LANDING_TIME)
+    u = np.arange(length + 1) / length
+    curve[touchdown:touchdown + length + 1] += (offset * (2 * u ** 3 - 3 * u ** 2 + 1)
+                                               + rate * length * dt * (u ** 3 - 2 * u ** 2 + u))
 
 
 def _ground_track(R, paws, com, stance, weights, dt, start_xy):
@@ -219,15 +322,16 @@ def _ground_track(R, paws, com, stance, weights, dt, start_xy):
     return np.asarray(start_xy, dtype=float) + np.cumsum(step, axis=0)
 
 
-def _paw_targets(world, stance, progress):
+def _paw_targets(world, reached, stance, progress):
     """Targets for the leg IK: planted paws where they touched down, on the ground; swinging paws
-    where the body puts them, above the ground, with the lift-off correction fading out."""
+    where the body puts them (``world``; the joint angles put them at ``reached``), above the
+    ground, with the lift-off correction fading out."""
     touchdown = stance & ~before(stance)
     since = last_index(touchdown)                                  # (F, 4)
     anchors = world[np.maximum(since, 0), np.arange(4)[None, :]]
     anchors[..., 2] = 0.0
     targets = np.where(stance[..., None], anchors, world)
-    pinned = stance.copy()
+    pinned = np.repeat(stance[..., None], 3, axis=2)
 
     liftoff = ~stance & before(stance)
     left = last_index(liftoff)
@@ -239,7 +343,10 @@ def _paw_targets(world, stance, progress):
     targets = np.where(swing[..., None], world + fade[..., None] * carried, targets)
     below = swing & (targets[..., 2] < 0.0)
     targets[..., 2] = np.where(below, 0.0, targets[..., 2])
-    pinned |= swing & ((fade > 0.0) | below)
+    moved = np.abs(targets - reached).max(axis=2) > IK_TOLERANCE
+    # A paw kept off the ground is only lifted: where it is off its path gives way to that.
+    pinned |= (swing & moved & ~below)[..., None]
+    pinned[..., 2] |= below
     return targets, pinned
 
 
@@ -258,11 +365,22 @@ class LegIK:
             self.weights.append(np.array([weight for _, _, weight in LEG_JOINTS[paw[1]]]))
         self.low = rig.limits[..., 0]
         self.high = rig.limits[..., 1]
+        self.roots = np.array([joints[0][0] for joints in self.joints])
+        # How far each leg reaches from its root: its bones and the pad, short of straight.
+        self.reach = np.empty(4)
+        for k, bone in enumerate(rig.paw_bone):
+            length = np.linalg.norm(rig.paw_offset[k])
+            while True:
+                length += rig.length[bone]
+                if bone == self.roots[k]:
+                    break
+                bone = rig.parent[bone]
+            self.reach[k] = REACH * length
 
     def solve(self, angles, yaw, root, targets, pinned):
         """Angles (F, J, 3) with each pinned paw moved onto its target."""
         angles = angles.copy()
-        rows = np.flatnonzero(pinned.any(axis=1))
+        rows = np.flatnonzero(pinned.any(axis=(1, 2)))
         if rows.size == 0:
             return angles
         sub_angles, sub_yaw, sub_root = angles[rows], yaw[rows], root[rows]
@@ -271,7 +389,7 @@ class LegIK:
             local = self.compose(sub_angles, sub_yaw)
             world = self.skeleton.forward(local, sub_root)
             paws = self.skeleton.paws(world)
-            error = np.where(sub_pinned[..., None], sub_targets - paws, 0.0)
+            error = np.where(sub_pinned, sub_targets - paws, 0.0)
             if np.abs(error).max() < IK_TOLERANCE:
                 break
             for k, joints in enumerate(self.joints):
@@ -288,12 +406,27 @@ class LegIK:
                         direction = np.einsum("fab,fb->fa", frame, twist_z[:, :, 2])
                     columns.append(np.cross(direction, paws[:, k] - world[:, bone, :3, 3]))
                 jac = np.stack(columns, axis=-1)                             # (F, 3, n)
-                weighted = jac * self.weights[k]
-                jj = weighted @ np.swapaxes(jac, -1, -2) + IK_DAMPING ** 2 * np.eye(3)
-                delta = np.einsum("fan,fa->fn", weighted, np.linalg.solve(jj, error[:, k][..., None])[..., 0])
+                current = np.stack([sub_angles[:, bone, axis] for bone, axis in joints], axis=-1)
+                low = np.array([self.low[bone, axis] for bone, axis in joints])
+                high = np.array([self.high[bone, axis] for bone, axis in joints])
+                weights = np.broadcast_to(self.weights[k], current.shape).copy()
+                for _ in range(2):
+                    # A joint held at its limit that the step would push further sits this step out.
+                    delta = self._step(jac, weights, error[:, k])
+                    stuck = ((current >= high - 1e-12) & (delta > 0)) | ((current <= low + 1e-12) & (delta < 0))
+                    if not stuck.any():
+                        break
+                    weights[stuck] = 0.0
                 delta[~active] = 0.0
                 for n, (bone, axis) in enumerate(joints):
                     sub_angles[:, bone, axis] = np.clip(sub_angles[:, bone, axis] + delta[:, n],
                                                         self.low[bone, axis], self.high[bone, axis])
         angles[rows] = sub_angles
         return angles
+
+    @staticmethod
+    def _step(jac, weights, error):
+        """Damped least-squares joint step (F, n) for a paw error (F, 3), joints weighted."""
+        weighted = jac * weights[:, None, :]
+        jj = weighted @ np.swapaxes(jac, -1, -2) + IK_DAMPING ** 2 * np.eye(3)
+        return np.einsum("fan,fa->fn", weighted, np.linalg.solve(jj, error[..., None])[..., 0])

@@ -20,6 +20,7 @@ from .skeleton import axis_angle_matrix, euler_xyz_matrix
 
 _STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
 _ALIGNMENT_STEPS = 200
+_MIN_SLEW = 1e-3     # rad per frame, so that every transient ends
 
 
 @dataclass
@@ -133,12 +134,13 @@ class JointTrack:
         """Rate-limit the frames after each step change of a control, or gait change, until the
         motion is back on its target; everywhere else the target is returned exactly.
 
-        The limit is the largest per-frame change the steady motion takes at the new setting
-        (and, across a gait change, at the old one too), measured on the target itself.
+        Each channel's limit is the largest per-frame change that channel takes in the steady
+        motion at the new setting (and, across a gait change or where it is still at the new
+        setting, at the old one too), measured on the target itself.
         """
         out = target.copy()
         F = len(target)
-        steps = np.abs(np.diff(target, axis=0)).max(axis=1)     # steps[i]: frame i -> i + 1
+        steps = np.abs(np.diff(target, axis=0))                  # steps[i]: frame i -> i + 1
         changed = np.flatnonzero(
             (alpha[1:] != alpha[:-1]) | (turn[1:] != turn[:-1]) | (gait_names[1:] != gait_names[:-1])) + 1
         next_change = np.r_[changed[1:], F]
@@ -148,9 +150,10 @@ class JointTrack:
                 continue  # already inside a transient that is being followed
             cycle = int(np.ceil(period[start] / dt))
             steady = slice(start + settle[start], min(following, start + settle[start] + _STEADY_CYCLES * cycle) - 1)
-            limit = steps[steady].max(initial=0.0)
-            if settle[start] or limit == 0.0:
-                limit = max(limit, steps[max(0, start - cycle): start - 1].max(initial=0.0))
+            limit = steps[steady].max(axis=0, initial=0.0)
+            old = steps[max(0, start - cycle): start - 1].max(axis=0, initial=0.0)
+            limit = np.maximum(limit, old) if settle[start] else np.where(limit == 0.0, old, limit)
+            limit = np.maximum(limit, _MIN_SLEW)
             n = start
             current = out[n - 1]
             while n < F:

@@ -13,13 +13,17 @@ from functools import partial
 
 import numpy as np
 
-from .contact import LANDING_TIME, LegIK, ballistic, place_body, runs, smoothstep
+from .contact import LANDING_TIME, LegIK, ballistic, curvature, place_body, runs, smoothstep
 from .course import Course
 from .motion import JointTrack
-from .skeleton import Skeleton, matrix_to_quaternion
+from .skeleton import Skeleton, euler_xyz_matrix, matrix_to_quaternion
 
 BLOCK = 32           # frames per cached block of world poses
 _BODY_CHUNK = 4096   # frames per FK and IK chunk, to bound memory
+_FLIGHT_PASSES = 4
+SPINE = ("spine.001", "spine.002", "spine.003")   # the joints that bend into a turn
+SPINE_MARGIN = 0.9     # of their side-bend limits
+_FLIGHT_TOLERANCE = 1e-5   # m
 
 
 @dataclass
@@ -52,70 +56,125 @@ class Simulation:
         origin = self.skeleton.centre_of_mass(rest_world)[0] * np.array([1.0, 1.0, 0.0])
         self.body_root = self.skeleton.rest_root()
         self.body_root[:3, 3] -= origin
-        paws, com = self._body_frame()
-        self.placement = place_body(paws, com, self.joints.stance, self.joints.progress, self.joints.yaw,
-                                    self.period, self.fps, course.start_position,
-                                    np.radians(course.start_heading))
         self.ik = LegIK(self.skeleton, self.compose)
+        untwisted = np.zeros_like(self.joints.yaw)
+        dt = 1.0 / self.fps
+        self.curve = curvature(self._body_frame(self.joints.angles, untwisted)["paws"], self.joints.stance,
+                               self.joints.yaw, self.period, dt)
+        self.base_angles = self._bend_spine(self.joints.angles, self.curve)
+        straight = self._body_frame(self.base_angles, untwisted)
+        posed = self._body_frame(self.base_angles, self.joints.yaw)
+        self.placement = place_body(straight["paws"], posed["paws"], posed["com"], posed["hips"], self.ik.reach,
+                                    self.joints.stance, self.joints.progress, self.joints.yaw, self.period,
+                                    self.fps, course.start_position, np.radians(course.start_heading),
+                                    self.curve, posed["girdle_turn"])
         self.root = self.placement.matrix() @ self.body_root
         self.angles = self._solve_legs()
         self._keep_flights_ballistic()
         self._blocks: dict[int, dict[str, np.ndarray]] = {}
 
-    def _body_frame(self):
+    def _bend_spine(self, angles, curve):
+        """Bend the spine sideways into the turn, so that hips and shoulders both sit on the
+        path's arc, the whole bend the curvature times the hips-to-shoulders distance, shared
+        equally by the spine joints, inside their limits."""
+        rig = self.rig
+        spine = np.array([rig.index(name) for name in SPINE])
+        hips = rig.head[self.ik.roots[2:]].mean(axis=0)
+        shoulders = rig.head[self.ik.roots[:2]].mean(axis=0)
+        span = np.linalg.norm((shoulders - hips)[:2])
+        # Which way a positive side bend moves the shoulders: towards the left (+X) is into a left turn.
+        probe = np.zeros((1, rig.bone_count, 3))
+        probe[0, spine, 2] = 0.05
+        moved = self.skeleton.forward(euler_xyz_matrix(probe), self.body_root[None])[0, self.ik.roots[0], 0, 3]
+        sign = 1.0 if moved > self.skeleton.forward(euler_xyz_matrix(0 * probe), self.body_root[None])[0, self.ik.roots[0], 0, 3] else -1.0
+        bent = angles.copy()
+        share = sign * curve * span / len(spine)
+        low, high = rig.limits[spine, 2, 0], rig.limits[spine, 2, 1]
+        bent[:, spine, 2] = np.clip(bent[:, spine, 2] + share[:, None], SPINE_MARGIN * low, SPINE_MARGIN * high)
+        return bent
+
+    def _body_frame(self, angles, yaw):
+        """Paws, centre of mass, the legs' roots and how far the spine turns each leg's girdle, in
+        the body frame."""
         F = self.frame_count
-        paws, com = np.empty((F, 4, 3)), np.empty((F, 3))
+        out = dict(paws=np.empty((F, 4, 3)), com=np.empty((F, 3)), hips=np.empty((F, 4, 3)),
+                   girdle_turn=np.empty((F, 4)))
+        parents = self.rig.parent[self.ik.roots]
+        rest = self.skeleton.rest[parents, :3, :3]
         for start in range(0, F, _BODY_CHUNK):
             frames = slice(start, min(F, start + _BODY_CHUNK))
-            local = self.compose(self.joints.angles[frames], self.joints.yaw[frames])
-            world = self.skeleton.forward(local, np.broadcast_to(self.body_root, (len(local), 4, 4)))
-            paws[frames] = self.skeleton.paws(world)
-            com[frames] = self.skeleton.centre_of_mass(world)
-        return paws, com
+            n = frames.stop - start
+            world = self.skeleton.forward(self.compose(angles[frames], yaw[frames]),
+                                          np.broadcast_to(self.body_root, (n, 4, 4)))
+            out["paws"][frames] = self.skeleton.paws(world)
+            out["com"][frames] = self.skeleton.centre_of_mass(world)
+            out["hips"][frames] = world[:, self.ik.roots][..., :3, 3]
+            turned = world[:, parents][..., :3, :3] @ np.swapaxes(rest, -1, -2)[None]
+            out["girdle_turn"][frames] = np.arctan2(turned[..., 1, 0], turned[..., 0, 0])
+        return out
 
     def _solve_legs(self):
         angles = np.empty_like(self.joints.angles)
-        p = self.placement
         for start in range(0, self.frame_count, _BODY_CHUNK):
-            frames = slice(start, min(self.frame_count, start + _BODY_CHUNK))
-            angles[frames] = self.ik.solve(self.joints.angles[frames], self.joints.yaw[frames], self.root[frames],
-                                           p.targets[frames], p.pinned[frames])
+            frames = np.arange(start, min(self.frame_count, start + _BODY_CHUNK))
+            angles[frames] = self._solve(frames, self.base_angles[frames])
+        return angles
+
+    def _solve(self, frames, angles):
+        """Leg IK onto the placement's targets; then any swinging paw the legs could not bring to
+        its target and left below the ground is lifted onto it, its path given up."""
+        p, yaw, root = self.placement, self.joints.yaw[frames], self.root[frames]
+        angles = self.ik.solve(angles, yaw, root, p.targets[frames], p.pinned[frames])
+        paws = self.skeleton.paws(self.skeleton.forward(self.compose(angles, yaw), root))
+        sunk = ~p.contact[frames] & (paws[..., 2] < 0.0)
+        if sunk.any():
+            rows = np.flatnonzero(sunk.any(axis=1))
+            lift = np.zeros((len(rows), 4, 3), dtype=bool)
+            lift[..., 2] = sunk[rows]
+            targets = paws[rows].copy()
+            targets[..., 2] = np.where(sunk[rows], 0.0, targets[..., 2])
+            angles[rows] = self.ik.solve(angles[rows], yaw[rows], root[rows], targets, lift)
         return angles
 
     def _keep_flights_ballistic(self):
         """The leg IK moves the limbs and so, a little, the centre of mass: shift each flight's
         body so that the centre of mass, measured after the IK, follows the take-off parabola,
-        and let the shift fade out over the landing."""
+        and let the shift fade out over the landing. The IK after a shift moves the limbs again,
+        so this repeats until the shift is negligible."""
+        for start, end in runs(self.placement.flight):
+            if start - 1 < 1:
+                continue
+            for _ in range(_FLIGHT_PASSES):
+                if self._shift_flight(start, end) < _FLIGHT_TOLERANCE:
+                    break
+
+    def _shift_flight(self, start, end) -> float:
         dt = 1.0 / self.fps
         fade = max(2, int(np.ceil(10 * LANDING_TIME / dt)))
-        for start, end in runs(self.placement.flight):
-            takeoff = start - 1
-            if takeoff < 1:
-                continue
-            frames = np.arange(takeoff - 1, min(self.frame_count, end + fade))
-            com = self._com(frames)
-            velocity = (com[1] - com[0]) / dt
-            parabola = ballistic(com[1], velocity, (frames[2:] - takeoff) * dt)
-            shift = parabola[: end - start] - com[2: 2 + end - start]
-            landing = frames[2 + end - start:]
-            if len(landing):
-                weight = 1.0 - smoothstep((np.arange(len(landing)) + 1) / fade)
-                shift = np.vstack([shift, shift[-1] * weight[:, None]])
-            self.root[start:start + len(shift), :3, 3] += shift
-            self.placement.translation[start:start + len(shift)] += shift
-            # The swinging paws move with the body, and stay above the ground.
-            air = np.arange(start, end)
-            targets, pinned = self.placement.targets, self.placement.pinned
-            targets[air] += shift[: end - start, None, :]
-            below = targets[air, :, 2] < 0.0
-            targets[air, :, 2] = np.where(below, 0.0, targets[air, :, 2])
-            pinned[air] |= below
-            self.angles[air] = self.ik.solve(self.angles[air], self.joints.yaw[air], self.root[air],
-                                             targets[air], pinned[air])
-            if len(landing):   # the landing paws stay pinned where they touched down
-                self.angles[landing] = self.ik.solve(
-                    self.angles[landing], self.joints.yaw[landing], self.root[landing],
-                    self.placement.targets[landing], self.placement.pinned[landing])
+        takeoff = start - 1
+        frames = np.arange(takeoff - 1, min(self.frame_count, end + fade))
+        com = self._com(frames)
+        velocity = (com[1] - com[0]) / dt
+        parabola = ballistic(com[1], velocity, (frames[2:] - takeoff) * dt)
+        shift = parabola[: end - start] - com[2: 2 + end - start]
+        landing = frames[2 + end - start:]
+        if len(landing):
+            weight = 1.0 - smoothstep((np.arange(len(landing)) + 1) / fade)
+            shift = np.vstack([shift, shift[-1] * weight[:, None]])
+        moved = np.arange(start, start + len(shift))
+        self.root[moved, :3, 3] += shift
+        self.placement.translation[moved] += shift
+        # Planted paws stay pinned where they touched down; swinging paws move with the body and
+        # stay above the ground.
+        targets, pinned = self.placement.targets, self.placement.pinned
+        swing = ~self.placement.contact[moved]
+        targets[moved] += np.where(swing[..., None], shift[:, None, :], 0.0)
+        below = swing & (targets[moved, :, 2] < 0.0)
+        targets[moved, :, 2] = np.where(below, 0.0, targets[moved, :, 2])
+        pinned[moved, :, :2] &= ~below[..., None]
+        pinned[moved, :, 2] |= below
+        self.angles[moved] = self._solve(moved, self.angles[moved])
+        return float(np.abs(shift).max())
 
     def _com(self, frames):
         local = self.compose(self.angles[frames], self.joints.yaw[frames])
