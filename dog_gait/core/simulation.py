@@ -139,33 +139,43 @@ class Simulation:
     def _keep_flights_ballistic(self):
         """The leg IK moves the limbs and so, a little, the centre of mass: shift each flight's
         body so that the centre of mass, measured after the IK, follows the take-off parabola,
-        and let the shift fade out over the landing. The IK after a shift moves the limbs again,
-        so this repeats until the shift is negligible."""
-        for start, end in runs(self.placement.flight):
-            if start - 1 < 1:
-                continue
-            for _ in range(_FLIGHT_PASSES):
-                if self._shift_flight(start, end) < _FLIGHT_TOLERANCE:
-                    break
-
-    def _shift_flight(self, start, end) -> float:
+        and let the shift fade out over the landing, before the next take-off so that flights
+        stay independent. The IK after a shift moves the limbs again, so this repeats, for all
+        flights at once, until the shift is negligible."""
         dt = 1.0 / self.fps
         fade = max(2, int(np.ceil(10 * LANDING_TIME / dt)))
-        takeoff = start - 1
-        frames = np.arange(takeoff - 1, min(self.frame_count, end + fade))
-        com = self._com(frames)
-        velocity = (com[1] - com[0]) / dt
-        parabola = ballistic(com[1], velocity, (frames[2:] - takeoff) * dt)
-        shift = parabola[: end - start] - com[2: 2 + end - start]
-        landing = frames[2 + end - start:]
-        if len(landing):
-            weight = 1.0 - smoothstep((np.arange(len(landing)) + 1) / fade)
-            shift = np.vstack([shift, shift[-1] * weight[:, None]])
-        moved = np.arange(start, start + len(shift))
+        flights = [(start, end) for start, end in runs(self.placement.flight) if start >= 2]
+        if not flights:
+            return
+        starts, ends = np.array(flights).T
+        next_takeoff = np.r_[starts[1:] - 1, self.frame_count]
+        landing = np.clip(np.minimum(fade, next_takeoff - 1 - ends), 0, self.frame_count - ends)
+        # Per moved frame: its flight, its time since take-off, and its share of the landing fade.
+        counts = ends - starts + landing
+        flight_of = np.repeat(np.arange(len(flights)), counts)
+        moved = np.concatenate([np.arange(a, e + n) for a, e, n in zip(starts, ends, landing)])
+        airborne = moved < ends[flight_of]
+        tau = (moved - (starts[flight_of] - 1)) * dt
+        into_landing = moved - ends[flight_of] + 1
+        weight = np.where(airborne, 1.0, 1.0 - smoothstep(into_landing / fade))
+        last_air = np.concatenate([[0], np.cumsum(counts)[:-1]]) + ends - starts - 1   # index in `moved`
+        takeoff = np.stack([starts - 2, starts - 1], axis=1)
+        for _ in range(_FLIGHT_PASSES):
+            com_takeoff = self._com(takeoff.ravel()).reshape(-1, 2, 3)
+            velocity = (com_takeoff[:, 1] - com_takeoff[:, 0]) / dt
+            parabola = ballistic(com_takeoff[flight_of, 1], velocity[flight_of], tau)
+            shift = np.where(airborne[:, None], parabola - self._com(moved), 0.0)
+            shift = np.where(airborne[:, None], shift, shift[last_air][flight_of]) * weight[:, None]
+            self._shift(moved, shift)
+            if np.abs(shift).max() < _FLIGHT_TOLERANCE:
+                break
+
+    def _shift(self, moved, shift):
+        """Move the body at frames ``moved`` by ``shift`` and solve the legs again: planted paws
+        stay pinned where they touched down; swinging paws move with the body and stay above the
+        ground."""
         self.root[moved, :3, 3] += shift
         self.placement.translation[moved] += shift
-        # Planted paws stay pinned where they touched down; swinging paws move with the body and
-        # stay above the ground.
         targets, pinned = self.placement.targets, self.placement.pinned
         swing = ~self.placement.contact[moved]
         targets[moved] += np.where(swing[..., None], shift[:, None, :], 0.0)
@@ -174,7 +184,6 @@ class Simulation:
         pinned[moved, :, :2] &= ~below[..., None]
         pinned[moved, :, 2] |= below
         self.angles[moved] = self._solve(moved, self.angles[moved])
-        return float(np.abs(shift).max())
 
     def _com(self, frames):
         local = self.compose(self.angles[frames], self.joints.yaw[frames])
