@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dog_gait.__main__ import main
 from dog_gait.core.course import CourseError, parse_course
@@ -183,3 +185,51 @@ def test_metrics_match_a_hand_made_motion():
     assert figures["duty"]["LH"] == pytest.approx(21 / 31)
     motion["com"][14, 2] += 0.002
     assert flight_error(motion["com"], motion["contact"], 30.0) == pytest.approx(0.002)
+
+
+PERIODS = {"walk": (0.50, 1.10), "trot": (0.36, 0.70), "pace": (0.38, 0.70), "gallop": (0.40, 0.55)}
+
+
+@st.composite
+def courses(draw):
+    gait = draw(st.sampled_from(sorted(PERIODS)))
+    course = {"gait": gait, "duration": 3.0, "alpha": draw(st.floats(0.6, 1.4)),
+              "period": draw(st.floats(*PERIODS[gait])), "turn": draw(st.floats(-30, 30)), "keys": []}
+    time = 0.0
+    for _ in range(draw(st.integers(0, 2))):
+        time += draw(st.floats(0.4, 1.2))
+        control = draw(st.sampled_from(["alpha", "period", "turn", "gait"]))
+        if control == "gait":
+            gait = draw(st.sampled_from(sorted(PERIODS)))
+            key = {"gait": gait}
+        elif control == "period":
+            key = {"period": draw(st.floats(*PERIODS[gait]))}
+        elif control == "alpha":
+            key = {"alpha": draw(st.floats(0.6, 1.4))}
+        else:
+            key = {"turn": draw(st.floats(-30, 30))}
+        course["keys"].append({"time": round(time, 3), **key})
+    return course
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(courses(), st.integers(0, 90))
+def test_any_course_holds_its_paws_flies_ballistically_and_seeks(course, frame):
+    simulation = Simulation(parse_course(course))
+    motion = simulation.run()
+    figures = assert_planted_paws_hold(motion)
+    assert figures["flight_com_error_mm"] <= 1.0
+    alone = Simulation(parse_course(course)).pose(frame)
+    np.testing.assert_allclose(alone.points, motion["points"][frame], atol=1e-9, rtol=0)
+
+
+def test_gallop_suspensions_follow_the_parabola():
+    motion = run({"gait": "gallop", "duration": 6, "keys": [{"time": 2.0, "period": 0.5}, {"time": 4.0, "alpha": 1.2}]})
+    airborne = ~motion["contact"].any(axis=1)
+    flights = np.flatnonzero(np.diff(airborne.astype(int)) == 1)
+    assert len(flights) >= 20 and airborne.mean() > 0.3
+    assert metrics(motion)["flight_com_error_mm"] <= 1.0
+    assert_planted_paws_hold(motion)
+    # The centre of mass rises after take-off: the push-off gives it an upward speed.
+    com = motion["com"][:, 2]
+    assert np.mean([com[n + 2] - com[n] > 0 for n in flights]) > 0.9
