@@ -182,9 +182,7 @@ def heading_steps(stance, yaw):
     planted = stance & before(stance)
     dyaw = np.diff(yaw, axis=0, prepend=yaw[:1])
     count = planted.sum(axis=1)
-    rate = np.where(count > 0, -(planted * dyaw).sum(axis=1) / np.maximum(count, 1), np.nan)
-    known = last_index(~np.isnan(rate))
-    step = np.where(known >= 0, rate[np.maximum(known, 0)], 0.0)
+    step = _hold_last(np.where(count > 0, -(planted * dyaw).sum(axis=1) / np.maximum(count, 1), np.nan))
     step[0] = 0.0
     return step
 
@@ -194,9 +192,13 @@ def _paw_speed(paws, stance, dt):
     planted = stance & before(stance)
     count = planted.sum(axis=1)
     back = np.diff(paws[..., 1], axis=0, prepend=paws[:1, :, 1]) / dt      # paws slide towards +Y
-    speed = np.where(count > 0, (planted * back).sum(axis=1) / np.maximum(count, 1), np.nan)
-    known = last_index(~np.isnan(speed))
-    return np.where(known >= 0, speed[np.maximum(known, 0)], 0.0)
+    return _hold_last(np.where(count > 0, (planted * back).sum(axis=1) / np.maximum(count, 1), np.nan))
+
+
+def _hold_last(values):
+    """``values`` (F,) with each NaN replaced by the latest value before it (0 before any)."""
+    known = last_index(~np.isnan(values))
+    return np.where(known >= 0, values[np.maximum(known, 0)], 0.0)
 
 
 def _stride_average(values, period, dt):

@@ -16,7 +16,7 @@ import numpy as np
 from .contact import LANDING_TIME, LegIK, ballistic, curvature, place_body, runs, smoothstep
 from .course import Course
 from .motion import JointTrack
-from .skeleton import Skeleton, euler_xyz_matrix, matrix_to_quaternion
+from .skeleton import Skeleton, matrix_to_quaternion
 
 BLOCK = 32           # frames per cached block of world poses
 _BODY_CHUNK = 4096   # frames per FK and IK chunk, to bound memory
@@ -82,11 +82,10 @@ class Simulation:
         hips = rig.head[self.ik.roots[2:]].mean(axis=0)
         shoulders = rig.head[self.ik.roots[:2]].mean(axis=0)
         span = np.linalg.norm((shoulders - hips)[:2])
-        # Which way a positive side bend moves the shoulders: towards the left (+X) is into a left turn.
-        probe = np.zeros((1, rig.bone_count, 3))
-        probe[0, spine, 2] = 0.05
-        moved = self.skeleton.forward(euler_xyz_matrix(probe), self.body_root[None])[0, self.ik.roots[0], 0, 3]
-        sign = 1.0 if moved > self.skeleton.forward(euler_xyz_matrix(0 * probe), self.body_root[None])[0, self.ik.roots[0], 0, 3] else -1.0
+        # Which way a positive side bend about the first spine joint's z axis swings the shoulders:
+        # towards the left (+X) is into a left turn.
+        axis = self.skeleton.rest[spine[0], :3, 2]
+        sign = np.sign(np.cross(axis, shoulders - rig.head[spine[0]])[0])
         bent = angles.copy()
         share = sign * curve * span / len(spine)
         low, high = rig.limits[spine, 2, 0], rig.limits[spine, 2, 1]
