@@ -5,10 +5,13 @@ paw stays where it touched down and the body is placed from it. Unlike the paper
 paws may be planted at once and the period may change at any time:
 
 - heading: each planted leg's untwist turns the body about the vertical (the mean over the
-  planted legs); in flight the body keeps the turning rate it took off with;
+  planted legs); in flight the body keeps the turning rate it took off with. The straight-ahead
+  paw paths are bent around the turn's centre, so that all planted paws slide along arcs about
+  it at one rate (the spine, bent by the caller, puts hips and shoulders on the arc);
 - height: a weighted least-squares fit that puts the planted paws on the ground. A paw's weight
   eases in after touchdown and out before lift-off, so the fit has no jumps when the set of
-  planted paws changes. The trunk stays level: its pitch and roll are the spine's joint angles;
+  planted paws changes; it never stands so high that a planted leg cannot reach the ground. The
+  trunk stays level: its pitch and roll are the spine's joint angles;
 - ground track: the body moves so that the planted paws, on average, do not move (exact no-slip
   increments, summed);
 - flight (no paw planted): the body pushes off, in the last frames before take-off, with the
@@ -38,7 +41,7 @@ HEIGHT_PRIOR = 1e-2        # weight pulling the fit towards the course's running
 IK_ITERATIONS = 6
 IK_TOLERANCE = 1e-7        # m
 IK_DAMPING = 1e-3          # m
-REACH = 0.9               # of a leg's straight length, as far as the IK is asked to reach
+REACH = 0.9                # of a leg's straight length, as far as the IK is asked to reach
 CEILING_RATE = 0.3         # m/s, how fast the body lowers to let a leg reach
 CEILING_RANGE = 0.1        # m, the largest such lowering eased in
 _MIN_SPEED = 0.05          # m/s; slower than this a turn has no usable centre
