@@ -183,6 +183,7 @@ def test_metrics_match_a_hand_made_motion():
     assert figures["penetration_mm"] == pytest.approx(3.0)
     assert figures["flight_com_error_mm"] == pytest.approx(0.0, abs=1e-9)
     assert figures["duty"]["LH"] == pytest.approx(21 / 31)
+    assert figures["speed_m_s"] == pytest.approx(0.5 * 19 / 30)   # 0.5 m/s for 19 of 30 frame steps
     motion["com"][14, 2] += 0.002
     assert flight_error(motion["com"], motion["contact"], 30.0) == pytest.approx(0.002)
 

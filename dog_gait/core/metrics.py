@@ -68,7 +68,8 @@ def metrics(motion: dict) -> dict:
         "planted_height_mm": float(planted_height),
         "penetration_mm": float(max(0.0, -lowest) * 1e3),
         "flight_com_error_mm": flight_error(com, contact, fps) * 1e3,
-        "speed_m_s": float(np.linalg.norm(com[-1, :2] - com[0, :2]) / max((F - 1) / fps, 1e-9)),
+        # Along the ground track, so that a dog on a circle has its running speed.
+        "speed_m_s": float(np.linalg.norm(np.diff(com[:, :2], axis=0), axis=1).sum() / max((F - 1) / fps, 1e-9)),
         "duty": {paw: float(contact[:, k].mean()) for k, paw in enumerate(PAW_ORDER)},
     }
     if len(reference) >= 2:
