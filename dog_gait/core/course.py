@@ -7,6 +7,9 @@ A course is JSON::
      "start": {"position": [0.0, 0.0], "heading": 0.0},
      "keys": [{"time": 4.0, "turn": 15.0}, {"time": 8.0, "gait": "walk"}]}
 
+``"target": {"stride": m, "speed": m/s}`` (either or both) sets the starting alpha and period
+through the gait's lookup table instead (see :mod:`dog_gait.core.tables`).
+
 Heading 0 faces -Y; positive headings and turns are counter-clockwise seen from above. A key
 changes the listed controls from its time on; a key that changes the gait without a period
 resets the period to the new gait's own. Every problem is a :class:`CourseError` whose message is
@@ -34,6 +37,7 @@ START_RANGE = 1.0e4              # m, either way along x and y
 _FIELDS = {"rig", "fps", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles", "target"}
 _KEY_FIELDS = {"time", "gait", "alpha", "period", "turn"}
 _START_FIELDS = {"position", "heading"}
+_TARGET_FIELDS = {"stride", "speed"}
 
 
 class CourseError(ValueError):
@@ -182,7 +186,7 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
         keys.append(out)
 
     if "target" in data:
-        fail("target", "stride and speed targets need the hurdle planner, which this version does not have yet")
+        alpha, period = _solve_target(data, rig, gaits, gait, alpha, period, fail, number)
     hurdles = data.get("hurdles", [])
     if hurdles:
         fail("hurdles", "hurdle courses need the hurdle planner, which this version does not have yet")
@@ -190,3 +194,25 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
     return Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, gait=gait, alpha=alpha,
                   period=period, turn=turn, start_position=position, start_heading=heading, keys=tuple(keys),
                   data=data)
+
+
+def _solve_target(data, rig, gaits, gait, alpha, period, fail, number):
+    """Alpha and period for a ``{"stride": m, "speed": m/s}`` target, from the gait's table: a
+    stride sets alpha, a speed sets the period (stride / speed when both are given)."""
+    from .tables import TargetError, gait_table   # the tables run courses of their own
+
+    target = data["target"]
+    if not isinstance(target, dict) or not target:
+        fail("target", 'must be an object {"stride": m, "speed": m/s} with one or both')
+    unknown = sorted(set(target) - _TARGET_FIELDS)
+    if unknown:
+        fail(f"target.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_TARGET_FIELDS))})")
+    for wanted, control in (("stride", "alpha"), ("speed", "period")):
+        if wanted in target and control in data:
+            fail(f"target.{wanted}", f"sets the {control}, so the course must not give '{control}' too")
+    stride = number("target.stride", target["stride"], 0.01, 20.0) if "stride" in target else None
+    speed = number("target.speed", target["speed"], 0.01, 30.0) if "speed" in target else None
+    try:
+        return gait_table(rig, gaits, gait).solve(stride=stride, speed=speed, alpha=alpha, period=period)
+    except TargetError as exc:
+        fail("target", str(exc))

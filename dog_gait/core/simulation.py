@@ -39,7 +39,9 @@ class Pose:
 
 
 class Simulation:
-    def __init__(self, course: Course):
+    """``legs=False`` places the body and stops there (no leg IK): enough to measure strides."""
+
+    def __init__(self, course: Course, legs: bool = True):
         self.course = course
         self.rig = course.rig
         self.skeleton = Skeleton(self.rig)
@@ -69,8 +71,10 @@ class Simulation:
                                     self.fps, course.start_position, np.radians(course.start_heading),
                                     self.curve, posed["girdle_turn"])
         self.root = self.placement.matrix() @ self.body_root
-        self.angles = self._solve_legs()
-        self._keep_flights_ballistic()
+        self.angles = self.base_angles
+        if legs:
+            self.angles = self._solve_legs()
+            self._keep_flights_ballistic()
         self._blocks: dict[int, dict[str, np.ndarray]] = {}
 
     def _bend_spine(self, angles, curve):

@@ -1,0 +1,137 @@
+"""Lookup tables: what each control setting does, measured by running the engine (no bpy).
+
+The paper's section 4.2.1: the stride and speed that a gait gives at each (alpha, period) are not
+guessed from the data but measured, by simulating a straight run at every node of a grid without
+rendering. At run time a wanted stride or speed is turned back into controls by interpolating
+the table (bicubic, then a root find), not by picking the nearest node.
+
+Tables are cached on disk (``$DOG_GAIT_CACHE``, else ``~/.cache/dog_gait``), keyed by a hash of
+the rig file, the gait file and this module's table version, so editing either rebuilds them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import RectBivariateSpline
+from scipy.optimize import brentq
+
+from .gait import Gait
+from .rigspec import Rig
+
+TABLE_VERSION = 1
+ALPHA_GRID = np.linspace(0.5, 1.5, 11)
+PERIOD_NODES = 7
+MEASURE_FPS = 60.0
+SETTLE_STRIDES = 2      # strides run before measuring
+MEASURED_STRIDES = 3
+
+
+class TargetError(ValueError):
+    """A stride or speed the gait cannot give; the message states the reachable range."""
+
+
+@dataclass(frozen=True)
+class GaitTable:
+    gait: str
+    alpha: np.ndarray       # (A,)
+    period: np.ndarray      # (P,) s
+    stride: np.ndarray      # (A, P) m per stride
+    key: str
+
+    @property
+    def speed(self) -> np.ndarray:
+        return self.stride / self.period[None, :]
+
+    def _spline(self, values):
+        return RectBivariateSpline(self.alpha, self.period, values, kx=3, ky=3)
+
+    def stride_at(self, alpha, period) -> float:
+        return float(self._spline(self.stride)(alpha, period)[0, 0])
+
+    def speed_at(self, alpha, period) -> float:
+        return self.stride_at(alpha, period) / period
+
+    def solve(self, stride=None, speed=None, alpha=1.0, period=None) -> tuple[float, float]:
+        """(alpha, period) giving ``stride`` (m) and/or ``speed`` (m/s). With both, the period is
+        stride / speed; with a stride alone the period stays ``period``; with a speed alone alpha
+        stays ``alpha``."""
+        low, high = self.alpha[0], self.alpha[-1]
+        if stride is not None:
+            if speed is not None:
+                period = stride / speed
+                if not self.period[0] <= period <= self.period[-1]:
+                    raise TargetError(
+                        f"stride {stride:g} m at speed {speed:g} m/s needs a period of {period:.3f} s; "
+                        f"the {self.gait} runs at {self.period[0]:g}-{self.period[-1]:g} s")
+            return self._invert(lambda a: self.stride_at(a, period), stride, (low, high),
+                                f"stride {stride:g} m", f"for the {self.gait} at period {period:g} s", "m"), period
+        if speed is None:
+            raise TargetError("a target needs a stride or a speed")
+        found = self._invert(lambda p: self.speed_at(alpha, p), speed, (self.period[0], self.period[-1]),
+                             f"speed {speed:g} m/s", f"for the {self.gait} at alpha {alpha:g}", "m/s",
+                             " (give a stride too to change alpha)")
+        return alpha, found
+
+    @staticmethod
+    def _invert(function, wanted, bounds, what, where, unit, hint=""):
+        ends = [function(bounds[0]), function(bounds[1])]
+        lowest, highest = min(ends), max(ends)
+        if not lowest <= wanted <= highest:
+            raise TargetError(f"{what} is out of reach {where}: reachable {lowest:.3f}-{highest:.3f} {unit}{hint}")
+        return float(brentq(lambda x: function(x) - wanted, *bounds, xtol=1e-10))
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("DOG_GAIT_CACHE") or Path.home() / ".cache" / "dog_gait") / "tables"
+
+
+def table_key(rig: Rig, gait: Gait) -> str:
+    text = f"{TABLE_VERSION}:{rig.digest}:{gait.digest}:{ALPHA_GRID.tolist()}:{PERIOD_NODES}:{MEASURE_FPS}"
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def gait_table(rig: Rig, gaits: dict[str, Gait], name: str) -> GaitTable:
+    """The table for gait ``name``, from the cache or built (and cached) now."""
+    gait = gaits[name]
+    key = table_key(rig, gait)
+    path = cache_dir() / f"{rig.name}-{name}-{key}.npz"
+    if path.exists():
+        with np.load(path) as data:
+            return GaitTable(gait=name, alpha=data["alpha"], period=data["period"], stride=data["stride"], key=key)
+    table = build_gait_table(rig, gaits, name, key)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(".partial.npz")
+    np.savez(partial, alpha=table.alpha, period=table.period, stride=table.stride)
+    partial.replace(path)   # whole or absent, even if two builds race
+    return table
+
+
+def build_gait_table(rig: Rig, gaits: dict[str, Gait], name: str, key: str = "") -> GaitTable:
+    """Run a straight course at every (alpha, period) node and measure its stride."""
+    from .course import Course           # the course module loads tables for its targets
+    from .simulation import Simulation
+
+    gait = gaits[name]
+    periods = np.linspace(*gait.period_range, PERIOD_NODES)
+    stride = np.empty((len(ALPHA_GRID), len(periods)))
+    for i, alpha in enumerate(ALPHA_GRID):
+        for j, period in enumerate(periods):
+            duration = (SETTLE_STRIDES + MEASURED_STRIDES + 0.5) * period
+            course = Course(source=f"<table {name}>", rig=rig, gaits=gaits, fps=MEASURE_FPS, duration=duration,
+                            gait=name, alpha=float(alpha), period=float(period), turn=0.0,
+                            start_position=(0.0, 0.0), start_heading=0.0)
+            stride[i, j] = measured_stride(Simulation(course, legs=False), period)
+    return GaitTable(gait=name, alpha=ALPHA_GRID.copy(), period=periods, stride=stride, key=key)
+
+
+def measured_stride(simulation, period: float) -> float:
+    """Ground covered by the centre of mass per stride, over the measured strides."""
+    com = simulation.run()["com"][:, :2]
+    start, stop = SETTLE_STRIDES * period, (SETTLE_STRIDES + MEASURED_STRIDES) * period
+    at = [np.array([np.interp(t, simulation.time, com[:, axis]) for axis in (0, 1)]) for t in (start, stop)]
+    return float(np.linalg.norm(at[1] - at[0]) / MEASURED_STRIDES)
