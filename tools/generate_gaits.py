@@ -375,7 +375,7 @@ def write_jump():
              "# landing (Birch, Carter, Boyd 2016) [V]; the other postures are this project's estimates.", "",
              f"time = {JUMP_TIMES}  # normalised time of each posture", "",
              "[gait]", 'name = "jump"', 'kind = "jump"', "period = 0.9  # s, take-off to settled landing",
-             "period_range = [0.6, 1.4]", "", "[phases]",
+             "period_range = [0.6, 0.9]  # longer, higher jumps do not land cleanly yet", "", "[phases]",
              "takeoff = [0.0, 0.30]", "flight = [0.30, 0.78]", "landing = [0.78, 1.0]", "",
              "[contact]  # normalised time spans with each paw on the ground"]
     lines += [f"{paw} = {JUMP_CONTACT[paw]}" for paw in PAW_ORDER]

@@ -29,13 +29,16 @@ from .gait import Gait, GaitError, load_gaits
 from .rigspec import Rig, RigError, load_rig
 
 ALPHA_RANGE = (0.5, 1.5)
+JUMP_ALPHA_RANGE = (0.8, 1.0)    # stronger jumps do not land cleanly yet
+JUMP_APPROACH = ("trot", "gallop")
 TURN_RANGE = (-45.0, 45.0)       # degrees of heading per stride
 FPS_RANGE = (1.0, 240.0)
 DURATION_RANGE = (0.1, 3600.0)   # s
 START_RANGE = 1.0e4              # m, either way along x and y
 
 _FIELDS = {"rig", "fps", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles", "target"}
-_KEY_FIELDS = {"time", "gait", "alpha", "period", "turn"}
+_KEY_FIELDS = {"time", "gait", "alpha", "period", "turn", "jump"}
+_JUMP_FIELDS = {"period", "alpha"}
 _START_FIELDS = {"position", "heading"}
 _TARGET_FIELDS = {"stride", "speed"}
 
@@ -66,21 +69,27 @@ class Course:
         return int(math.floor(self.duration * self.fps + 1e-9)) + 1
 
     def controls(self):
-        """Per-frame controls: gait names (F,) and alpha, period, turn (F,) in effect at each frame."""
+        """Per-frame controls: gait names (F,) and alpha, period, turn (F,) in effect at each frame,
+        and the jumps asked for, as ``(frame, frames, alpha)``."""
         F = self.frame_count
         time = np.arange(F) / self.fps
         gait = np.full(F, self.gait, dtype=object)
         alpha = np.full(F, self.alpha)
         period = np.full(F, self.period)
         turn = np.full(F, self.turn)
+        jumps = []
         for key in self.keys:
             frames = time >= key["time"] - 1e-9
+            if "jump" in key:
+                jump = key["jump"]
+                jumps.append((int(np.argmax(frames)), max(2, int(round(jump["period"] * self.fps))), jump["alpha"]))
+                continue
             if "gait" in key:
                 gait[frames] = key["gait"]
             for name, values in (("alpha", alpha), ("period", period), ("turn", turn)):
                 if name in key:
                     values[frames] = key[name]
-        return gait, alpha, period, turn
+        return gait, alpha, period, turn, jumps
 
 
 def load_course(path: str | Path) -> Course:
@@ -156,7 +165,7 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
     if not isinstance(keys_in, list):
         fail("keys", 'must be a list of {"time": s, ...}')
     keys = []
-    current_gait, previous_time = gait, -math.inf
+    current_gait, previous_time, jump_end = gait, -math.inf, -math.inf
     for i, key in enumerate(keys_in):
         where = f"keys[{i}]"
         if not isinstance(key, dict):
@@ -170,8 +179,17 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
         if time <= previous_time:
             fail(f"{where}.time", f"{time:g} is not after the previous key's {previous_time:g}: keys must be in time order")
         previous_time = time
+        if time < jump_end - 1e-9:
+            fail(f"{where}.time", f"{time:g} falls inside the jump that ends at {jump_end:g} s")
         if len(key) == 1:
-            fail(where, "changes nothing: give alpha, period, turn or gait")
+            fail(where, "changes nothing: give alpha, period, turn, gait or jump")
+        if "jump" in key:
+            if current_gait not in JUMP_APPROACH:
+                fail(f"{where}.jump", f"a jump needs a {' or '.join(JUMP_APPROACH)} approach, not a {current_gait}")
+            jump = _parse_jump(key, where, time, duration, gaits, fail, number)
+            jump_end = jump["end"]
+            keys.append({"time": time, "jump": jump})
+            continue
         out = {"time": time}
         if "gait" in key:
             current_gait = out["gait"] = gait_name(f"{where}.gait", key["gait"])
@@ -216,3 +234,24 @@ def _solve_target(data, rig, gaits, gait, alpha, period, fail, number):
         return gait_table(rig, gaits, gait).solve(stride=stride, speed=speed, alpha=alpha, period=period)
     except TargetError as exc:
         fail("target", str(exc))
+
+
+def _parse_jump(key, where, time, duration, gaits, fail, number):
+    """``{"time": s, "jump": {"period": s, "alpha": a}}``: a jump starting at ``time``."""
+    if len(key) != 2:
+        fail(where, "a jump key takes only 'time' and 'jump'")
+    spec = key["jump"]
+    if not isinstance(spec, dict):
+        fail(f"{where}.jump", 'must be an object {"period": s, "alpha": a}')
+    unknown = sorted(set(spec) - _JUMP_FIELDS)
+    if unknown:
+        fail(f"{where}.jump.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_JUMP_FIELDS))})")
+    jumps = [g for g in gaits.values() if g.kind == "jump"]
+    if not jumps:
+        fail(f"{where}.jump", "this rig has no jump gait file")
+    gait = jumps[0]
+    period = number(f"{where}.jump.period", spec.get("period", gait.period), *gait.period_range)
+    alpha = number(f"{where}.jump.alpha", spec.get("alpha", 1.0), *JUMP_ALPHA_RANGE)
+    if time + period > duration + 1e-9:
+        fail(f"{where}.jump", f"ends at {time + period:g} s, after the course's {duration:g} s")
+    return {"gait": gait.name, "period": period, "alpha": alpha, "end": time + period}

@@ -15,12 +15,19 @@ import numpy as np
 from .gait import (
     LEG_TWIST_BONES, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule,
     twist_amplitude)
-from .rigspec import Rig
+from .rigspec import PAW_ORDER, Rig
 from .skeleton import axis_angle_matrix, euler_xyz_matrix
 
 _STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
 _ALIGNMENT_STEPS = 200
 _MIN_SLEW = 1e-3     # rad per frame, so that every transient ends
+JUMP_BLEND = 0.15    # fraction of a jump over which its postures take over from the gait
+LANDING_BLEND = 0.15  # s over which the gait takes over from the landing posture
+
+
+def smoothstep_blend(u):
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
 
 
 @dataclass
@@ -31,6 +38,8 @@ class JointMotion:
     stance: np.ndarray     # (F, 4) bool
     progress: np.ndarray   # (F, 4) progress through the current stance or swing
     gait: np.ndarray       # (F,) gait name in effect (the new one from mid-blend on)
+    jumps: np.ndarray      # (N, 2) first frame and end frame of each jump
+    alpha: np.ndarray      # (F,) alpha in effect, a jump's own during the jump
 
 
 class JointTrack:
@@ -40,11 +49,16 @@ class JointTrack:
         self.rig = rig
         self.gaits = gaits
         self.functions = {name: GaitFunction(g, rig) for name, g in gaits.items() if g.kind == "cyclic"}
+        self.jumps = {name: GaitFunction(g, rig) for name, g in gaits.items() if g.kind == "jump"}
         self.twist_bones = np.array([rig.index(b) for b in LEG_TWIST_BONES])
 
-    def evaluate(self, gait_names, alpha, period, turn_degrees, fps: float, start_phase: float = 0.0) -> JointMotion:
+    def evaluate(self, gait_names, alpha, period, turn_degrees, fps: float, start_phase: float = 0.0,
+                 jumps=()) -> JointMotion:
+        """Joint motion for per-frame controls. ``jumps`` are ``(frame, frames, alpha)``: a jump
+        asked for at ``frame``, lasting ``frames``; it takes off from the next hind-paw
+        touchdown of the gait it interrupts, so that a planted hind leg pushes."""
         gait_names = np.asarray(gait_names, dtype=object)
-        alpha = np.asarray(alpha, dtype=float)
+        alpha = np.array(alpha, dtype=float)
         period = np.asarray(period, dtype=float)
         turn = np.radians(np.asarray(turn_degrees, dtype=float))
         F = len(alpha)
@@ -52,36 +66,113 @@ class JointTrack:
         dt = 1.0 / fps
         phase = accumulate_phase(period, dt, start_phase)
 
-        starts = np.flatnonzero(np.r_[True, gait_names[1:] != gait_names[:-1]])
-        ends = np.r_[starts[1:], F]
         shift = np.zeros(F)                  # phase offset of the gait in effect
         angles = np.zeros((F, J, 3))
         stance = np.zeros((F, 4), dtype=bool)
         progress = np.zeros((F, 4))
         yaw = np.zeros((F, 4))
         settle = np.zeros(F, dtype=np.int64)   # frames a blend starting here takes
-        active = gait_names.copy()
+        active = gait_names.copy()           # the gait in effect, switching mid-blend
+        asked = gait_names.copy()            # the gait asked for, with the jumps in it
+        jumping = np.zeros(F, dtype=bool)    # jump frames and the blend out of them
+        jump_spans = []
+        pending = sorted(jumps)
         offset = 0.0
         previous = None
-        for start, end in zip(starts, ends):
-            name = gait_names[start]
+        cursor = 0
+        while cursor < F:
+            name = gait_names[cursor]
+            end = cursor + 1 + int(np.argmax(np.r_[gait_names[cursor + 1:] != name, True]))
             gait = self._gait(name)
-            if previous is not None:
-                offset += self._alignment(self.gaits[previous], gait, phase[start] + offset)
-            frames = slice(start, end)
+            if previous in self.jumps:
+                offset += self._alignment_after_jump(gait, phase[cursor] + offset)
+            elif previous is not None and previous != name:
+                offset += self._alignment(self.gaits[previous], gait, phase[cursor] + offset)
+            jump = None
+            if pending and pending[0][0] < end:
+                wanted, length, jump_alpha = pending.pop(0)
+                takeoff = self._next_hind_touchdown(gait, phase, offset, max(wanted, cursor + 1), F)
+                if takeoff + length <= F:
+                    end, jump = takeoff, (length, jump_alpha)
+            frames = slice(cursor, end)
             shift[frames] = offset
             own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames])
             angles[frames], yaw[frames], stance[frames], progress[frames] = own
-            if previous is not None:
-                settle[start] = self._blend_in(previous, start, end, phase, shift, alpha, turn, period, dt,
-                                               angles, yaw, stance, progress, active)
-            previous = name
+            if previous in self.jumps:
+                jumping[cursor:cursor + self._land(cursor, end, dt, angles, yaw)] = True
+            elif previous is not None and previous != name:
+                settle[cursor] = self._blend_in(previous, cursor, end, phase, shift, alpha, turn, period, dt,
+                                                angles, yaw, stance, progress, active)
+            previous, cursor = name, end
+            if jump is not None:
+                length, jump_alpha = jump
+                jump_name = next(iter(self.jumps))
+                frames = slice(cursor, cursor + length)
+                shift[frames] = offset
+                alpha[frames] = jump_alpha
+                active[frames] = asked[frames] = jump_name
+                jumping[frames] = True
+                self._jump(jump_name, name, cursor, cursor + length, phase, shift, alpha, turn, angles, yaw,
+                           stance, progress)
+                jump_spans.append((cursor, cursor + length))
+                previous, cursor = jump_name, cursor + length
 
         target = np.concatenate([angles.reshape(F, -1), yaw], axis=1)
-        limited = self._limit_transients(target, settle, alpha, turn, period, gait_names, dt)
+        limited = self._limit_transients(target, settle, alpha, turn, period, asked, dt, jumping)
         return JointMotion(
             phase=phase + shift, angles=limited[:, : J * 3].reshape(F, J, 3), yaw=limited[:, J * 3:],
-            stance=stance, progress=progress, gait=active)
+            stance=stance, progress=progress, gait=active,
+            jumps=np.array(jump_spans, dtype=np.int64).reshape(-1, 2), alpha=alpha)
+
+    def _jump(self, name, previous, start, end, phase, shift, alpha, turn, angles, yaw, stance, progress):
+        """A jump over frames start..end: its postures at normalised time u, blended in from the
+        gait it leaves. A paw planted when the jump begins stays planted until its take-off span
+        ends (so the planted legs push); one in the air stays in the air; every paw lands at its
+        landing span's start and stays down to the end."""
+        gait, function = self.gaits[name], self.jumps[name]
+        frames = slice(start, end)
+        u = np.linspace(0.0, 1.0, end - start)
+        own = np.zeros((end - start, self.rig.bone_count, 3))
+        own[:, gait.channel_bone, gait.channel_axis] = function.angles(u, alpha[frames])
+        leaving, leaving_yaw, leaving_stance, _ = self._steady(
+            previous, phase[frames] + shift[start - 1], alpha[start - 1:start].repeat(end - start), turn[frames])
+        w = smoothstep_blend(np.arange(end - start) / max(1, round(JUMP_BLEND * (end - start))))
+        angles[frames] = (1.0 - w)[:, None, None] * leaving + w[:, None, None] * own
+        yaw[frames] = (1.0 - w)[:, None] * leaving_yaw
+        planted = leaving_stance[0]
+        for k, paw in enumerate(PAW_ORDER):
+            (push_start, push_end), (land_start, land_end) = gait.contact[paw]
+            pushing = planted[k] & (u < push_end)
+            landed = u >= land_start
+            stance[frames, k] = pushing | landed
+            progress[frames, k] = np.where(landed, 0.5 * (u - land_start) / (land_end - land_start),
+                                           0.5 + 0.5 * u / push_end)
+
+    def _next_hind_touchdown(self, gait: Gait, phase, offset, start, F) -> int:
+        """The first frame from ``start`` on at which a hind paw of ``gait`` touches down."""
+        frames = np.arange(start - 1, F)
+        stance, _ = stance_schedule(phase[frames] + offset, gait.offsets, gait.duty)
+        hind = stance[:, [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]]
+        down = np.flatnonzero((hind[1:] & ~hind[:-1]).any(axis=1))
+        return int(frames[1 + down[0]]) if down.size else F
+
+    def _alignment_after_jump(self, gait: Gait, phase: float) -> float:
+        """The phase shift that starts the gait with as many paws down as possible: the jump
+        ends with all four planted."""
+        shifts = np.arange(_ALIGNMENT_STEPS) / _ALIGNMENT_STEPS
+        ahead = phase + shifts[:, None] + np.linspace(0.0, 0.1, 8)[None, :]
+        down, _ = stance_schedule(ahead.ravel(), gait.offsets, gait.duty)
+        best = shifts[np.argmax(down.reshape(_ALIGNMENT_STEPS, -1).sum(axis=1))]
+        return float(best if best <= 0.5 else best - 1.0)
+
+    def _land(self, start, end, dt, angles, yaw) -> int:
+        """Blend from the jump's last posture into the gait after it; return the blend's length."""
+        length = min(end - start, max(2, int(round(LANDING_BLEND / dt))))
+        frames = slice(start, start + length)
+        w = smoothstep_blend((np.arange(length) + 1) / length)
+        angles[frames] = (1.0 - w)[:, None, None] * angles[start - 1] + w[:, None, None] * angles[frames]
+        yaw[frames] = w[:, None] * yaw[frames]
+        return length
 
     def _gait(self, name) -> Gait:
         if name not in self.functions:
@@ -130,7 +221,7 @@ class JointTrack:
         shift[frames][early] = old_shift
         return stop - start
 
-    def _limit_transients(self, target, settle, alpha, turn, period, gait_names, dt):
+    def _limit_transients(self, target, settle, alpha, turn, period, gait_names, dt, jumping):
         """Rate-limit the frames after each step change of a control, or gait change, until the
         motion is back on its target; everywhere else the target is returned exactly.
 
@@ -144,10 +235,13 @@ class JointTrack:
         changed = np.flatnonzero(
             (alpha[1:] != alpha[:-1]) | (turn[1:] != turn[:-1]) | (gait_names[1:] != gait_names[:-1])) + 1
         next_change = np.r_[changed[1:], F]
+        jump_starts = np.flatnonzero(jumping & ~np.r_[False, jumping[:-1]])
         n = 0
         for start, following in zip(changed, next_change):
-            if start < n:
-                continue  # already inside a transient that is being followed
+            if start < n or jumping[start] or jumping[start - 1]:
+                continue  # inside a transient being followed, or a jump, which blends itself
+            horizon = jump_starts[jump_starts > start][:1]
+            horizon = int(horizon[0]) if horizon.size else F
             cycle = int(np.ceil(period[start] / dt))
             steady = slice(start + settle[start], min(following, start + settle[start] + _STEADY_CYCLES * cycle) - 1)
             limit = steps[steady].max(axis=0, initial=0.0)
@@ -156,8 +250,8 @@ class JointTrack:
             limit = np.maximum(limit, _MIN_SLEW)
             n = start
             current = out[n - 1]
-            while n < F:
-                stop = min(F, n + 32)
+            while n < horizon:
+                stop = min(horizon, n + 32)
                 block = slew_limit(target[n:stop], current, limit)
                 out[n:stop] = block
                 current = block[-1]
