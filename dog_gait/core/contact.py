@@ -41,7 +41,7 @@ HEIGHT_PRIOR = 1e-2        # weight pulling the fit towards the course's running
 IK_ITERATIONS = 6
 IK_TOLERANCE = 1e-7        # m
 IK_DAMPING = 1e-3          # m
-REACH = 0.9                # of a leg's straight length, as far as the IK is asked to reach
+REACH = 0.88                # of a leg's straight length, as far as the IK is asked to reach
 CEILING_RATE = 0.3         # m/s, how fast the body lowers to let a leg reach
 CEILING_RANGE = 0.1        # m, the largest such lowering eased in
 _MIN_SPEED = 0.05          # m/s; slower than this a turn has no usable centre
@@ -144,11 +144,17 @@ def place_body(paws: np.ndarray, posed: np.ndarray, com: np.ndarray, hips: np.nd
     hip_lead = com[:, 1] - hips[:, 2:, 1].mean(axis=1)
     heading = start_heading + np.cumsum(heading_steps(stance, yaw)) + curve * hip_lead
     paws = _bend(paws, hips, girdle_turn, curve)
-    height = _height(paws, com, weights, stance, flight, period, dt, _reachable_height(paws, hips, reach, stance, dt))
     R = rotation(heading)
     translation = np.zeros((F, 3))
-    translation[:, 2] = height
     translation[:, :2] = _ground_track(R, paws, com, stance, weights, dt, start_xy)
+    # The ground track does not depend on the height, so the reach is measured to where each
+    # planted paw is pinned, not to where the joint angles alone would put it.
+    on_ground = np.einsum("fab,fkb->fka", R, paws)[..., :2] + translation[:, None, :2]
+    pinned_at = on_ground[np.maximum(last_index(stance & ~before(stance)), 0), np.arange(4)[None, :]]
+    hips_at = np.einsum("fab,fkb->fka", R, hips)[..., :2] + translation[:, None, :2]
+    across = np.linalg.norm(pinned_at - hips_at, axis=2)
+    translation[:, 2] = _height(paws, com, weights, stance, flight, period, dt,
+                                _reachable_height(across, hips, reach, stance, dt))
 
     world = np.einsum("fab,fkb->fka", R, paws) + translation[:, None, :]
     reached = np.einsum("fab,fkb->fka", R, posed) + translation[:, None, :]
@@ -230,10 +236,10 @@ def _running_height(paws, stance, period, dt):
     return np.where(count > 0, depth / np.maximum(count, 1e-12), -paws[..., 2].min(axis=1))
 
 
-def _reachable_height(paws, hips, reach, stance, dt):
-    """(F,) the highest body origin from which every planted leg still reaches the ground; the
-    body starts lowering early, at most ``CEILING_RATE``, rather than drop at a touchdown."""
-    across = np.linalg.norm(paws[..., :2] - hips[..., :2], axis=2)
+def _reachable_height(across, hips, reach, stance, dt):
+    """(F,) the highest body origin from which every planted leg still reaches the ground, its
+    paw ``across`` (F, 4) from the hip horizontally; the body starts lowering early, at most
+    ``CEILING_RATE``, rather than drop at a touchdown."""
     drop = np.sqrt(np.maximum(reach[None, :] ** 2 - across ** 2, 0.0))
     ceiling = np.where(stance, drop - hips[..., 2], np.inf).min(axis=1)
     step = CEILING_RATE * dt
@@ -371,6 +377,17 @@ class LegIK:
         self.low = rig.limits[..., 0]
         self.high = rig.limits[..., 1]
         self.roots = np.array([joints[0][0] for joints in self.joints])
+        self.digits_length = rig.length[rig.paw_bone]
+        self.digits_rest_z = skeleton.rest[rig.paw_bone, 2, 1]
+        # Every bone from each root down to its paw, padded to one length per leg: (4 * n,).
+        chains = []
+        for k, bone in enumerate(rig.paw_bone):
+            chain = [bone]
+            while chain[-1] != self.roots[k]:
+                chain.append(rig.parent[chain[-1]])
+            chains.append(chain)
+        longest = max(len(chain) for chain in chains)
+        self.chain_bones = np.array([chain + chain[-1:] * (longest - len(chain)) for chain in chains]).ravel()
         # How far each leg reaches from its root: its bones and the pad, short of straight.
         self.reach = np.empty(4)
         for k, bone in enumerate(rig.paw_bone):
@@ -382,19 +399,25 @@ class LegIK:
                 bone = rig.parent[bone]
             self.reach[k] = REACH * length
 
-    def solve(self, angles, yaw, root, targets, pinned):
-        """Angles (F, J, 3) with each pinned paw moved onto its target."""
+    def solve(self, angles, yaw, root, targets, pinned, flat=None):
+        """Angles (F, J, 3) with each pinned paw coordinate moved onto its target. Where ``flat``
+        (F, 4) holds, the leg's digits may roll onto their toes (heel-off) but not tip back past
+        lying flat, which would put the joint behind them below the ground."""
         angles = angles.copy()
+        flat = np.zeros(pinned.shape[:2], dtype=bool) if flat is None else flat
         rows = np.flatnonzero(pinned.any(axis=(1, 2)))
         if rows.size == 0:
             return angles
         sub_angles, sub_yaw, sub_root = angles[rows], yaw[rows], root[rows]
-        sub_targets, sub_pinned = targets[rows], pinned[rows]
+        sub_targets, sub_pinned, sub_flat = targets[rows], pinned[rows], flat[rows]
         for _ in range(IK_ITERATIONS):
             local = self.compose(sub_angles, sub_yaw)
             world = self.skeleton.forward(local, sub_root)
             paws = self.skeleton.paws(world)
-            error = np.where(sub_pinned, sub_targets - paws, 0.0)
+            digits = world[:, self.skeleton.rig.paw_bone][..., :3, 1]               # (F, 4, 3)
+            tipped = np.where(sub_flat, np.maximum(digits[..., 2] - self.digits_rest_z, 0.0), 0.0)
+            error = np.concatenate([np.where(sub_pinned, sub_targets - paws, 0.0),
+                                    (-tipped * self.digits_length)[..., None]], axis=2)   # (F, 4, 4)
             if np.abs(error).max() < IK_TOLERANCE:
                 break
             for k, joints in enumerate(self.joints):
@@ -409,8 +432,10 @@ class LegIK:
                         frame = world[:, bone, :3, :3] @ np.swapaxes(local[:, bone], -1, -2)
                         twist_z = local[:, bone] @ np.swapaxes(euler_xyz_matrix(sub_angles[:, bone]), -1, -2)
                         direction = np.einsum("fab,fb->fa", frame, twist_z[:, :, 2])
-                    columns.append(np.cross(direction, paws[:, k] - world[:, bone, :3, 3]))
-                jac = np.stack(columns, axis=-1)                             # (F, 3, n)
+                    moved = np.cross(direction, paws[:, k] - world[:, bone, :3, 3])
+                    turned = np.cross(direction, digits[:, k])[:, 2:] * self.digits_length[k]
+                    columns.append(np.concatenate([moved, turned], axis=1))
+                jac = np.stack(columns, axis=-1)                             # (F, 4, n)
                 current = np.stack([sub_angles[:, bone, axis] for bone, axis in joints], axis=-1)
                 low = np.array([self.low[bone, axis] for bone, axis in joints])
                 high = np.array([self.high[bone, axis] for bone, axis in joints])
@@ -431,7 +456,7 @@ class LegIK:
 
     @staticmethod
     def _step(jac, weights, error):
-        """Damped least-squares joint step (F, n) for a paw error (F, 3), joints weighted."""
+        """Damped least-squares joint step (F, n) for an error (F, m), joints weighted."""
         weighted = jac * weights[:, None, :]
-        jj = weighted @ np.swapaxes(jac, -1, -2) + IK_DAMPING ** 2 * np.eye(3)
+        jj = weighted @ np.swapaxes(jac, -1, -2) + IK_DAMPING ** 2 * np.eye(jac.shape[1])
         return np.einsum("fan,fa->fn", weighted, np.linalg.solve(jj, error[..., None])[..., 0])

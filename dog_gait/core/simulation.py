@@ -21,6 +21,8 @@ from .skeleton import Skeleton, matrix_to_quaternion
 BLOCK = 32           # frames per cached block of world poses
 _BODY_CHUNK = 4096   # frames per FK and IK chunk, to bound memory
 _FLIGHT_PASSES = 4
+_LIFT_PASSES = 3
+_LIFT_MARGIN = 2e-4     # m above the ground for a lifted leg
 SPINE = ("spine.001", "spine.002", "spine.003")   # the joints that bend into a turn
 SPINE_MARGIN = 0.9     # of their side-bend limits
 _FLIGHT_TOLERANCE = 1e-5   # m
@@ -124,18 +126,25 @@ class Simulation:
         return angles
 
     def _solve(self, frames, angles):
-        """Leg IK onto the placement's targets; then any swinging paw the legs could not bring to
-        its target and left below the ground is lifted onto it, its path given up."""
+        """Leg IK onto the placement's targets, planted digits kept from tipping back; then a
+        swinging leg that the IK left with its paw or any joint below the ground is lifted by
+        that much, its path given up."""
         p, yaw, root = self.placement, self.joints.yaw[frames], self.root[frames]
-        angles = self.ik.solve(angles, yaw, root, p.targets[frames], p.pinned[frames])
-        paws = self.skeleton.paws(self.skeleton.forward(self.compose(angles, yaw), root))
-        sunk = ~p.contact[frames] & (paws[..., 2] < 0.0)
-        if sunk.any():
+        angles = self.ik.solve(angles, yaw, root, p.targets[frames], p.pinned[frames], p.contact[frames])
+        swinging = ~p.contact[frames]
+        for _ in range(_LIFT_PASSES):
+            world = self.skeleton.forward(self.compose(angles, yaw), root)
+            paws = self.skeleton.paws(world)
+            joints = world[:, self.ik.chain_bones][..., 2, 3].reshape(len(paws), 4, -1)
+            lowest = np.minimum(paws[..., 2], joints.min(axis=2))
+            sunk = swinging & (lowest < 0.0)
+            if not sunk.any():
+                break
             rows = np.flatnonzero(sunk.any(axis=1))
             lift = np.zeros((len(rows), 4, 3), dtype=bool)
             lift[..., 2] = sunk[rows]
             targets = paws[rows].copy()
-            targets[..., 2] = np.where(sunk[rows], 0.0, targets[..., 2])
+            targets[..., 2] -= np.where(sunk[rows], lowest[rows] - _LIFT_MARGIN, 0.0)
             angles[rows] = self.ik.solve(angles[rows], yaw[rows], root[rows], targets, lift)
         return angles
 
