@@ -38,7 +38,7 @@ WEIGHT_RAMP = 0.2          # fraction of a stance over which a paw's weight ease
 LANDING_TIME = 0.03        # s; a landing is absorbed within ten of these, or before the next take-off
 LIFTOFF_FADE = 0.3         # fraction of a swing over which the stance correction fades out
 HEIGHT_PRIOR = 1e-2        # weight pulling the fit towards the course's running height
-IK_ITERATIONS = 6
+IK_ITERATIONS = 16
 IK_TOLERANCE = 1e-7        # m
 IK_DAMPING = 1e-3          # m
 REACH = 0.88                # of a leg's straight length, as far as the IK is asked to reach
@@ -408,9 +408,10 @@ class LegIK:
         rows = np.flatnonzero(pinned.any(axis=(1, 2)))
         if rows.size == 0:
             return angles
-        sub_angles, sub_yaw, sub_root = angles[rows], yaw[rows], root[rows]
-        sub_targets, sub_pinned, sub_flat = targets[rows], pinned[rows], flat[rows]
         for _ in range(IK_ITERATIONS):
+            # Rows already on target drop out, so the hard ones can take more iterations cheaply.
+            sub_angles, sub_yaw, sub_root = angles[rows], yaw[rows], root[rows]
+            sub_targets, sub_pinned, sub_flat = targets[rows], pinned[rows], flat[rows]
             local = self.compose(sub_angles, sub_yaw)
             world = self.skeleton.forward(local, sub_root)
             paws = self.skeleton.paws(world)
@@ -418,8 +419,11 @@ class LegIK:
             tipped = np.where(sub_flat, np.maximum(digits[..., 2] - self.digits_rest_z, 0.0), 0.0)
             error = np.concatenate([np.where(sub_pinned, sub_targets - paws, 0.0),
                                     (-tipped * self.digits_length)[..., None]], axis=2)   # (F, 4, 4)
-            if np.abs(error).max() < IK_TOLERANCE:
+            live = np.abs(error).max(axis=(1, 2)) >= IK_TOLERANCE
+            if not live.any():
                 break
+            rows, sub_angles, local, world, paws, digits, error = (
+                rows[live], sub_angles[live], local[live], world[live], paws[live], digits[live], error[live])
             for k, joints in enumerate(self.joints):
                 active = np.abs(error[:, k]).max(axis=1) >= IK_TOLERANCE
                 if not active.any():
@@ -451,7 +455,7 @@ class LegIK:
                 for n, (bone, axis) in enumerate(joints):
                     sub_angles[:, bone, axis] = np.clip(sub_angles[:, bone, axis] + delta[:, n],
                                                         self.low[bone, axis], self.high[bone, axis])
-        angles[rows] = sub_angles
+            angles[rows] = sub_angles
         return angles
 
     @staticmethod
