@@ -48,6 +48,19 @@ def test_planted_paws_stay_put_and_nothing_goes_below_ground(course):
     assert_planted_paws_hold(run(course))
 
 
+# Found by a wider random search of the property below: a pace-to-trot change at a high alpha
+# once left a leg unconverged at a joint limit (3.5 mm skate) and a flight 1.2-1.5 mm off its
+# parabola.
+@pytest.mark.parametrize("course", [
+    {"gait": "pace", "duration": 3.0, "alpha": 1.25, "period": 0.625, "keys": [{"time": 0.4, "gait": "trot"}]},
+    {"gait": "pace", "duration": 3.0, "alpha": 1.25, "period": 0.625, "turn": 20.0,
+     "keys": [{"time": 1.0, "gait": "trot"}]},
+], ids=["unconverged-leg", "wandering-flight"])
+def test_found_gait_changes_hold_their_paws_and_fly_ballistically(course):
+    figures = assert_planted_paws_hold(run(course))
+    assert figures["flight_com_error_mm"] <= 1.0
+
+
 def test_trot_suspension_is_a_ballistic_flight():
     motion = run({"gait": "trot", "duration": 6, "turn": 10, "keys": [{"time": 2.5, "period": 0.42}]})
     airborne = ~motion["contact"].any(axis=1)

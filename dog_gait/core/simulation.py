@@ -20,7 +20,7 @@ from .skeleton import Skeleton, matrix_to_quaternion
 
 BLOCK = 32           # frames per cached block of world poses
 _BODY_CHUNK = 4096   # frames per FK and IK chunk, to bound memory
-_FLIGHT_PASSES = 4
+_FLIGHT_PASSES = 8
 _LIFT_PASSES = 3
 _LIFT_MARGIN = 2e-4     # m above the ground for a lifted leg
 SPINE = ("spine.001", "spine.002", "spine.003")   # the joints that bend into a turn
@@ -172,15 +172,29 @@ class Simulation:
         weight = np.where(airborne, 1.0, 1.0 - smoothstep(into_landing / fade))
         last_air = np.concatenate([[0], np.cumsum(counts)[:-1]]) + ends - starts - 1   # index in `moved`
         takeoff = np.stack([starts - 2, starts - 1], axis=1)
-        for _ in range(_FLIGHT_PASSES):
+        best, kept = np.inf, None
+        for n in range(_FLIGHT_PASSES + 1):
             com_takeoff = self._com(takeoff.ravel()).reshape(-1, 2, 3)
             velocity = (com_takeoff[:, 1] - com_takeoff[:, 0]) / dt
             parabola = ballistic(com_takeoff[flight_of, 1], velocity[flight_of], tau)
             shift = np.where(airborne[:, None], parabola - self._com(moved), 0.0)
+            off = np.abs(shift).max()
+            if off < best:   # the legs' lifts can make the passes wander: keep the closest
+                best, kept = off, self._flight_state(moved)
+            if off < _FLIGHT_TOLERANCE or n == _FLIGHT_PASSES:
+                break
             shift = np.where(airborne[:, None], shift, shift[last_air][flight_of]) * weight[:, None]
             self._shift(moved, shift)
-            if np.abs(shift).max() < _FLIGHT_TOLERANCE:
-                break
+        self._flight_state(moved, kept)
+
+    def _flight_state(self, moved, state=None):
+        """The body's and legs' state at frames ``moved``; with ``state``, put it back."""
+        p = self.placement
+        arrays = (self.root, p.translation, p.targets, p.pinned, self.angles)
+        if state is None:
+            return [array[moved].copy() for array in arrays]
+        for array, values in zip(arrays, state):
+            array[moved] = values
 
     def _shift(self, moved, shift):
         """Move the body at frames ``moved`` by ``shift`` and solve the legs again: planted paws
