@@ -20,7 +20,7 @@ from .skeleton import Skeleton, matrix_to_quaternion
 
 BLOCK = 32           # frames per cached block of world poses
 _BODY_CHUNK = 4096   # frames per FK and IK chunk, to bound memory
-_FLIGHT_PASSES = 4
+_FLIGHT_PASSES = 8
 _LIFT_PASSES = 3
 _LIFT_MARGIN = 2e-4     # m above the ground for a lifted leg
 SPINE = ("spine.001", "spine.002", "spine.003")   # the joints that bend into a turn
@@ -127,15 +127,17 @@ class Simulation:
         return angles
 
     def _solve(self, frames, angles):
-        """Leg IK onto the placement's targets; then a swinging leg that the IK left with its paw
-        or any joint below the ground is lifted by that much, its path given up."""
+        """Leg IK onto the placement's targets, planted digits kept from tipping back; then a
+        swinging leg that the IK left with its paw or any joint below the ground is lifted by
+        that much, its path given up."""
         p, yaw, root = self.placement, self.joints.yaw[frames], self.root[frames]
         angles = self.ik.solve(angles, yaw, root, p.targets[frames], p.pinned[frames], p.contact[frames])
         swinging = ~p.contact[frames]
         for _ in range(_LIFT_PASSES):
             world = self.skeleton.forward(self.compose(angles, yaw), root)
             paws = self.skeleton.paws(world)
-            lowest = np.minimum(paws[..., 2], world[:, self.ik.chain_bones][..., 2, 3].reshape(len(paws), 4, -1).min(axis=2))
+            joints = world[:, self.ik.chain_bones][..., 2, 3].reshape(len(paws), 4, -1)
+            lowest = np.minimum(paws[..., 2], joints.min(axis=2))
             sunk = swinging & (lowest < 0.0)
             if not sunk.any():
                 break
@@ -171,15 +173,29 @@ class Simulation:
         weight = np.where(airborne, 1.0, 1.0 - smoothstep(into_landing / fade))
         last_air = np.concatenate([[0], np.cumsum(counts)[:-1]]) + ends - starts - 1   # index in `moved`
         takeoff = np.stack([starts - 2, starts - 1], axis=1)
-        for _ in range(_FLIGHT_PASSES):
+        best, kept = np.inf, None
+        for n in range(_FLIGHT_PASSES + 1):
             com_takeoff = self._com(takeoff.ravel()).reshape(-1, 2, 3)
             velocity = (com_takeoff[:, 1] - com_takeoff[:, 0]) / dt
             parabola = ballistic(com_takeoff[flight_of, 1], velocity[flight_of], tau)
             shift = np.where(airborne[:, None], parabola - self._com(moved), 0.0)
+            off = np.abs(shift).max()
+            if off < best:   # the legs' lifts can make the passes wander: keep the closest
+                best, kept = off, self._flight_state(moved)
+            if off < _FLIGHT_TOLERANCE or n == _FLIGHT_PASSES:
+                break
             shift = np.where(airborne[:, None], shift, shift[last_air][flight_of]) * weight[:, None]
             self._shift(moved, shift)
-            if np.abs(shift).max() < _FLIGHT_TOLERANCE:
-                break
+        self._flight_state(moved, kept)
+
+    def _flight_state(self, moved, state=None):
+        """The body's and legs' state at frames ``moved``; with ``state``, put it back."""
+        p = self.placement
+        arrays = (self.root, p.translation, p.targets, p.pinned, self.angles)
+        if state is None:
+            return [array[moved].copy() for array in arrays]
+        for array, values in zip(arrays, state):
+            array[moved] = values
 
     def _shift(self, moved, shift):
         """Move the body at frames ``moved`` by ``shift`` and solve the legs again: planted paws
