@@ -196,7 +196,7 @@ def heading_steps(stance, yaw):
     return step
 
 
-def _paw_speed(paws, stance, dt):
+def paw_speed(paws, stance, dt):
     """(F,) how fast the planted paws slide back under the body (the body's speed), m/s."""
     planted = stance & before(stance)
     count = planted.sum(axis=1)
@@ -223,7 +223,7 @@ def _stride_average(values, period, dt):
 def curvature(paws, stance, yaw, period, dt):
     """(F,) curvature of the path, 1/m, positive turning left: heading rate over speed, averaged
     over a stride. ``paws`` are the straight-ahead paws in the body frame."""
-    speed = _paw_speed(paws, stance, dt)
+    speed = paw_speed(paws, stance, dt)
     rate = heading_steps(stance, yaw) / dt
     raw = np.where(speed > _MIN_SPEED, rate / np.maximum(speed, _MIN_SPEED), 0.0)
     return _stride_average(raw, period, dt)

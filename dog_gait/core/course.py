@@ -38,7 +38,9 @@ START_RANGE = 1.0e4              # m, either way along x and y
 
 _FIELDS = {"rig", "fps", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles", "target"}
 _KEY_FIELDS = {"time", "gait", "alpha", "period", "turn", "jump"}
-_JUMP_FIELDS = {"period", "alpha"}
+_JUMP_FIELDS = {"flight", "alpha"}
+JUMP_FLIGHT_RANGE = (0.2, 0.45)  # s in the air; longer flights do not land cleanly yet
+JUMP_SPAN = 0.30 + 0.40          # s a jump's push and landing take at most, around its flight
 _START_FIELDS = {"position", "heading"}
 _TARGET_FIELDS = {"stride", "speed"}
 
@@ -70,7 +72,7 @@ class Course:
 
     def controls(self):
         """Per-frame controls: gait names (F,) and alpha, period, turn (F,) in effect at each frame,
-        and the jumps asked for, as ``(frame, frames, alpha)``."""
+        and the jumps asked for, as ``(frame, flight, alpha)``."""
         F = self.frame_count
         time = np.arange(F) / self.fps
         gait = np.full(F, self.gait, dtype=object)
@@ -82,7 +84,7 @@ class Course:
             frames = time >= key["time"] - 1e-9
             if "jump" in key:
                 jump = key["jump"]
-                jumps.append((int(np.argmax(frames)), max(2, int(round(jump["period"] * self.fps))), jump["alpha"]))
+                jumps.append((int(np.argmax(frames)), jump["flight"], jump["alpha"]))
                 continue
             if "gait" in key:
                 gait[frames] = key["gait"]
@@ -237,21 +239,23 @@ def _solve_target(data, rig, gaits, gait, alpha, period, fail, number):
 
 
 def _parse_jump(key, where, time, duration, gaits, fail, number):
-    """``{"time": s, "jump": {"period": s, "alpha": a}}``: a jump starting at ``time``."""
+    """``{"time": s, "jump": {"flight": s, "alpha": a}}``: a jump from the next hind step after
+    ``time``, ``flight`` seconds in the air."""
     if len(key) != 2:
         fail(where, "a jump key takes only 'time' and 'jump'")
     spec = key["jump"]
     if not isinstance(spec, dict):
-        fail(f"{where}.jump", 'must be an object {"period": s, "alpha": a}')
+        fail(f"{where}.jump", 'must be an object {"flight": s, "alpha": a}')
     unknown = sorted(set(spec) - _JUMP_FIELDS)
     if unknown:
         fail(f"{where}.jump.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_JUMP_FIELDS))})")
     jumps = [g for g in gaits.values() if g.kind == "jump"]
     if not jumps:
         fail(f"{where}.jump", "this rig has no jump gait file")
-    gait = jumps[0]
-    period = number(f"{where}.jump.period", spec.get("period", gait.period), *gait.period_range)
+    flight = number(f"{where}.jump.flight", spec.get("flight", 0.45), *JUMP_FLIGHT_RANGE)
     alpha = number(f"{where}.jump.alpha", spec.get("alpha", 1.0), *JUMP_ALPHA_RANGE)
-    if time + period > duration + 1e-9:
-        fail(f"{where}.jump", f"ends at {time + period:g} s, after the course's {duration:g} s")
-    return {"gait": gait.name, "period": period, "alpha": alpha, "end": time + period}
+    # It may wait up to a stride for a hind step, then takes its push, flight and landing.
+    end = time + max(g.period_range[1] for g in gaits.values() if g.kind == "cyclic") + flight + JUMP_SPAN
+    if end > duration + 1e-9:
+        fail(f"{where}.jump", f"may last until {end:g} s, after the course's {duration:g} s")
+    return {"gait": jumps[0].name, "flight": flight, "alpha": alpha, "end": end}

@@ -22,6 +22,19 @@ _STEADY_CYCLES = 3   # the steady motion after a change is measured over this ma
 _ALIGNMENT_STEPS = 200
 _MIN_SLEW = 1e-3     # rad per frame, so that every transient ends
 JUMP_BLEND = 0.15    # fraction of a jump over which its postures take over from the gait
+PUSH_PASS = 0.35     # m the body travels over the pushing hind paw [EST]
+LANDING_PASS = 0.5   # m it travels over the landing forepaws [EST]
+PUSH_TIME = (0.08, 0.30)      # s, bounds on the push
+LANDING_TIME_RANGE = (0.15, 0.40)  # s, bounds on the landing
+
+
+def jump_times(flight: float, speed: float) -> np.ndarray:
+    """(3,) ends of a jump's take-off, flight and landing, s: the push and the landing last as
+    long as the body takes to pass over the planted paws at ``speed``."""
+    speed = max(speed, 0.1)
+    push = float(np.clip(PUSH_PASS / speed, *PUSH_TIME))
+    landing = float(np.clip(LANDING_PASS / speed, *LANDING_TIME_RANGE))
+    return np.cumsum([push, flight, landing])
 LANDING_BLEND = 0.15  # s over which the gait takes over from the landing posture
 
 
@@ -54,9 +67,11 @@ class JointTrack:
 
     def evaluate(self, gait_names, alpha, period, turn_degrees, fps: float, start_phase: float = 0.0,
                  jumps=()) -> JointMotion:
-        """Joint motion for per-frame controls. ``jumps`` are ``(frame, frames, alpha)``: a jump
-        asked for at ``frame``, lasting ``frames``; it takes off from the next hind-paw
-        touchdown of the gait it interrupts, so that a planted hind leg pushes."""
+        """Joint motion for per-frame controls. ``jumps`` are ``(frame, flight, alpha, speed)``: a
+        jump asked for at ``frame``, ``flight`` seconds in the air, approached at ``speed``; it
+        takes off from the next hind-paw touchdown of the gait it interrupts, so that a planted
+        hind leg pushes, and its push and landing last as long as the body takes to pass over a
+        planted paw at that speed."""
         gait_names = np.asarray(gait_names, dtype=object)
         alpha = np.array(alpha, dtype=float)
         period = np.asarray(period, dtype=float)
@@ -90,10 +105,12 @@ class JointTrack:
                 offset += self._alignment(self.gaits[previous], gait, phase[cursor] + offset)
             jump = None
             if pending and pending[0][0] < end:
-                wanted, length, jump_alpha = pending.pop(0)
+                wanted, flight, jump_alpha, speed = pending.pop(0)
+                times = jump_times(flight, speed)
+                length = int(np.ceil(times[-1] * fps)) + 1
                 takeoff = self._next_hind_touchdown(gait, phase, offset, max(wanted, cursor + 1), F)
                 if takeoff + length <= F:
-                    end, jump = takeoff, (length, jump_alpha)
+                    end, jump = takeoff, (length, jump_alpha, times)
             frames = slice(cursor, end)
             shift[frames] = offset
             own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames])
@@ -105,7 +122,7 @@ class JointTrack:
                                                 angles, yaw, stance, progress, active)
             previous, cursor = name, end
             if jump is not None:
-                length, jump_alpha = jump
+                length, jump_alpha, times = jump
                 jump_name = next(iter(self.jumps))
                 frames = slice(cursor, cursor + length)
                 shift[frames] = offset
@@ -113,7 +130,7 @@ class JointTrack:
                 active[frames] = asked[frames] = jump_name
                 jumping[frames] = True
                 self._jump(jump_name, name, cursor, cursor + length, phase, shift, alpha, turn, angles, yaw,
-                           stance, progress)
+                           stance, progress, times, dt)
                 jump_spans.append((cursor, cursor + length))
                 previous, cursor = jump_name, cursor + length
 
@@ -124,14 +141,17 @@ class JointTrack:
             stance=stance, progress=progress, gait=active,
             jumps=np.array(jump_spans, dtype=np.int64).reshape(-1, 2), alpha=alpha)
 
-    def _jump(self, name, previous, start, end, phase, shift, alpha, turn, angles, yaw, stance, progress):
-        """A jump over frames start..end: its postures at normalised time u, blended in from the
+    def _jump(self, name, previous, start, end, phase, shift, alpha, turn, angles, yaw, stance, progress,
+              times, dt):
+        """A jump over frames start..end: its postures at normalised time u, the file's take-off,
+        flight and landing phases stretched to last ``times`` (their ends, s), blended in from the
         gait it leaves. A paw planted when the jump begins stays planted until its take-off span
         ends (so the planted legs push); one in the air stays in the air; every paw lands at its
         landing span's start and stays down to the end."""
         gait, function = self.gaits[name], self.jumps[name]
         frames = slice(start, end)
-        u = np.linspace(0.0, 1.0, end - start)
+        ends = [gait.phases[key][1] for key in ("takeoff", "flight", "landing")]
+        u = np.interp(np.arange(end - start) * dt, np.r_[0.0, times], np.r_[0.0, ends])
         own = np.zeros((end - start, self.rig.bone_count, 3))
         own[:, gait.channel_bone, gait.channel_axis] = function.angles(u, alpha[frames])
         leaving, leaving_yaw, leaving_stance, _ = self._steady(

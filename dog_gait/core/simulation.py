@@ -13,7 +13,7 @@ from functools import partial
 
 import numpy as np
 
-from .contact import LANDING_TIME, LegIK, ballistic, curvature, place_body, runs, smoothstep
+from .contact import LANDING_TIME, LegIK, ballistic, curvature, paw_speed, place_body, runs, smoothstep
 from .course import Course
 from .motion import JointTrack
 from .skeleton import Skeleton, matrix_to_quaternion
@@ -53,15 +53,19 @@ class Simulation:
         self.frame_count = course.frame_count
         gait, alpha, self.period, self.turn, jumps = course.controls()
         self.time = np.arange(self.frame_count) / self.fps
-        self.joints = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps, jumps=jumps)
-        self.alpha = self.joints.alpha
-
+        self.ik = LegIK(self.skeleton, self.compose)
         # The body frame: the rest pose's centre of mass above its origin, the dog facing -Y.
         rest_world = self.skeleton.rest_pose()
         origin = self.skeleton.centre_of_mass(rest_world)[0] * np.array([1.0, 1.0, 0.0])
         self.body_root = self.skeleton.rest_root()
         self.body_root[:3, 3] -= origin
-        self.ik = LegIK(self.skeleton, self.compose)
+        if jumps:
+            running = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps)
+            jumps = [(frame, flight, jump_alpha, self._speed_at(running, frame))
+                     for frame, flight, jump_alpha in jumps]
+        self.joints = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps, jumps=jumps)
+        self.alpha = self.joints.alpha
+
         untwisted = np.zeros_like(self.joints.yaw)
         dt = 1.0 / self.fps
         self.curve = curvature(self._body_frame(self.joints.angles, untwisted)["paws"], self.joints.stance,
@@ -79,6 +83,14 @@ class Simulation:
             self.angles = self._solve_legs()
             self._keep_flights_ballistic()
         self._blocks: dict[int, dict[str, np.ndarray]] = {}
+
+    def _speed_at(self, joints, frame) -> float:
+        """How fast the planted paws slide back under the body over the stride before ``frame``."""
+        frames = np.arange(max(0, frame - int(np.ceil(self.period[frame] * self.fps))), frame + 1)
+        world = self.skeleton.forward(self.compose(joints.angles[frames], np.zeros((len(frames), 4))),
+                                      np.broadcast_to(self.body_root, (len(frames), 4, 4)))
+        speed = paw_speed(self.skeleton.paws(world), joints.stance[frames], 1.0 / self.fps)
+        return float(np.median(speed[1:]))
 
     def _bend_spine(self, angles, curve):
         """Bend the spine sideways into the turn, so that hips and shoulders both sit on the
