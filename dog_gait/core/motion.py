@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .contact import smoothstep
 from .gait import (
     LEG_TWIST_BONES, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule,
     twist_amplitude)
@@ -36,11 +37,6 @@ def jump_times(flight: float, speed: float) -> np.ndarray:
     landing = float(np.clip(LANDING_PASS / speed, *LANDING_TIME_RANGE))
     return np.cumsum([push, flight, landing])
 LANDING_BLEND = 0.15  # s over which the gait takes over from the landing posture
-
-
-def smoothstep_blend(u):
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * (3.0 - 2.0 * u)
 
 
 @dataclass
@@ -156,7 +152,7 @@ class JointTrack:
         own[:, gait.channel_bone, gait.channel_axis] = function.angles(u, alpha[frames])
         leaving, leaving_yaw, leaving_stance, _ = self._steady(
             previous, phase[frames] + shift[start - 1], alpha[start - 1:start].repeat(end - start), turn[frames])
-        w = smoothstep_blend(np.arange(end - start) / max(1, round(JUMP_BLEND * (end - start))))
+        w = smoothstep(np.arange(end - start) / max(1, round(JUMP_BLEND * (end - start))))
         angles[frames] = (1.0 - w)[:, None, None] * leaving + w[:, None, None] * own
         yaw[frames] = (1.0 - w)[:, None] * leaving_yaw
         planted = leaving_stance[0]
@@ -189,7 +185,7 @@ class JointTrack:
         """Blend from the jump's last posture into the gait after it; return the blend's length."""
         length = min(end - start, max(2, int(round(LANDING_BLEND / dt))))
         frames = slice(start, start + length)
-        w = smoothstep_blend((np.arange(length) + 1) / length)
+        w = smoothstep((np.arange(length) + 1) / length)
         angles[frames] = (1.0 - w)[:, None, None] * angles[start - 1] + w[:, None, None] * angles[frames]
         yaw[frames] = w[:, None] * yaw[frames]
         return length
@@ -230,8 +226,7 @@ class JointTrack:
         old_shift = shift[start - 1]
         old_angles, old_yaw, old_stance, old_progress = self._steady(
             old, phase[frames] + old_shift, alpha[frames], turn[frames])
-        u = (np.arange(start, stop) - start + 1) / length
-        w = u * u * (3.0 - 2.0 * u)
+        w = smoothstep((np.arange(start, stop) - start + 1) / length)
         angles[frames] = (1.0 - w)[:, None, None] * old_angles + w[:, None, None] * angles[frames]
         yaw[frames] = (1.0 - w)[:, None] * old_yaw + w[:, None] * yaw[frames]
         early = w < 0.5
