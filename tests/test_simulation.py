@@ -110,7 +110,13 @@ BAD_COURSES = {
     "key-time": ({"duration": 5, "keys": [{"time": 9, "turn": 2}]}, "keys[0].time: 9 is out of range [0, 5]"),
     "unknown-gait": ({"gait": "canter"}, 'gait: unknown gait "canter" (allowed: gallop, pace, trot, walk)'),
     "unknown-rig": ({"rig": "poodle"}, "rig: cannot load 'poodle'"),
-    "hurdles": ({"hurdles": [{"distance": 5, "height": 0.3}]}, "hurdles: hurdle courses need the hurdle planner"),
+    "hurdle-spacing": ({"hurdles": [{"distance": 8, "height": 0.2}, {"distance": 10, "height": 0.2}]},
+                       "hurdles[1].distance: 10 m is 2.00 m after the previous hurdle; hurdles stand at least 3.6 m apart"),
+    "hurdle-height": ({"hurdles": [{"distance": 8, "height": 1.5}]}, "hurdles[0].height: 1.5 is out of range [0, 1]"),
+    "hurdle-keys": ({"keys": [{"time": 1, "turn": 5}], "hurdles": [{"distance": 8, "height": 0.2}]},
+                    "hurdles: a hurdle course runs straight on, without keys or a turn"),
+    "hurdle-too-high": ({"duration": 8, "hurdles": [{"distance": 8, "height": 0.9}]},
+                        "hurdles[0]: height 0.9 m is more than this dog clears at a trot"),
     "start": ({"start": {"position": [0]}}, "start.position: must be [x, y] in metres"),
 }
 

@@ -43,6 +43,11 @@ JUMP_FLIGHT_RANGE = (0.2, 0.45)  # s in the air; longer flights do not land clea
 JUMP_SPAN = 0.30 + 0.40          # s a jump's push and landing take at most, around its flight
 _START_FIELDS = {"position", "heading"}
 _TARGET_FIELDS = {"stride", "speed"}
+_HURDLE_FIELDS = {"distance", "height", "width"}
+HURDLE_COUNT = (1, 20)
+HURDLE_SPACING = 3.6             # m, the agility minimum between hurdles
+HURDLE_HEIGHT = (0.0, 1.0)       # m; the planner refuses what this dog cannot clear
+HURDLE_WIDTH = (0.3, 3.0)        # m
 
 
 class CourseError(ValueError):
@@ -63,7 +68,8 @@ class Course:
     start_position: tuple[float, float]
     start_heading: float         # degrees
     keys: tuple[dict, ...] = ()
-    hurdles: tuple[dict, ...] = ()
+    hurdles: tuple[dict, ...] = ()     # {"distance", "height", "width"}, m, in distance order
+    planned: bool = False              # the hurdle planner has turned the hurdles into keys
     data: dict = field(default_factory=dict)
 
     @property
@@ -207,13 +213,11 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
 
     if "target" in data:
         alpha, period = _solve_target(data, rig, gaits, gait, alpha, period, fail, number)
-    hurdles = data.get("hurdles", [])
-    if hurdles:
-        fail("hurdles", "hurdle courses need the hurdle planner, which this version does not have yet")
+    hurdles = _parse_hurdles(data, gait, fail, number)
 
     return Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, gait=gait, alpha=alpha,
                   period=period, turn=turn, start_position=position, start_heading=heading, keys=tuple(keys),
-                  data=data)
+                  hurdles=hurdles, data=data)
 
 
 def _solve_target(data, rig, gaits, gait, alpha, period, fail, number):
@@ -259,3 +263,36 @@ def _parse_jump(key, where, time, duration, gaits, fail, number):
     if end > duration + 1e-9:
         fail(f"{where}.jump", f"may last until {end:g} s, after the course's {duration:g} s")
     return {"gait": jumps[0].name, "flight": flight, "alpha": alpha, "end": end}
+
+
+def _parse_hurdles(data, gait, fail, number):
+    """``"hurdles": [{"distance": m along the path, "height": m, "width": m}, ...]``."""
+    hurdles = data.get("hurdles", [])
+    if not isinstance(hurdles, list):
+        fail("hurdles", "must be a list of {\"distance\": m, \"height\": m, \"width\": m}")
+    if not hurdles:
+        return ()
+    if not HURDLE_COUNT[0] <= len(hurdles) <= HURDLE_COUNT[1]:
+        fail("hurdles", f"{len(hurdles)} hurdles; a course takes {HURDLE_COUNT[0]} to {HURDLE_COUNT[1]}")
+    if data.get("keys") or data.get("turn", 0.0):
+        fail("hurdles", "a hurdle course runs straight on, without keys or a turn")
+    out, previous = [], None
+    for i, hurdle in enumerate(hurdles):
+        where = f"hurdles[{i}]"
+        if not isinstance(hurdle, dict):
+            fail(where, 'must be an object {"distance": m, "height": m, "width": m}')
+        unknown = sorted(set(hurdle) - _HURDLE_FIELDS)
+        if unknown:
+            fail(f"{where}.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_HURDLE_FIELDS))})")
+        for name in ("distance", "height"):
+            if name not in hurdle:
+                fail(f"{where}.{name}", "missing")
+        distance = number(f"{where}.distance", hurdle["distance"], 0.0, 1.0e4)
+        height = number(f"{where}.height", hurdle["height"], *HURDLE_HEIGHT)
+        width = number(f"{where}.width", hurdle.get("width", 1.2), *HURDLE_WIDTH)
+        if previous is not None and distance < previous + HURDLE_SPACING - 1e-9:
+            fail(f"{where}.distance", f"{distance:g} m is {distance - previous:.2f} m after the previous hurdle; "
+                                      f"hurdles stand at least {HURDLE_SPACING:g} m apart, in distance order")
+        previous = distance
+        out.append({"distance": distance, "height": height, "width": width})
+    return tuple(out)

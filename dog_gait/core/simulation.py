@@ -15,6 +15,7 @@ import numpy as np
 
 from .contact import LANDING_TIME, LegIK, ballistic, curvature, paw_speed, place_body, runs, smoothstep
 from .course import Course
+from .planner import plan
 from .motion import JointTrack
 from .skeleton import Skeleton, matrix_to_quaternion
 
@@ -44,6 +45,8 @@ class Simulation:
     """``legs=False`` places the body and stops there (no leg IK): enough to measure strides."""
 
     def __init__(self, course: Course, legs: bool = True):
+        if course.hurdles and not course.planned:
+            course = plan(course)
         self.course = course
         self.rig = course.rig
         self.skeleton = Skeleton(self.rig)
@@ -239,6 +242,23 @@ class Simulation:
             self._blocks[index] = block
         return block
 
+    def _hurdles(self) -> np.ndarray:
+        """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
+        heading = self.course.start_heading
+        direction = np.array([np.sin(np.radians(heading)), -np.cos(np.radians(heading))])
+        start = np.asarray(self.course.start_position, dtype=float)
+        return np.array([[*(start + h["distance"] * direction), h["height"], heading, h["width"]]
+                         for h in self.course.hurdles]).reshape(-1, 5)
+
+    def _events(self) -> np.ndarray:
+        """(H, 2): each hurdle's take-off frame (the last one on the ground) and landing frame."""
+        airborne = self.placement.flight
+        out = []
+        for start, end in self.joints.jumps[:len(self.course.hurdles)]:
+            inside = np.flatnonzero(airborne[start:end])
+            out.append([start + inside[0] - 1, start + inside[-1] + 1] if inside.size else [-1, -1])
+        return np.array(out, dtype=np.int64).reshape(-1, 2)
+
     def pose(self, frame: int) -> Pose:
         if not 0 <= frame < self.frame_count:
             raise IndexError(f"frame {frame} is outside the course's 0..{self.frame_count - 1}")
@@ -262,6 +282,6 @@ class Simulation:
             com=joined["com"], root=self.root, heading=np.degrees(self.placement.heading),
             phase=self.joints.phase, gait=np.array(self.joints.gait, dtype=str),
             alpha=self.alpha, period=self.period, turn=self.turn,
-            hurdles=np.zeros((0, 5)), events=np.zeros((0, 2), dtype=np.int64),
+            hurdles=self._hurdles(), events=self._events(),
             bone_names=np.array(self.rig.names), rotations=joined["rotations"],
             rig=np.array(self.rig.name))

@@ -1,0 +1,116 @@
+"""Hurdle courses: stride adjustment to the take-off point, jumps sized to each bar, refusals."""
+
+import numpy as np
+import pytest
+
+from dog_gait.core.course import parse_course
+from dog_gait.core.metrics import metrics
+from dog_gait.core.planner import PlanError, jump_table
+from dog_gait.core.rigspec import PAW_ORDER
+from dog_gait.core.simulation import Simulation
+
+RNG = np.random.default_rng(20261212)
+FREE_STRIDE = {"trot": 0.97}     # m at alpha 1 (the stride table)
+
+
+def lowest_crossings(motion):
+    """For each hurdle, the lowest height (skin included) at which any body point crosses the
+    bar's vertical plane within the bar's width, minus the bar's height."""
+    out = []
+    for x, y, height, heading, width in motion["hurdles"]:
+        ahead_dir = np.array([np.sin(np.radians(heading)), -np.cos(np.radians(heading))])
+        side_dir = np.array([-ahead_dir[1], ahead_dir[0]])
+        offset = motion["points"][..., :2] - [x, y]
+        ahead, side = offset @ ahead_dir, np.abs(offset @ side_dir)
+        z = motion["points"][..., 2] - motion["radii"][None, :]
+        cross = (np.sign(ahead[:-1]) != np.sign(ahead[1:])) & (np.minimum(side[:-1], side[1:]) < width / 2)
+        t = ahead[:-1][cross] / (ahead[:-1][cross] - ahead[1:][cross])
+        out.append(float((z[:-1][cross] + t * (z[1:][cross] - z[:-1][cross])).min() - height))
+    return out
+
+
+def random_course(rng):
+    gait = "trot"
+    stride = FREE_STRIDE[gait]
+    distance, hurdles = 5.0 * stride + rng.uniform(0.0, 3.0), []
+    for _ in range(int(rng.integers(1, 3))):
+        hurdles.append({"distance": round(distance, 2), "height": round(float(rng.uniform(0.0, 0.25)), 3)})
+        distance += 7.0 * stride + rng.uniform(0.5, 3.0)
+    speed = stride / 0.5
+    return {"gait": gait, "duration": round(distance / speed + 1.0, 1), "hurdles": hurdles}
+
+
+@pytest.mark.parametrize("seed", range(50))
+def test_every_body_point_clears_the_bar_and_no_paw_skates(seed):
+    course = random_course(np.random.default_rng(seed))
+    motion = Simulation(parse_course(course)).run()
+    assert all(clear > 0.0 for clear in lowest_crossings(motion)), (course, lowest_crossings(motion))
+    figures = metrics(motion)
+    for paw in PAW_ORDER:
+        assert figures["skate"][paw]["max_mm"] <= 0.1, (course, figures["skate"])
+    assert figures["planted_height_mm"] <= 0.5 and figures["penetration_mm"] <= 1.0
+    assert (motion["events"] >= 0).all() and len(motion["events"]) == len(course["hurdles"])
+
+
+def _takeoff_distance(motion):
+    (x, y, _, heading, _), (takeoff, _) = motion["hurdles"][0], motion["events"][0]
+    ahead = np.array([np.sin(np.radians(heading)), -np.cos(np.radians(heading))])
+    return float(([x, y] - motion["com"][takeoff, :2]) @ ahead)
+
+
+def test_stride_adjustment_brings_the_dog_to_the_same_take_off_point():
+    distances = np.linspace(6.0, 8.0, 20)
+    planned = [_takeoff_distance(Simulation(parse_course(
+        {"gait": "trot", "duration": 7.0, "hurdles": [{"distance": float(d), "height": 0.2}]})).run())
+        for d in distances]
+    assert np.std(planned) <= 0.1
+    # Without adjustment the dog would take off from whichever hind step came nearest, so the
+    # take-off distance would spread over the half stride between hind steps.
+    free = []
+    simulation = Simulation(parse_course({"gait": "trot", "duration": 5.0}), legs=False)
+    ahead = -simulation.run()["com"][:, 1]
+    hind = simulation.joints.stance[:, [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]]
+    steps = ahead[np.flatnonzero((hind[1:] & ~hind[:-1]).any(axis=1)) + 1]
+    for d in distances:
+        takeoff = steps[np.argmin(np.abs(d - np.mean(planned) - steps))]
+        free.append(float(d - takeoff))
+    assert np.std(free) > 2 * np.std(planned)
+
+
+def test_strides_change_only_in_the_adjustment_zone_and_the_jump():
+    course = parse_course({"gait": "trot", "duration": 9.0, "hurdles": [{"distance": 7.3, "height": 0.2}]})
+    simulation = Simulation(course)
+    motion = simulation.run()
+    alpha, period = simulation.alpha, simulation.period
+    adjusted = (np.abs(alpha - course.alpha) > 1e-9) | (np.abs(period - course.period) > 1e-9)
+    zone_start = np.flatnonzero(adjusted)[0]
+    takeoff, landing = motion["events"][0]
+    jump_start, jump_end = simulation.joints.jumps[0]
+    assert np.all(~adjusted[:zone_start]) and np.all(~adjusted[jump_end + 1:])
+    # The zone is at least three strides long.
+    assert (jump_start - zone_start) / course.fps >= 3 * period[zone_start] - 1.0 / course.fps
+    assert takeoff >= jump_start and landing < jump_end
+
+
+def test_a_gallop_approach_is_refused_until_its_landings_hold():
+    with pytest.raises(PlanError, match=r"^<course>: gait: a hurdle course needs a trot approach, not a gallop$"):
+        Simulation(parse_course({"gait": "gallop", "duration": 8, "hurdles": [{"distance": 12, "height": 0.2}]}))
+
+
+def test_a_hurdle_too_high_for_this_dog_is_refused():
+    course = {"gait": "trot", "duration": 8, "hurdles": [{"distance": 6, "height": 0.65}]}
+    with pytest.raises(PlanError, match=r"^<course>: hurdles\[0\]: height 0.65 m is more than this dog clears "
+                                        r"at a trot \(up to 0\.\d\d m\)$"):
+        Simulation(parse_course(course))
+
+
+def test_a_hurdle_too_close_to_the_previous_landing_is_refused():
+    course = {"gait": "trot", "duration": 10, "hurdles": [{"distance": 6, "height": 0.2}, {"distance": 9.7, "height": 0.2}]}
+    with pytest.raises(PlanError, match=r"^<course>: hurdles\[1\]: too close to the previous landing to adjust for"):
+        Simulation(parse_course(course))
+
+
+def test_the_jump_table_clears_more_with_a_longer_flight():
+    table = jump_table(parse_course({"gait": "trot"}))
+    assert np.all(np.diff(table.clearance) > 0) and np.all(np.diff(table.length) > 0)
+    assert table.highest > 0.25
