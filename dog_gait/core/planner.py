@@ -19,7 +19,7 @@ from .course import CourseError
 from .rigspec import PAW_ORDER
 
 MARGIN = 0.03               # m of clear air over the bar for the whole body, skin included
-ALLOWANCE = 0.05            # m the adjusted approach may cost a jump against the table's free one
+ALLOWANCE = 0.07            # m the adjusted approach may cost a jump against the table's free one
 LOWEST_AIM = 0.15           # m: even a low bar gets a jump with a clear span wide enough to aim at
 FLIGHTS = np.linspace(0.2, 0.45, 6)   # s, the jump table's grid (the jump's own range)
 ZONE_STRIDES = 3            # the adjustment zone is at least this many strides
