@@ -54,6 +54,16 @@ class CourseError(ValueError):
     """A course that cannot be run; one line naming the file and the field."""
 
 
+def _object(value, where, allowed, shape, fail):
+    """Refuse ``value`` unless it is an object whose fields are all in ``allowed``."""
+    if not isinstance(value, dict):
+        fail(where, f"must be an object {shape}")
+    unknown = sorted(set(value) - allowed)
+    if unknown:
+        fail(f"{where}.{unknown[0]}" if where != "course" else unknown[0],
+             f"unknown field (allowed: {', '.join(sorted(allowed))})")
+
+
 @dataclass(frozen=True, eq=False)
 class Course:
     source: str                  # file name, or "<course>" for a dict
@@ -122,11 +132,7 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
             fail(where, f"{value:g} is out of range [{low:g}, {high:g}]")
         return float(value)
 
-    if not isinstance(data, dict):
-        fail("course", "must be a JSON object")
-    unknown = sorted(set(data) - _FIELDS)
-    if unknown:
-        fail(unknown[0], f"unknown field (allowed: {', '.join(sorted(_FIELDS))})")
+    _object(data, "course", _FIELDS, "{...}", fail)
 
     rig_name = data.get("rig", "labrador")
     if not isinstance(rig_name, str) or not rig_name:
@@ -158,11 +164,7 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
     turn = number("turn", data.get("turn", 0.0), *TURN_RANGE)
 
     start = data.get("start", {})
-    if not isinstance(start, dict):
-        fail("start", 'must be an object {"position": [x, y], "heading": degrees}')
-    unknown = sorted(set(start) - _START_FIELDS)
-    if unknown:
-        fail(f"start.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_START_FIELDS))})")
+    _object(start, "start", _START_FIELDS, '{"position": [x, y], "heading": degrees}', fail)
     position = start.get("position", [0.0, 0.0])
     if not isinstance(position, list) or len(position) != 2:
         fail("start.position", "must be [x, y] in metres")
@@ -176,11 +178,7 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
     current_gait, previous_time, jump_end = gait, -math.inf, -math.inf
     for i, key in enumerate(keys_in):
         where = f"keys[{i}]"
-        if not isinstance(key, dict):
-            fail(where, 'must be an object {"time": s, ...}')
-        unknown = sorted(set(key) - _KEY_FIELDS)
-        if unknown:
-            fail(f"{where}.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_KEY_FIELDS))})")
+        _object(key, where, _KEY_FIELDS, '{"time": s, ...}', fail)
         if "time" not in key:
             fail(f"{where}.time", f"missing (seconds in [0, {duration:g}])")
         time = number(f"{where}.time", key["time"], 0.0, duration)
@@ -226,11 +224,9 @@ def _solve_target(data, rig, gaits, gait, alpha, period, fail, number):
     from .tables import TargetError, gait_table   # the tables run courses of their own
 
     target = data["target"]
-    if not isinstance(target, dict) or not target:
+    _object(target, "target", _TARGET_FIELDS, '{"stride": m, "speed": m/s} with one or both', fail)
+    if not target:
         fail("target", 'must be an object {"stride": m, "speed": m/s} with one or both')
-    unknown = sorted(set(target) - _TARGET_FIELDS)
-    if unknown:
-        fail(f"target.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_TARGET_FIELDS))})")
     for wanted, control in (("stride", "alpha"), ("speed", "period")):
         if wanted in target and control in data:
             fail(f"target.{wanted}", f"sets the {control}, so the course must not give '{control}' too")
@@ -248,11 +244,7 @@ def _parse_jump(key, where, time, duration, gaits, fail, number):
     if len(key) != 2:
         fail(where, "a jump key takes only 'time' and 'jump'")
     spec = key["jump"]
-    if not isinstance(spec, dict):
-        fail(f"{where}.jump", 'must be an object {"flight": s, "alpha": a}')
-    unknown = sorted(set(spec) - _JUMP_FIELDS)
-    if unknown:
-        fail(f"{where}.jump.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_JUMP_FIELDS))})")
+    _object(spec, f"{where}.jump", _JUMP_FIELDS, '{"flight": s, "alpha": a}', fail)
     jumps = [g for g in gaits.values() if g.kind == "jump"]
     if not jumps:
         fail(f"{where}.jump", "this rig has no jump gait file")
@@ -279,11 +271,7 @@ def _parse_hurdles(data, gait, fail, number):
     out, previous = [], None
     for i, hurdle in enumerate(hurdles):
         where = f"hurdles[{i}]"
-        if not isinstance(hurdle, dict):
-            fail(where, 'must be an object {"distance": m, "height": m, "width": m}')
-        unknown = sorted(set(hurdle) - _HURDLE_FIELDS)
-        if unknown:
-            fail(f"{where}.{unknown[0]}", f"unknown field (allowed: {', '.join(sorted(_HURDLE_FIELDS))})")
+        _object(hurdle, where, _HURDLE_FIELDS, '{"distance": m, "height": m, "width": m}', fail)
         for name in ("distance", "height"):
             if name not in hurdle:
                 fail(f"{where}.{name}", "missing")
