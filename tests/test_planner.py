@@ -121,3 +121,18 @@ def test_the_jump_table_clears_more_with_a_longer_flight():
     table = jump_table(parse_course({"gait": "trot"}))
     assert np.all(np.diff(table.clearance) > 0) and np.all(np.diff(table.length) > 0)
     assert table.highest > 0.25
+
+
+def test_the_jump_table_is_cached_and_rebuilt_when_the_approach_changes(tmp_path, monkeypatch):
+    from dog_gait.core import planner
+
+    monkeypatch.setenv("DOG_GAIT_CACHE", str(tmp_path))
+    measured = []
+    real = planner.measure_jumps
+    monkeypatch.setattr(planner, "measure_jumps", lambda course: measured.append(course.alpha) or real(course))
+    first = jump_table(parse_course({"gait": "trot"}))
+    again = jump_table(parse_course({"gait": "trot"}))
+    np.testing.assert_array_equal(first.clearance, again.clearance)
+    assert measured == [1.0]
+    jump_table(parse_course({"gait": "trot", "alpha": 0.9}))
+    assert measured == [1.0, 0.9]

@@ -11,6 +11,7 @@ is within ``TAKEOFF_TOLERANCE``.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -25,6 +26,7 @@ FLIGHTS = np.linspace(0.2, 0.45, 6)   # s, the jump table's grid (the jump's own
 ZONE_STRIDES = 3            # the adjustment zone is at least this many strides
 TAKEOFF_TOLERANCE = 0.02    # m, how close to the ideal take-off point the plan must land
 PASSES = 8
+JUMP_TABLE_VERSION = 1
 APPROACHES = ("trot",)      # landings from a gallop's speed do not hold their paws yet
 _PROFILE_STEP = 0.01        # m between the bar positions the clearance is measured at
 
@@ -84,7 +86,26 @@ def clearance_profile(motion: dict, start: int, direction: np.ndarray, distances
 
 
 def jump_table(course) -> JumpTable:
-    """Jumps of every flight on the grid, from the course's approach gait and controls."""
+    """Jumps of every flight on the grid, from the course's approach gait and controls: from the
+    cache (keyed by the rig's and gaits' data, the approach and the frame rate) or measured."""
+    from .tables import cache_dir
+
+    text = (f"{JUMP_TABLE_VERSION}:{course.rig.digest}:{sorted(g.digest for g in course.gaits.values())}:"
+            f"{course.gait}:{course.alpha!r}:{course.period!r}:{course.fps!r}:{FLIGHTS.tolist()}")
+    path = cache_dir() / f"{course.rig.name}-jumps-{hashlib.sha256(text.encode()).hexdigest()[:20]}.npz"
+    if path.exists():
+        with np.load(path) as data:
+            return JumpTable(**{name: data[name] for name in JumpTable.__dataclass_fields__})
+    table = measure_jumps(course)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(".partial.npz")
+    np.savez(partial, **{name: getattr(table, name) for name in JumpTable.__dataclass_fields__})
+    partial.replace(path)
+    return table
+
+
+def measure_jumps(course) -> JumpTable:
+    """Run a jump of every flight on the grid from the course's approach and measure it."""
     from .simulation import Simulation
 
     distances = np.arange(0.0, 4.0, _PROFILE_STEP)
