@@ -18,6 +18,7 @@ import numpy as np
 
 from .course import CourseError
 from .rigspec import PAW_ORDER
+from .tables import TargetError, cache_dir, gait_table
 
 MARGIN = 0.03               # m of clear air over the bar for the whole body, skin included
 ALLOWANCE = 0.07            # m the adjusted approach may cost a jump against the table's free one
@@ -88,8 +89,6 @@ def clearance_profile(motion: dict, start: int, direction: np.ndarray, distances
 def jump_table(course) -> JumpTable:
     """Jumps of every flight on the grid, from the course's approach gait and controls: from the
     cache (keyed by the rig's and gaits' data, the approach and the frame rate) or measured."""
-    from .tables import cache_dir
-
     text = (f"{JUMP_TABLE_VERSION}:{course.rig.digest}:{sorted(g.digest for g in course.gaits.values())}:"
             f"{course.gait}:{course.alpha!r}:{course.period!r}:{course.fps!r}:{FLIGHTS.tolist()}")
     path = cache_dir() / f"{course.rig.name}-jumps-{hashlib.sha256(text.encode()).hexdigest()[:20]}.npz"
@@ -133,8 +132,6 @@ def _jump(course, flight):
 
 def plan(course):
     """The course with the keys that run its hurdles: stride adjustments and sized jumps."""
-    from .tables import gait_table
-
     if course.gait not in APPROACHES:
         raise PlanError(f"{course.source}: gait: a hurdle course needs a {' or '.join(APPROACHES)} approach, "
                         f"not a {course.gait}")
@@ -235,8 +232,6 @@ def _trial(course, keys):
 def _controls_for(strides, stride, speed, period, where):
     """(alpha, period) for an adjusted stride: at the free running speed if the gait's periods
     allow it (the jump that follows depends on the approach speed), else at the free period."""
-    from .tables import TargetError
-
     try:
         return strides.solve(stride=stride, speed=speed)
     except TargetError:
