@@ -11,14 +11,14 @@ from dog_gait.core.simulation import Simulation
 G = 9.81
 
 
-def jump(gait, period, flight, alpha):
-    course = parse_course({"gait": gait, "period": period, "duration": 5,
-                           "keys": [{"time": 2.0, "jump": {"flight": flight, "alpha": alpha}}]})
+def jump(gait, period, flight, alpha, speed=None):
+    spec = {"flight": flight, "alpha": alpha, **({"speed": speed} if speed else {})}
+    course = parse_course({"gait": gait, "period": period, "duration": 5, "keys": [{"time": 2.0, "jump": spec}]})
     return course, Simulation(course).run()
 
 
-@pytest.mark.parametrize("alpha", [0.8, 1.0])
-@pytest.mark.parametrize("flight", [0.25, 0.45])
+@pytest.mark.parametrize("alpha", [0.8, 1.0, 1.2])
+@pytest.mark.parametrize("flight", [0.25, 0.45, 0.75])
 @pytest.mark.parametrize("gait, period", [("trot", 0.4), ("trot", 0.5), ("gallop", 0.44), ("gallop", 0.52)])
 def test_a_jump_holds_its_paws_and_flies_ballistically(gait, period, flight, alpha):
     course, motion = jump(gait, period, flight, alpha)
@@ -65,9 +65,16 @@ def test_a_longer_flight_jumps_higher_and_further():
 
 @pytest.mark.parametrize("course, expected", [
     ({"gait": "walk", "keys": [{"time": 2, "jump": {}}]}, "keys[0].jump: a jump needs a trot or gallop approach, not a walk"),
-    ({"keys": [{"time": 2, "jump": {"flight": 0.9}}]}, "keys[0].jump.flight: 0.9 is out of range [0.2, 0.45]"),
-    ({"keys": [{"time": 2, "jump": {"alpha": 1.3}}]}, "keys[0].jump.alpha: 1.3 is out of range [0.8, 1]"),
-    ({"keys": [{"time": 2, "jump": {"height": 1}}]}, "keys[0].jump.height: unknown field"),
+    ({"keys": [{"time": 2, "jump": {"flight": 0.9}}]}, "keys[0].jump.flight: 0.9 is out of range [0.2, 0.75]"),
+    ({"keys": [{"time": 2, "jump": {"speed": 9}}]}, "keys[0].jump.speed: 9 is out of range [0.5, 6]"),
+    ({"keys": [{"time": 2, "jump": {"length": 2, "speed": 3}}]},
+     "keys[0].jump.speed: give length or speed, not both: each sets the other"),
+    ({"keys": [{"time": 2, "jump": {"flight": 0.3, "length": 3}}]},
+     "keys[0].jump.length: 3 m in 0.300 s needs 10.00 m/s in the air; a jump flies at 0.5-6 m/s"),
+    ({"keys": [{"time": 2, "jump": {"alpha": 1.3}}]}, "keys[0].jump.alpha: 1.3 is out of range [0.8, 1.2]"),
+    ({"keys": [{"time": 2, "jump": {"distance": 1}}]}, "keys[0].jump.distance: unknown field"),
+    ({"keys": [{"time": 2, "jump": {"flight": 0.3, "height": 0.7}}]},
+     "keys[0].jump.height: give flight or height, not both: each sets the other"),
     ({"keys": [{"time": 2, "jump": {}, "turn": 5}]}, "keys[0]: a jump key takes only 'time' and 'jump'"),
     ({"keys": [{"time": 2, "jump": {}}, {"time": 2.5, "turn": 5}]}, "keys[1].time: 2.5 falls inside the jump"),
     ({"duration": 3, "keys": [{"time": 2, "jump": {}}]}, "keys[0].jump: may last until"),
@@ -76,3 +83,57 @@ def test_a_jump_that_cannot_be_run_is_refused(course, expected):
     with pytest.raises(CourseError, match="^<course>: " + expected.replace("[", r"\[").replace("]", r"\]")
                        .replace("(", r"\(").replace(")", r"\)")):
         parse_course(course)
+
+
+def measured_size(motion):
+    """The jump's length (the ground its centre of mass covers from the take-off instant to the
+    touchdown instant) and apex (the top of its parabola), fitted to the frames in the air."""
+    takeoff, touchdown = motion["jumps"][0]
+    t = motion["time"]
+    air = (t > takeoff) & (t < touchdown)
+    com = motion["com"][air]
+    z = np.polyfit(t[air], com[:, 2], 2)
+    assert z[0] == pytest.approx(-G / 2, rel=1e-3)
+    velocity = [np.polyfit(t[air], com[:, axis], 1)[0] for axis in (0, 1)]
+    return float(np.hypot(*velocity) * (touchdown - takeoff)), float(np.polyval(z, -z[1] / (2 * z[0])))
+
+
+def test_a_jump_flies_at_the_speed_asked_for_and_lands_back_at_the_approach_speed():
+    course, motion = jump("trot", 0.5, 0.5, 1.0, speed=3.5)
+    takeoff, touchdown = motion["jumps"][0]
+    air = (motion["time"] > takeoff) & (motion["time"] < touchdown)
+    velocity = np.diff(motion["com"][air, :2], axis=0) * course.fps
+    assert np.allclose(np.linalg.norm(velocity, axis=1), 3.5, atol=1e-3)
+    # Before the jump and once it is over the dog trots at its own speed (2 m/s at alpha 1).
+    frames = np.flatnonzero(motion["gait"] == "jump")
+    for span in (slice(frames[0] - 16, frames[0] - 1), slice(frames[-1] + 16, frames[-1] + 31)):
+        travelled = np.linalg.norm(motion["com"][span][-1, :2] - motion["com"][span][0, :2])
+        assert travelled * course.fps / 14 == pytest.approx(1.95, abs=0.15)
+
+
+@pytest.mark.parametrize("gait, period, alpha", [("trot", 0.5, 1.0), ("trot", 0.42, 0.9), ("gallop", 0.48, 1.0)])
+@pytest.mark.parametrize("asked", [{"length": 0.3}, {"length": 0.8}, {"height": 0.2}, {"height": 0.9},
+                                   {"height": 0.7, "length": 2.2}, {"flight": 0.4, "length": 1.6}])
+def test_a_jump_sized_by_height_or_length_comes_out_within_2_percent(gait, period, alpha, asked):
+    """A height or a length alone is a fraction of the way through what the table reaches."""
+    from dog_gait.core.planner import jump_table
+
+    base = {"gait": gait, "period": period, "alpha": alpha, "duration": 6}
+    table = jump_table(parse_course(base))
+    spec = dict(asked)
+    if len(asked) == 1:
+        (size, fraction), = asked.items()
+        reach = table.length if size == "length" else table.apex
+        spec[size] = round(float(reach.min() + fraction * (reach.max() - reach.min())), 3)
+    course = parse_course({**base, "keys": [{"time": 0.5, "turn": 0.0}, {"time": 2.3, "jump": spec}]})
+    length, apex = measured_size(Simulation(course).run())
+    for size, got in (("length", length), ("height", apex)):
+        if size in spec:
+            assert abs(got - spec[size]) <= 0.02 * spec[size], (size, spec, got)
+
+
+def test_a_jump_size_out_of_reach_states_the_range():
+    with pytest.raises(CourseError, match=r"^<course>: keys\[0\]\.jump\.length: 9 m is out of reach: reachable "
+                                          r"\d\.\d{3}-\d\.\d{3} m for a jump at alpha 1 from a trot at alpha 1, "
+                                          r"period 0\.5 s$"):
+        parse_course({"duration": 6, "keys": [{"time": 2, "jump": {"length": 9}}]})

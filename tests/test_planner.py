@@ -7,11 +7,11 @@ import pytest
 
 from dog_gait.core.course import parse_course
 from dog_gait.core.metrics import metrics
-from dog_gait.core.planner import PlanError, jump_table
+from dog_gait.core.planner import HURDLE_SPEED, PlanError, jump_table
 from dog_gait.core.rigspec import PAW_ORDER
 from dog_gait.core.simulation import Simulation
+from dog_gait.core.tables import gait_table
 
-FREE_STRIDE = {"trot": 0.97}     # m at alpha 1 (the stride table)
 
 
 def lowest_crossings(motion):
@@ -31,20 +31,22 @@ def lowest_crossings(motion):
 
 
 @functools.cache
-def highest():
-    """The highest bar this dog clears at a trot, as the planner states it."""
-    return jump_table(parse_course({"gait": "trot"})).highest
+def approach(gait):
+    """(free stride, speed, highest bar) of a hurdle approach at this gait, as the planner has them."""
+    course = parse_course({"gait": gait})
+    stride = gait_table(course.rig, course.gaits, gait).stride_at(course.alpha, course.period)
+    speed = stride / course.period
+    return stride, speed, jump_table(course, 1.0, max(speed, HURDLE_SPEED)).highest
 
 
 def random_course(rng):
-    gait = "trot"
-    stride = FREE_STRIDE[gait]
+    gait = str(rng.choice(["trot", "gallop"]))
+    stride, speed, highest = approach(gait)
     distance, hurdles = 5.0 * stride + rng.uniform(0.0, 3.0), []
     for _ in range(int(rng.integers(1, 3))):
-        hurdles.append({"distance": round(distance, 2), "height": round(float(rng.uniform(0.0, highest())), 3)})
+        hurdles.append({"distance": round(distance, 2), "height": round(float(rng.uniform(0.0, highest)), 3)})
         distance += 7.0 * stride + rng.uniform(0.5, 3.0)
-    speed = stride / 0.5
-    return {"gait": gait, "duration": round(distance / speed + 1.0, 1), "hurdles": hurdles}
+    return {"gait": gait, "duration": round(distance / speed + 1.5, 1), "hurdles": hurdles}
 
 
 @pytest.mark.parametrize("seed", range(50))
@@ -99,14 +101,15 @@ def test_strides_change_only_in_the_adjustment_zone_and_the_jump():
     assert takeoff >= jump_start and landing < jump_end
 
 
-def test_a_gallop_approach_is_refused_until_its_landings_hold():
-    with pytest.raises(PlanError, match=r"^<course>: gait: a hurdle course needs a trot approach, not a gallop$"):
-        Simulation(parse_course({"gait": "gallop", "duration": 8, "hurdles": [{"distance": 12, "height": 0.2}]}))
+def test_a_walk_approach_is_refused():
+    with pytest.raises(PlanError, match=r"^<course>: gait: a hurdle course needs a trot or gallop approach, "
+                                        r"not a walk$"):
+        Simulation(parse_course({"gait": "walk", "duration": 8, "hurdles": [{"distance": 12, "height": 0.2}]}))
 
 
 def test_a_hurdle_too_high_for_this_dog_is_refused():
-    course = {"gait": "trot", "duration": 8, "hurdles": [{"distance": 6, "height": 0.65}]}
-    with pytest.raises(PlanError, match=r"^<course>: hurdles\[0\]: height 0.65 m is more than this dog clears "
+    course = {"gait": "trot", "duration": 8, "hurdles": [{"distance": 6, "height": 0.9}]}
+    with pytest.raises(PlanError, match=r"^<course>: hurdles\[0\]: height 0.9 m is more than this dog clears "
                                         r"at a trot \(up to 0\.\d\d m\)$"):
         Simulation(parse_course(course))
 
@@ -117,10 +120,13 @@ def test_a_hurdle_too_close_to_the_previous_landing_is_refused():
         Simulation(parse_course(course))
 
 
-def test_the_jump_table_clears_more_with_a_longer_flight():
-    table = jump_table(parse_course({"gait": "trot"}))
+@pytest.mark.parametrize("gait", ["trot", "gallop"])
+def test_the_jump_table_clears_more_with_a_longer_flight(gait):
+    table = jump_table(parse_course({"gait": gait}), 1.0, max(approach(gait)[1], HURDLE_SPEED))
     assert np.all(np.diff(table.clearance) > 0) and np.all(np.diff(table.length) > 0)
-    assert table.highest > 0.25
+    assert np.all(np.diff(table.apex) > 0)
+    # The large-dog agility bar, 0.65 m, is within this dog's reach from either approach.
+    assert table.highest >= 0.65
 
 
 def test_the_jump_table_is_cached_and_rebuilt_when_the_approach_changes(tmp_path, monkeypatch):
@@ -129,7 +135,8 @@ def test_the_jump_table_is_cached_and_rebuilt_when_the_approach_changes(tmp_path
     monkeypatch.setenv("DOG_GAIT_CACHE", str(tmp_path))
     measured = []
     real = planner.measure_jumps
-    monkeypatch.setattr(planner, "measure_jumps", lambda course: measured.append(course.alpha) or real(course))
+    monkeypatch.setattr(planner, "measure_jumps",
+                        lambda course, *jump: measured.append(course.alpha) or real(course, *jump))
     first = jump_table(parse_course({"gait": "trot"}))
     again = jump_table(parse_course({"gait": "trot"}))
     np.testing.assert_array_equal(first.clearance, again.clearance)

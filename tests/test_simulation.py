@@ -213,14 +213,16 @@ PERIODS = {"walk": (0.50, 1.10), "trot": (0.36, 0.70), "pace": (0.38, 0.70), "ga
 @st.composite
 def courses(draw):
     gait = draw(st.sampled_from(sorted(PERIODS)))
-    course = {"gait": gait, "duration": 6.0, "alpha": draw(st.floats(0.6, 1.4)),
+    course = {"gait": gait, "duration": 8.0, "alpha": draw(st.floats(0.6, 1.4)),
               "period": draw(st.floats(*PERIODS[gait])), "turn": draw(st.floats(-30, 30)), "keys": []}
     time = 0.0
     for _ in range(draw(st.integers(0, 2))):
         time += draw(st.floats(0.4, 1.2))
         control = draw(st.sampled_from(["alpha", "period", "turn", "gait", "jump"]))
         if control == "jump" and gait in ("trot", "gallop"):
-            jump = {"flight": draw(st.floats(0.2, 0.45)), "alpha": draw(st.floats(0.8, 1.0))}
+            jump = {"flight": draw(st.floats(0.2, 0.75)), "alpha": draw(st.floats(0.8, 1.2))}
+            if draw(st.booleans()):
+                jump["speed"] = draw(st.floats(1.0, 5.5))
             course["keys"].append({"time": round(time, 3), "jump": jump})
             time += 0.7 + jump["flight"] + 0.7
             continue

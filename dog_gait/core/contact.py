@@ -42,6 +42,7 @@ IK_ITERATIONS = 16
 IK_TOLERANCE = 1e-7        # m
 IK_DAMPING = 1e-3          # m
 REACH = 0.88                # of a leg's straight length, as far as the IK is asked to reach
+FOLD = 0.62                 # of a leg's straight length, as close as a landing may fold it [EST]
 CEILING_RATE = 0.3         # m/s, how fast the body lowers to let a leg reach
 CEILING_RANGE = 0.1        # m, the largest such lowering eased in
 _MIN_SPEED = 0.05          # m/s; slower than this a turn has no usable centre
@@ -53,6 +54,18 @@ LEG_JOINTS = {
     "H": (("femur", 2, 1.0), ("femur", 0, 1.0), ("tibia", 0, 1.0), ("metatarsus", 0, 1.0),
           ("hind_digits", 0, 0.05)),
 }
+
+
+@dataclass(frozen=True)
+class JumpTiming:
+    """When a jump happens and how fast it flies, as the joint motion planned it."""
+
+    first: int             # its first frame
+    end: int               # the frame after its last
+    takeoff: float         # s, the instant its last push ends (between frames)
+    touchdown: float       # s, the instant its first paws land
+    speed: float           # m/s over the ground in the air
+    landing_height: float  # m, the centre of mass above the ground when the first paws land
 
 
 @dataclass
@@ -125,7 +138,8 @@ def support_weights(stance: np.ndarray, progress: np.ndarray) -> np.ndarray:
 
 def place_body(paws: np.ndarray, posed: np.ndarray, com: np.ndarray, hips: np.ndarray, reach: np.ndarray,
                stance: np.ndarray, progress: np.ndarray, yaw: np.ndarray, period: np.ndarray, fps: float,
-               start_xy, start_heading: float, curve: np.ndarray, girdle_turn: np.ndarray) -> Placement:
+               start_xy, start_heading: float, curve: np.ndarray, girdle_turn: np.ndarray,
+               jumps: tuple = ()) -> Placement:
     """Place the body frame at every frame.
 
     In the body frame (the pose's own shape, pelvis level and facing -Y): ``paws`` (F, 4, 3) are
@@ -133,7 +147,8 @@ def place_body(paws: np.ndarray, posed: np.ndarray, com: np.ndarray, hips: np.nd
     and ``com`` (F, 3) the centre of mass; ``hips`` (F, 4, 3) are where the legs hang from,
     ``reach`` (4,) how far each leg reaches from there, and ``girdle_turn`` (F, 4) how far the
     spine turns each girdle. ``stance``/``progress`` are the paws' schedule, ``yaw`` (F, 4) the
-    legs' twists and ``curve`` (F,) the path's curvature.
+    legs' twists and ``curve`` (F,) the path's curvature. ``jumps`` are the jumps' timings
+    (:class:`JumpTiming`).
     """
     F = len(paws)
     dt = 1.0 / fps
@@ -146,7 +161,7 @@ def place_body(paws: np.ndarray, posed: np.ndarray, com: np.ndarray, hips: np.nd
     paws = _bend(paws, hips, girdle_turn, curve)
     R = rotation(heading)
     translation = np.zeros((F, 3))
-    translation[:, :2] = _ground_track(R, paws, com, stance, weights, dt, start_xy)
+    translation[:, :2] = _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps)
     # The ground track does not depend on the height, so the reach is measured to where each
     # planted paw is pinned, not to where the joint angles alone would put it.
     on_ground = np.einsum("fab,fkb->fka", R, paws)[..., :2] + translation[:, None, :2]
@@ -154,7 +169,8 @@ def place_body(paws: np.ndarray, posed: np.ndarray, com: np.ndarray, hips: np.nd
     hips_at = np.einsum("fab,fkb->fka", R, hips)[..., :2] + translation[:, None, :2]
     across = np.linalg.norm(pinned_at - hips_at, axis=2)
     translation[:, 2] = _height(paws, com, weights, stance, flight, period, dt,
-                                _reachable_height(across, hips, reach, stance, dt))
+                                _reachable_height(across, hips, reach, stance, dt),
+                                _foldable_height(across, hips, reach * FOLD / REACH, stance), jumps)
 
     world = np.einsum("fab,fkb->fka", R, paws) + translation[:, None, :]
     reached = np.einsum("fab,fkb->fka", R, posed) + translation[:, None, :]
@@ -250,9 +266,18 @@ def _reachable_height(across, hips, reach, stance, dt):
     return eased
 
 
-def _height(paws, com, weights, stance, flight, period, dt, ceiling):
+def _foldable_height(across, hips, fold, stance):
+    """(F,) the lowest body origin at which no planted leg folds shorter than ``fold`` (4,)."""
+    rise = np.sqrt(np.maximum(fold[None, :] ** 2 - across ** 2, 0.0))
+    return np.where(stance, rise - hips[..., 2], -np.inf).max(axis=1)
+
+
+def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jumps):
     """Height of the body origin: the weighted fit that puts the planted paws on the ground, no
-    higher than ``ceiling``, and free fall of the centre of mass while none is planted."""
+    higher than ``ceiling``, and free fall of the centre of mass while none is planted. A jump's
+    fall brings its first landing paws to the ground at its touchdown instant, not at the
+    frame after it, so that its height grows smoothly with its flight rather than a frame at a
+    time; its landing is absorbed no lower than ``floor``."""
     reference = _running_height(paws, stance, period, dt)
     height = ((weights * -paws[..., 2]).sum(axis=1) + HEIGHT_PRIOR * reference) / (weights.sum(axis=1) + HEIGHT_PRIOR)
     height = np.minimum(height, ceiling)
@@ -267,8 +292,12 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling):
         climb = (lift - height[takeoff - 1] - com_z[takeoff - 1]) / dt
         if end < F:
             # Push off so that the free fall meets the supported height at the touchdown.
-            airtime = (end - takeoff) * dt
-            needed = (height[end] + com_z[end] - lift) / airtime + 0.5 * G * airtime
+            airtime, touchdown = (end - takeoff) * dt, height[end] + com_z[end]
+            jump = next((j for j in jumps if takeoff * dt - 1e-9 < j.takeoff <= start * dt + 1e-9), None)
+            if jump is not None:
+                # A jump: its first paws to land reach the ground at the touchdown instant.
+                airtime, touchdown = jump.touchdown - takeoff * dt, jump.landing_height
+            needed = (touchdown - lift) / airtime + 0.5 * G * airtime
             since = flights[n - 1][1] if n > 0 else 0
             _prepare_launch(height, needed - climb, takeoff, max(since, takeoff - int(np.ceil(10 * LANDING_TIME / dt))), dt)
             climb = needed
@@ -279,7 +308,7 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling):
         if end < F - 1:
             step = air[-1] - (air[-2] if len(air) > 1 else height[takeoff])
             settled = flights[n + 1][0] - 2 if n + 1 < len(flights) else F - 1
-            _absorb_landing(height, air[-1], step, end, settled, dt)
+            _absorb_landing(height, air[-1], step, end, settled, dt, floor)
     return height
 
 
@@ -298,24 +327,32 @@ def _prepare_launch(curve, change, takeoff, first, dt):
     curve[first:takeoff + 1] += amplitude * (u ** 3 - u ** 2)
 
 
-def _absorb_landing(curve, air_value, air_step, touchdown, settled, dt):
+def _absorb_landing(curve, air_value, air_step, touchdown, settled, dt, floor):
     """Carry the flight's value and rate at touchdown into the supported ``curve`` and let the
     difference die away (cubic Hermite), so neither position nor velocity jumps. It is gone, with
     zero rate, by frame ``settled``, so the next take-off leaves with the gait's own velocity and
-    one landing's error does not feed the next flight."""
-    length = min(settled, touchdown + int(np.ceil(10 * LANDING_TIME / dt))) - touchdown
-    if length < 1:
+    one landing's error does not feed the next flight; and sooner, a harder landing, where a
+    longer one would fold a planted leg below ``floor``."""
+    longest = min(settled, touchdown + int(np.ceil(10 * LANDING_TIME / dt))) - touchdown
+    if longest < 1:
         return
     offset = air_value - curve[touchdown]
     rate = (air_step - (curve[touchdown + 1] - curve[touchdown])) / dt
-    u = np.arange(length + 1) / length
-    curve[touchdown:touchdown + length + 1] += (offset * (2 * u ** 3 - 3 * u ** 2 + 1)
-                                               + rate * length * dt * (u ** 3 - 2 * u ** 2 + u))
+    for length in range(longest, 0, -1):
+        u = np.arange(length + 1) / length
+        change = offset * (2 * u ** 3 - 3 * u ** 2 + 1) + rate * length * dt * (u ** 3 - 2 * u ** 2 + u)
+        span = slice(touchdown, touchdown + length + 1)
+        if length <= 2 or np.all(curve[span] + change >= np.minimum(floor[span], curve[span] + offset)):
+            break
+    curve[span] += change
 
 
-def _ground_track(R, paws, com, stance, weights, dt, start_xy):
+def _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps):
     """Horizontal position of the body origin: no-slip steps while paws are planted, the take-off
-    velocity of the centre of mass while none is."""
+    velocity of the centre of mass while none is. Through a jump the centre of mass's speed over
+    the ground runs evenly from the approach's (its mean over the stride before) to the jump's
+    own by the take-off, holds in the air, and runs back to the approach's by the jump's end; the
+    planted legs follow by IK, so that neither the push nor the landing jolts the body."""
     planted = stance & before(stance)
     w = np.where(planted, np.maximum(weights, 1e-3), 0.0)
     world_paws = np.einsum("fab,fkb->fka", R, paws)[..., :2]
@@ -326,6 +363,21 @@ def _ground_track(R, paws, com, stance, weights, dt, start_xy):
     com_step = np.diff(world_com, axis=0, prepend=world_com[:1])
     free = total <= 0.0
     free[0] = False
+    for jump in jumps:
+        first, end, air = jump.first, jump.end, jump.speed
+        approach = np.arange(max(1, first - int(np.ceil(period[first] / dt))), first)
+        approach = approach[~free[approach]]            # the suspensions' steps are not known yet
+        mean = (step[approach] + com_step[approach]).mean(axis=0) / dt
+        speed = np.linalg.norm(mean)
+        # Full speed from the last frame on the ground, whose step is the take-off velocity, to
+        # the first frame down again.
+        last, down = int(np.ceil(jump.takeoff / dt - 1e-9)) - 1, int(np.ceil(jump.touchdown / dt - 1e-9))
+        f = np.arange(first, end)
+        rise = np.clip((f - first) / max(last - first, 1), 0.0, 1.0)
+        fall = np.clip((f - down) / max(end - down, 1), 0.0, 1.0)
+        along = np.where(f < down, speed + (air - speed) * rise, air + (speed - air) * fall)
+        step[first:end] = along[:, None] * mean / max(speed, 1e-9) * dt - com_step[first:end]
+        free[first:end] = False
     for start, end in runs(free):
         velocity = step[start - 1] + com_step[start - 1]     # the centre of mass's step at take-off
         step[start:end] = velocity - com_step[start:end]

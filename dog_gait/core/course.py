@@ -29,7 +29,7 @@ from .gait import Gait, GaitError, load_gaits
 from .rigspec import Rig, RigError, load_rig
 
 ALPHA_RANGE = (0.5, 1.5)
-JUMP_ALPHA_RANGE = (0.8, 1.0)    # stronger jumps do not land cleanly yet
+JUMP_ALPHA_RANGE = (0.8, 1.2)    # outside it some landings do not hold their paws yet
 JUMP_APPROACH = ("trot", "gallop")
 TURN_RANGE = (-45.0, 45.0)       # degrees of heading per stride
 FPS_RANGE = (1.0, 240.0)
@@ -38,8 +38,9 @@ START_RANGE = 1.0e4              # m, either way along x and y
 
 _FIELDS = {"rig", "fps", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles", "target"}
 _KEY_FIELDS = {"time", "gait", "alpha", "period", "turn", "jump"}
-_JUMP_FIELDS = {"flight", "alpha"}
-JUMP_FLIGHT_RANGE = (0.2, 0.45)  # s in the air; longer flights do not land cleanly yet
+_JUMP_FIELDS = {"flight", "length", "height", "alpha", "speed"}
+JUMP_SPEED_RANGE = (0.5, 6.0)   # m/s over the ground in the air
+JUMP_FLIGHT_RANGE = (0.2, 0.75)  # s in the air: enough for a bar of about 0.7 m
 JUMP_SPAN = 0.30 + 0.40          # s a jump's push and landing take at most, around its flight
 _START_FIELDS = {"position", "heading"}
 _TARGET_FIELDS = {"stride", "speed"}
@@ -80,6 +81,7 @@ class Course:
     keys: tuple[dict, ...] = ()
     hurdles: tuple[dict, ...] = ()     # {"distance", "height", "width"}, m, in distance order
     planned: bool = False              # the hurdle planner has turned the hurdles into keys
+    sized: bool = False                # jumps asked for by length or height have their flights
     data: dict = field(default_factory=dict)
 
     @property
@@ -88,7 +90,7 @@ class Course:
 
     def controls(self):
         """Per-frame controls: gait names (F,) and alpha, period, turn (F,) in effect at each frame,
-        and the jumps asked for, as ``(frame, flight, alpha)``."""
+        and the jumps asked for, as ``(frame, flight, alpha, speed)`` (speed None: the approach's)."""
         F = self.frame_count
         time = np.arange(F) / self.fps
         gait = np.full(F, self.gait, dtype=object)
@@ -100,7 +102,7 @@ class Course:
             frames = time >= key["time"] - 1e-9
             if "jump" in key:
                 jump = key["jump"]
-                jumps.append((int(np.argmax(frames)), jump["flight"], jump["alpha"]))
+                jumps.append((int(np.argmax(frames)), jump["flight"], jump["alpha"], jump.get("speed")))
                 continue
             if "gait" in key:
                 gait[frames] = key["gait"]
@@ -171,11 +173,15 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
     position = tuple(number(f"start.position[{i}]", v, -START_RANGE, START_RANGE) for i, v in enumerate(position))
     heading = number("start.heading", start.get("heading", 0.0), -360.0, 360.0)
 
+    if "target" in data:
+        alpha, period = _solve_target(data, rig, gaits, gait, alpha, period, fail, number)
+
     keys_in = data.get("keys", [])
     if not isinstance(keys_in, list):
         fail("keys", 'must be a list of {"time": s, ...}')
     keys = []
-    current_gait, previous_time, jump_end = gait, -math.inf, -math.inf
+    current = {"gait": gait, "alpha": alpha, "period": period}
+    previous_time, jump_end = -math.inf, -math.inf
     for i, key in enumerate(keys_in):
         where = f"keys[{i}]"
         _object(key, where, _KEY_FIELDS, '{"time": s, ...}', fail)
@@ -190,27 +196,28 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
         if len(key) == 1:
             fail(where, "changes nothing: give alpha, period, turn, gait or jump")
         if "jump" in key:
-            if current_gait not in JUMP_APPROACH:
-                fail(f"{where}.jump", f"a jump needs a {' or '.join(JUMP_APPROACH)} approach, not a {current_gait}")
-            jump = _parse_jump(key, where, time, duration, gaits, fail, number)
+            if current["gait"] not in JUMP_APPROACH:
+                fail(f"{where}.jump", f"a jump needs a {' or '.join(JUMP_APPROACH)} approach, not a {current['gait']}")
+            approach = Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, turn=0.0,
+                              start_position=(0.0, 0.0), start_heading=0.0, **current)
+            jump = _parse_jump(key, where, time, approach, fail, number)
             jump_end = jump["end"]
             keys.append({"time": time, "jump": jump})
             continue
         out = {"time": time}
         if "gait" in key:
-            current_gait = out["gait"] = gait_name(f"{where}.gait", key["gait"])
+            current["gait"] = out["gait"] = gait_name(f"{where}.gait", key["gait"])
             if "period" not in key:
-                out["period"] = gaits[current_gait].period
+                out["period"] = gaits[current["gait"]].period
         if "alpha" in key:
             out["alpha"] = number(f"{where}.alpha", key["alpha"], *ALPHA_RANGE)
         if "period" in key:
-            out["period"] = period_of(f"{where}.period", key["period"], current_gait)
+            out["period"] = period_of(f"{where}.period", key["period"], current["gait"])
         if "turn" in key:
             out["turn"] = number(f"{where}.turn", key["turn"], *TURN_RANGE)
+        current.update((name, out[name]) for name in ("alpha", "period") if name in out)
         keys.append(out)
 
-    if "target" in data:
-        alpha, period = _solve_target(data, rig, gaits, gait, alpha, period, fail, number)
     hurdles = _parse_hurdles(data, gait, fail, number)
 
     return Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, gait=gait, alpha=alpha,
@@ -238,23 +245,61 @@ def _solve_target(data, rig, gaits, gait, alpha, period, fail, number):
         fail("target", str(exc))
 
 
-def _parse_jump(key, where, time, duration, gaits, fail, number):
-    """``{"time": s, "jump": {"flight": s, "alpha": a}}``: a jump from the next hind step after
-    ``time``, ``flight`` seconds in the air."""
+def _parse_jump(key, where, time, approach, fail, number):
+    """``{"time": s, "jump": {...}}``: a jump from the next hind step after ``time``. Its size:
+    ``flight`` (s in the air) or ``height`` (m, the top of the centre of mass's parabola above
+    the ground), and ``length`` (m the centre of mass travels in the air) or ``speed`` (m/s over
+    the ground in the air; the approach's if neither is given). A length alone sets the flight
+    at that speed; with a flight or a height it sets the speed. A height is turned into a flight
+    through the jump table of ``approach``, the gait and controls in effect at ``time``."""
     if len(key) != 2:
         fail(where, "a jump key takes only 'time' and 'jump'")
     spec = key["jump"]
-    _object(spec, f"{where}.jump", _JUMP_FIELDS, '{"flight": s, "alpha": a}', fail)
-    jumps = [g for g in gaits.values() if g.kind == "jump"]
+    _object(spec, f"{where}.jump", _JUMP_FIELDS,
+            '{"flight": s | "height": m, "length": m | "speed": m/s, "alpha": a}', fail)
+    for pair in (("flight", "height"), ("length", "speed")):
+        if all(name in spec for name in pair):
+            fail(f"{where}.jump.{pair[1]}", f"give {pair[0]} or {pair[1]}, not both: each sets the other")
+    jumps = [g for g in approach.gaits.values() if g.kind == "jump"]
     if not jumps:
         fail(f"{where}.jump", "this rig has no jump gait file")
-    flight = number(f"{where}.jump.flight", spec.get("flight", 0.45), *JUMP_FLIGHT_RANGE)
     alpha = number(f"{where}.jump.alpha", spec.get("alpha", 1.0), *JUMP_ALPHA_RANGE)
+    speed = number(f"{where}.jump.speed", spec["speed"], *JUMP_SPEED_RANGE) if "speed" in spec else None
+    length = number(f"{where}.jump.length", spec["length"], 0.05, 10.0) if "length" in spec else None
+    height = number(f"{where}.jump.height", spec["height"], 0.0, 10.0) if "height" in spec else None
+
+    def from_table(field, wanted, name):
+        from .planner import jump_table    # the planner runs courses of its own
+        from .tables import TargetError
+
+        try:
+            return jump_table(approach, alpha, speed).flight_giving(field, wanted)
+        except TargetError as exc:
+            fail(f"{where}.jump.{name}", f"{exc} for a jump at alpha {alpha:g} from a {approach.gait} at "
+                                          f"alpha {approach.alpha:g}, period {approach.period:g} s")
+
+    if height is not None:
+        flight = from_table("apex", height, "height")
+    elif "flight" in spec or length is None:
+        flight = number(f"{where}.jump.flight", spec.get("flight", 0.45), *JUMP_FLIGHT_RANGE)
+    else:
+        flight = from_table("length", length, "length")
+    if length is not None and ("flight" in spec or height is not None):
+        speed = length / flight
+        if not JUMP_SPEED_RANGE[0] <= speed <= JUMP_SPEED_RANGE[1]:
+            fail(f"{where}.jump.length", f"{length:g} m in {flight:.3f} s needs {speed:.2f} m/s in the air; "
+                                          f"a jump flies at {JUMP_SPEED_RANGE[0]:g}-{JUMP_SPEED_RANGE[1]:g} m/s")
+    cyclic_periods = [g.period_range[1] for g in approach.gaits.values() if g.kind == "cyclic"]
     # It may wait up to a stride for a hind step, then takes its push, flight and landing.
-    end = time + max(g.period_range[1] for g in gaits.values() if g.kind == "cyclic") + flight + JUMP_SPAN
-    if end > duration + 1e-9:
-        fail(f"{where}.jump", f"may last until {end:g} s, after the course's {duration:g} s")
-    return {"gait": jumps[0].name, "flight": flight, "alpha": alpha, "end": end}
+    end = time + max(cyclic_periods) + flight + JUMP_SPAN
+    if end > approach.duration + 1e-9:
+        fail(f"{where}.jump", f"may last until {end:g} s, after the course's {approach.duration:g} s")
+    out = {"gait": jumps[0].name, "flight": flight, "alpha": alpha, "end": end}
+    out.update((name, value) for name, value in (("speed", speed), ("length", length), ("height", height))
+               if value is not None)
+    if length is not None:
+        out["length_sets"] = "speed" if "flight" in spec or height is not None else "flight"
+    return out
 
 
 def _parse_hurdles(data, gait, fail, number):

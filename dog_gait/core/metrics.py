@@ -10,7 +10,7 @@ from .contact import ballistic, before, runs
 from .rigspec import PAW_ORDER
 
 MOTION_FIELDS = ("fps", "time", "point_names", "points", "radii", "paws", "contact", "com", "root", "heading",
-                 "phase", "gait", "alpha", "period", "turn", "hurdles", "events")
+                 "phase", "gait", "alpha", "period", "turn", "hurdles", "events", "jumps")
 
 
 def save_motion(path: str | Path, motion: dict) -> None:

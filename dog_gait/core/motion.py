@@ -12,31 +12,43 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contact import smoothstep
+from .contact import JumpTiming, smoothstep
 from .gait import (
     LEG_TWIST_BONES, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule,
     twist_amplitude)
 from .rigspec import PAW_ORDER, Rig
-from .skeleton import axis_angle_matrix, euler_xyz_matrix
+from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix
 
 _STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
 _ALIGNMENT_STEPS = 200
 _MIN_SLEW = 1e-3     # rad per frame, so that every transient ends
 JUMP_BLEND = 0.15    # fraction of a jump over which its postures take over from the gait
-PUSH_PASS = 0.35     # m the body travels over the pushing hind paw [EST]
-LANDING_PASS = 0.5   # m it travels over the landing forepaws [EST]
-PUSH_TIME = (0.08, 0.30)      # s, bounds on the push
-LANDING_TIME_RANGE = (0.15, 0.40)  # s, bounds on the landing
-
-
-def jump_times(flight: float, speed: float) -> np.ndarray:
-    """(3,) ends of a jump's take-off, flight and landing, s: the push and the landing last as
-    long as the body takes to pass over the planted paws at ``speed``."""
-    speed = max(speed, 0.1)
-    push = float(np.clip(PUSH_PASS / speed, *PUSH_TIME))
-    landing = float(np.clip(LANDING_PASS / speed, *LANDING_TIME_RANGE))
-    return np.cumsum([push, flight, landing])
+PUSH_TIME = (0.04, 0.30)      # s, bounds on the push
+LANDING_TIME_RANGE = (0.02, 0.40)  # s, bounds on the landing
 LANDING_BLEND = 0.15  # s over which the gait takes over from the landing posture
+_CLOCK_SAMPLES = 401  # normalised times at which a jump's paw sweep is measured
+
+
+@dataclass(frozen=True)
+class JumpClock:
+    """How a jump's normalised time u runs in seconds, piecewise linear through ``seconds`` and
+    ``u``. While the hind paws push and while the forepaws land, u runs so that the planted paws
+    sweep back under the centre of mass at the body's speed over the ground, so that the legs'
+    postures match the body's travel. In the air u runs evenly for the flight's length."""
+
+    seconds: np.ndarray
+    u: np.ndarray
+    touchdown: float    # u at which the first paw lands
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        return np.interp(t, self.seconds, self.u)
+
+    def at(self, u: float) -> float:
+        return float(np.interp(u, self.u, self.seconds))
+
+    @property
+    def duration(self) -> float:
+        return float(self.seconds[-1])
 
 
 @dataclass
@@ -48,6 +60,7 @@ class JointMotion:
     progress: np.ndarray   # (F, 4) progress through the current stance or swing
     gait: np.ndarray       # (F,) gait name in effect (the new one from mid-blend on)
     jumps: np.ndarray      # (N, 2) first frame and end frame of each jump
+    timings: tuple         # (N,) JumpTiming of each jump
     alpha: np.ndarray      # (F,) alpha in effect, a jump's own during the jump
 
 
@@ -60,14 +73,67 @@ class JointTrack:
         self.functions = {name: GaitFunction(g, rig) for name, g in gaits.items() if g.kind == "cyclic"}
         self.jumps = {name: GaitFunction(g, rig) for name, g in gaits.items() if g.kind == "jump"}
         self.twist_bones = np.array([rig.index(b) for b in LEG_TWIST_BONES])
+        self._skeleton = Skeleton(rig)
+        self._sweeps: dict[tuple[str, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def jump_clock(self, name: str, flight: float, alpha: float, approach: float, air: float) -> JumpClock:
+        """The clock of jump gait ``name`` at ``alpha``: a push that takes the body from the
+        ``approach`` speed to the ``air`` speed (m/s, over the ground), ``flight`` seconds in the
+        air, and a landing that brings it back to the approach speed, each speed changing evenly
+        with time."""
+        gait = self.gaits[name]
+        takeoff = max(gait.contact[paw][0][1] for paw in PAW_ORDER if paw[1] == "H")
+        touchdown = min(gait.contact[paw][1][0] for paw in PAW_ORDER)
+        hind, fore, _ = self._sweep(name, alpha)
+        grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
+        approach, air = max(approach, 0.1), max(air, 0.1)
+        share = np.linspace(0.0, 1.0, 33)[1:]
+        seconds, u = [np.zeros(1)], [np.zeros(1)]
+        for sweep, (a, b), (v0, v1), bounds in ((hind, (0.0, takeoff), (approach, air), PUSH_TIME),
+                                                (fore, (touchdown, 1.0), (air, approach), LANDING_TIME_RANGE)):
+            inside = (grid >= a) & (grid <= b)
+            back = np.maximum.accumulate(sweep[inside])      # where a planted paw has swept to
+            length = float(np.clip(2.0 * (back[-1] - back[0]) / (v0 + v1), *bounds))
+            swept = v0 * share + 0.5 * (v1 - v0) * share ** 2   # the speed changes evenly with time
+            # Strictly increasing for the inverse; where the sweep stalls, u runs evenly.
+            key = back + 1e-6 * (back[-1] - back[0] + 1e-3) * np.linspace(0.0, 1.0, len(back))
+            part = np.interp(key[0] + swept / swept[-1] * (key[-1] - key[0]), key, grid[inside])
+            part[-1] = b
+            if a > 0.0:       # the flight: from the take-off to the first touchdown, evenly
+                seconds.append(seconds[-1][-1:] + flight)
+                u.append(np.array([a]))
+            seconds.append(seconds[-1][-1] + share * length)
+            u.append(part)
+        return JumpClock(seconds=np.concatenate(seconds), u=np.concatenate(u), touchdown=touchdown)
+
+    def _sweep(self, name, alpha):
+        """(hind, fore, height): how far behind the centre of mass, in the body frame, the hind
+        paws and the forepaws are (M,), and how far below it each paw is (M, 4), at each of the
+        jump's normalised times, at ``alpha``."""
+        key = (name, round(float(alpha), 9))
+        if key not in self._sweeps:
+            gait, function = self.gaits[name], self.jumps[name]
+            grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
+            angles = np.zeros((len(grid), self.rig.bone_count, 3))
+            angles[:, gait.channel_bone, gait.channel_axis] = function.angles(grid, alpha)
+            skeleton = self._skeleton
+            world = skeleton.forward(self.compose(skeleton, angles, np.zeros((len(grid), 4))),
+                                     np.broadcast_to(skeleton.rest_root(), (len(grid), 4, 4)))
+            # How far behind the centre of mass: a planted paw's sweep is the body's travel.
+            relative = skeleton.paws(world) - skeleton.centre_of_mass(world)[:, None, :]
+            back = relative[..., 1]                               # +Y is backwards: the dog faces -Y
+            pair = {girdle: [PAW_ORDER.index(paw) for paw in PAW_ORDER if paw[1] == girdle] for girdle in "HF"}
+            self._sweeps[key] = (back[:, pair["H"]].mean(axis=1), back[:, pair["F"]].mean(axis=1),
+                                 -relative[..., 2])
+        return self._sweeps[key]
 
     def evaluate(self, gait_names, alpha, period, turn_degrees, fps: float, start_phase: float = 0.0,
                  jumps=()) -> JointMotion:
-        """Joint motion for per-frame controls. ``jumps`` are ``(frame, flight, alpha, speed)``: a
-        jump asked for at ``frame``, ``flight`` seconds in the air, approached at ``speed``; it
-        takes off from the next hind-paw touchdown of the gait it interrupts, so that a planted
-        hind leg pushes, and its push and landing last as long as the body takes to pass over a
-        planted paw at that speed."""
+        """Joint motion for per-frame controls. ``jumps`` are ``(frame, flight, alpha, approach,
+        air)``: a jump asked for at ``frame``, ``flight`` seconds in the air, approached at
+        ``approach`` m/s and flown at ``air`` m/s over the ground (see :meth:`jump_clock`); it takes
+        off from the next hind-paw touchdown of the gait it interrupts, so that a planted hind leg
+        pushes."""
         gait_names = np.asarray(gait_names, dtype=object)
         alpha = np.array(alpha, dtype=float)
         period = np.asarray(period, dtype=float)
@@ -86,9 +152,10 @@ class JointTrack:
         active = gait_names.copy()           # the gait in effect, switching mid-blend
         asked = gait_names.copy()            # the gait asked for, with the jumps in it
         jumping = np.zeros(F, dtype=bool)    # jump frames and the blend out of them
-        jump_spans = []
+        jump_spans, timings = [], []
         pending = sorted(jumps)
         offset = 0.0
+        down = np.zeros(4)                   # s each paw has been down at the last jump's end
         previous = None
         cursor = 0
         while cursor < F:
@@ -96,17 +163,17 @@ class JointTrack:
             end = cursor + 1 + int(np.argmax(np.r_[gait_names[cursor + 1:] != name, True]))
             gait = self._gait(name)
             if previous in self.jumps:
-                offset += self._alignment_after_jump(gait, phase[cursor] + offset)
+                offset += self._alignment_after_jump(gait, phase[cursor] + offset, period[cursor], down)
             elif previous is not None and previous != name:
                 offset += self._alignment(self.gaits[previous], gait, phase[cursor] + offset)
             jump = None
             if pending and pending[0][0] < end:
-                wanted, flight, jump_alpha, speed = pending.pop(0)
-                times = jump_times(flight, speed)
-                length = int(np.ceil(times[-1] * fps)) + 1
-                takeoff = self._next_hind_touchdown(gait, phase, offset, max(wanted, cursor + 1), F)
+                wanted, flight, jump_alpha, approach, air = pending.pop(0)
+                clock = self.jump_clock(next(iter(self.jumps)), flight, jump_alpha, approach, air)
+                takeoff, lag = self._next_hind_touchdown(gait, phase, offset, max(wanted, cursor + 1), F, dt)
+                length = int(np.ceil((clock.duration - lag) * fps))
                 if takeoff + length <= F:
-                    end, jump = takeoff, (length, jump_alpha, times)
+                    end, jump = takeoff, (length, jump_alpha, clock, lag, air)
             frames = slice(cursor, end)
             shift[frames] = offset
             own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames])
@@ -118,16 +185,18 @@ class JointTrack:
                                                 angles, yaw, stance, progress, active)
             previous, cursor = name, end
             if jump is not None:
-                length, jump_alpha, times = jump
+                length, jump_alpha, clock, lag, air = jump
                 jump_name = next(iter(self.jumps))
                 frames = slice(cursor, cursor + length)
                 shift[frames] = offset
                 alpha[frames] = jump_alpha
                 active[frames] = asked[frames] = jump_name
                 jumping[frames] = True
-                self._jump(jump_name, name, cursor, cursor + length, phase, shift, alpha, turn, angles, yaw,
-                           stance, progress, times, dt)
+                timings.append(self._jump(jump_name, name, cursor, cursor + length, phase, shift, alpha, turn,
+                                          angles, yaw, stance, progress, clock, lag, air, dt))
                 jump_spans.append((cursor, cursor + length))
+                landed = np.array([clock.at(self.gaits[jump_name].contact[paw][1][0]) for paw in PAW_ORDER])
+                down = np.maximum(length * dt + lag - landed, 0.0)
                 previous, cursor = jump_name, cursor + length
 
         target = np.concatenate([angles.reshape(F, -1), yaw], axis=1)
@@ -135,19 +204,23 @@ class JointTrack:
         return JointMotion(
             phase=phase + shift, angles=limited[:, : J * 3].reshape(F, J, 3), yaw=limited[:, J * 3:],
             stance=stance, progress=progress, gait=active,
-            jumps=np.array(jump_spans, dtype=np.int64).reshape(-1, 2), alpha=alpha)
+            jumps=np.array(jump_spans, dtype=np.int64).reshape(-1, 2),
+            timings=tuple(timings), alpha=alpha)
 
     def _jump(self, name, previous, start, end, phase, shift, alpha, turn, angles, yaw, stance, progress,
-              times, dt):
-        """A jump over frames start..end: its postures at normalised time u, the file's take-off,
-        flight and landing phases stretched to last ``times`` (their ends, s), blended in from the
-        gait it leaves. A paw planted when the jump begins stays planted until its take-off span
-        ends (so the planted legs push); one in the air stays in the air; every paw lands at its
-        landing span's start and stays down to the end."""
+              clock, lag, air, dt):
+        """A jump over frames start..end, begun ``lag`` seconds before frame ``start`` (at the hind
+        touchdown it leaves from, so that its timing does not depend on where the frames fall):
+        its postures at normalised time u as ``clock`` runs it, blended in from the gait it
+        leaves. A paw planted when the jump begins stays planted until its girdle's take-off span
+        ends (the later of the pair's, so that a left and a right entry are mirror images) and
+        pushes; one in the air stays in the air; every paw lands at its landing span's start and
+        stays down to the end.
+        Returns its timing: the last push ends and the first paws land between frames; it flies
+        at ``air`` m/s."""
         gait, function = self.gaits[name], self.jumps[name]
         frames = slice(start, end)
-        ends = [gait.phases[key][1] for key in ("takeoff", "flight", "landing")]
-        u = np.interp(np.arange(end - start) * dt, np.r_[0.0, times], np.r_[0.0, ends])
+        u = clock(np.arange(end - start) * dt + lag)
         own = np.zeros((end - start, self.rig.bone_count, 3))
         own[:, gait.channel_bone, gait.channel_axis] = function.angles(u, alpha[frames])
         leaving, leaving_yaw, leaving_stance, _ = self._steady(
@@ -156,30 +229,51 @@ class JointTrack:
         angles[frames] = (1.0 - w)[:, None, None] * leaving + w[:, None, None] * own
         yaw[frames] = (1.0 - w)[:, None] * leaving_yaw
         planted = leaving_stance[0]
+        girdle_push = {paw: max(gait.contact[other][0][1] for other in PAW_ORDER if other[1] == paw[1])
+                       for paw in PAW_ORDER}
         for k, paw in enumerate(PAW_ORDER):
-            (push_start, push_end), (land_start, land_end) = gait.contact[paw]
+            push_end = girdle_push[paw]
+            land_start, land_end = gait.contact[paw][1]
             pushing = planted[k] & (u < push_end)
             landed = u >= land_start
             stance[frames, k] = pushing | landed
             progress[frames, k] = np.where(landed, 0.5 * (u - land_start) / (land_end - land_start),
                                            0.5 + 0.5 * u / push_end)
+        pushed = max(girdle_push[paw] for k, paw in enumerate(PAW_ORDER) if planted[k])
+        began = start * dt - lag
+        lands = [k for k, paw in enumerate(PAW_ORDER) if gait.contact[paw][1][0] <= clock.touchdown]
+        below = self._sweep(name, alpha[start])[2][:, lands].mean(axis=1)
+        height = float(np.interp(clock.touchdown, np.linspace(0.0, 1.0, _CLOCK_SAMPLES), below))
+        return JumpTiming(first=start, end=end, takeoff=began + clock.at(pushed),
+                          touchdown=began + clock.at(clock.touchdown), speed=float(air), landing_height=height)
 
-    def _next_hind_touchdown(self, gait: Gait, phase, offset, start, F) -> int:
-        """The first frame from ``start`` on at which a hind paw of ``gait`` touches down."""
+    def _next_hind_touchdown(self, gait: Gait, phase, offset, start, F, dt) -> tuple[int, float]:
+        """The first frame from ``start`` on at which a hind paw of ``gait`` is down after being
+        up, and how long before that frame (s) the paw touched down."""
         frames = np.arange(start - 1, F)
         stance, _ = stance_schedule(phase[frames] + offset, gait.offsets, gait.duty)
-        hind = stance[:, [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]]
-        down = np.flatnonzero((hind[1:] & ~hind[:-1]).any(axis=1))
-        return int(frames[1 + down[0]]) if down.size else F
+        hind = [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]
+        down = np.flatnonzero((stance[1:, hind] & ~stance[:-1, hind]).any(axis=1))
+        if not down.size:
+            return F, 0.0
+        frame = int(frames[1 + down[0]])
+        local = np.mod(phase[frame] + offset - gait.offsets[hind], 1.0)
+        touched = stance[1 + down[0], hind] & ~stance[down[0], hind]
+        rate = (phase[frame] - phase[frame - 1]) / dt
+        return frame, float(local[touched].min() / rate)
 
-    def _alignment_after_jump(self, gait: Gait, phase: float) -> float:
-        """The phase shift that starts the gait with as many paws down as possible: the jump
-        ends with all four planted."""
+    def _alignment_after_jump(self, gait: Gait, phase: float, period: float, down: np.ndarray) -> float:
+        """The phase shift that starts the gait after a jump, whose paws have been on the ground
+        for ``down`` (4,) seconds at its end: each paw the gait keeps planted stays so only as long
+        as the gait's own stance, counted from its landing, so that the body does not outrun it;
+        among the shifts that manage that best, the one that keeps the most paws down."""
         shifts = np.arange(_ALIGNMENT_STEPS) / _ALIGNMENT_STEPS
-        ahead = phase + shifts[:, None] + np.linspace(0.0, 0.1, 8)[None, :]
-        down, _ = stance_schedule(ahead.ravel(), gait.offsets, gait.duty)
-        best = shifts[np.argmax(down.reshape(_ALIGNMENT_STEPS, -1).sum(axis=1))]
-        return float(best if best <= 0.5 else best - 1.0)
+        stance, progress = stance_schedule(phase + shifts, gait.offsets, gait.duty)
+        left = np.where(stance, (1.0 - progress) * gait.duty[None, :] * period, 0.0)   # s still to go
+        over = np.maximum(down[None, :] + left - gait.duty[None, :] * period, 0.0).max(axis=1)
+        best = np.flatnonzero(over <= over.min() + 1e-9)
+        chosen = shifts[best[np.argmax(stance[best].sum(axis=1))]]
+        return float(chosen if chosen <= 0.5 else chosen - 1.0)
 
     def _land(self, start, end, dt, angles, yaw) -> int:
         """Blend from the jump's last posture into the gait after it; return the blend's length."""

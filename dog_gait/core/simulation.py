@@ -13,9 +13,9 @@ from functools import partial
 
 import numpy as np
 
-from .contact import LANDING_TIME, LegIK, ballistic, curvature, paw_speed, place_body, runs, smoothstep
+from .contact import LANDING_TIME, LegIK, curvature, paw_speed, place_body, runs, smoothstep
 from .course import Course
-from .planner import plan
+from .planner import plan, size_jumps
 from .motion import JointTrack
 from .skeleton import Skeleton, matrix_to_quaternion
 
@@ -27,6 +27,8 @@ _LIFT_MARGIN = 2e-4     # m above the ground for a lifted leg
 SPINE = ("spine.001", "spine.002", "spine.003")   # the joints that bend into a turn
 SPINE_MARGIN = 0.9     # of their side-bend limits
 _FLIGHT_TOLERANCE = 1e-5   # m
+_WARM_PASSES = 4
+_WARM_TOLERANCE = 1e-4     # m off target that makes the IK try again from the frame before
 
 
 @dataclass
@@ -47,6 +49,8 @@ class Simulation:
     def __init__(self, course: Course, legs: bool = True):
         if course.hurdles and not course.planned:
             course = plan(course)
+        if not course.sized and any({"length", "height"} & set(key.get("jump", ())) for key in course.keys):
+            course = size_jumps(course)
         self.course = course
         self.rig = course.rig
         self.skeleton = Skeleton(self.rig)
@@ -64,8 +68,9 @@ class Simulation:
         self.body_root[:3, 3] -= origin
         if jumps:
             running = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps)
-            jumps = [(frame, flight, jump_alpha, self._speed_at(running, frame))
-                     for frame, flight, jump_alpha in jumps]
+            approach = [self._speed_at(running, frame) for frame, _, _, _ in jumps]
+            jumps = [(frame, flight, jump_alpha, speed, air or speed)
+                     for (frame, flight, jump_alpha, air), speed in zip(jumps, approach)]
         self.joints = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps, jumps=jumps)
         self.alpha = self.joints.alpha
 
@@ -79,12 +84,15 @@ class Simulation:
         self.placement = place_body(straight["paws"], posed["paws"], posed["com"], posed["hips"], self.ik.reach,
                                     self.joints.stance, self.joints.progress, self.joints.yaw, self.period,
                                     self.fps, course.start_position, np.radians(course.start_heading),
-                                    self.curve, posed["girdle_turn"])
+                                    self.curve, posed["girdle_turn"], self.joints.timings)
         self.root = self.placement.matrix() @ self.body_root
         self.angles = self.base_angles
         if legs:
+            flights = self._flight_frames()
+            planned = self._com(flights[0]) if flights is not None else None
             self.angles = self._solve_legs()
-            self._keep_flights_ballistic()
+            if flights is not None:
+                self._keep_flights_ballistic(flights, planned)
         self._blocks: dict[int, dict[str, np.ndarray]] = {}
 
     def _speed_at(self, joints, frame) -> float:
@@ -147,6 +155,7 @@ class Simulation:
         that much, its path given up."""
         p, yaw, root = self.placement, self.joints.yaw[frames], self.root[frames]
         angles = self.ik.solve(angles, yaw, root, p.targets[frames], p.pinned[frames], p.contact[frames])
+        angles = self._warm_retry(frames, angles)
         swinging = ~p.contact[frames]
         for _ in range(_LIFT_PASSES):
             world = self.skeleton.forward(self.compose(angles, yaw), root)
@@ -164,43 +173,80 @@ class Simulation:
             angles[rows] = self.ik.solve(angles[rows], yaw[rows], root[rows], targets, lift)
         return angles
 
-    def _keep_flights_ballistic(self):
-        """The leg IK moves the limbs and so, a little, the centre of mass: shift each flight's
-        body so that the centre of mass, measured after the IK, follows the take-off parabola,
-        and let the shift fade out over the landing, before the next take-off so that flights
-        stay independent. The IK after a shift moves the limbs again, so this repeats, for all
-        flights at once, until the shift is negligible."""
-        dt = 1.0 / self.fps
-        fade = max(2, int(np.ceil(10 * LANDING_TIME / dt)))
-        flights = [(start, end) for start, end in runs(self.placement.flight) if start >= 2]
+    def _flight_frames(self):
+        """The frames each flight's correction moves: ``(frames, weights, sources)``. The two
+        take-off frames and the flight move in full; the run-up before them eases in and the
+        landing after them eases out (gone before the next take-off, so that flights stay
+        independent), each by the shift of the nearest full frame, its source. None without
+        flights."""
+        fade = max(2, int(np.ceil(10 * LANDING_TIME * self.fps)))
+        flights = [(start, end) for start, end in runs(self.placement.flight) if start >= 3]
         if not flights:
-            return
-        starts, ends = np.array(flights).T
-        next_takeoff = np.r_[starts[1:] - 1, self.frame_count]
-        landing = np.clip(np.minimum(fade, next_takeoff - 1 - ends), 0, self.frame_count - ends)
-        # Per moved frame: its flight, its time since take-off, and its share of the landing fade.
-        counts = ends - starts + landing
-        flight_of = np.repeat(np.arange(len(flights)), counts)
-        moved = np.concatenate([np.arange(a, e + n) for a, e, n in zip(starts, ends, landing)])
-        airborne = moved < ends[flight_of]
-        tau = (moved - (starts[flight_of] - 1)) * dt
-        into_landing = moved - ends[flight_of] + 1
-        weight = np.where(airborne, 1.0, 1.0 - smoothstep(into_landing / fade))
-        last_air = np.concatenate([[0], np.cumsum(counts)[:-1]]) + ends - starts - 1   # index in `moved`
-        takeoff = np.stack([starts - 2, starts - 1], axis=1)
+            return None
+        frames, weights, sources = [], [], []
+        previous_end, count = 0, 0
+        for n, (start, end) in enumerate(flights):
+            next_takeoff = flights[n + 1][0] - 2 if n + 1 < len(flights) else self.frame_count
+            lead = np.arange(max(previous_end, start - 2 - fade), start - 2)
+            core = np.arange(start - 2, end)
+            landing = np.arange(end, max(end, min(end + fade, next_takeoff)))
+            frames += [lead, core, landing]
+            weights += [smoothstep((lead - lead[0] + 1) / (len(lead) + 1)) if lead.size else np.zeros(0),
+                        np.ones(len(core)), 1.0 - smoothstep((landing - end + 1) / fade)]
+            first = count + len(lead)
+            sources += [np.full(len(lead), first, dtype=int), np.arange(first, first + len(core)),
+                        np.full(len(landing), first + len(core) - 1, dtype=int)]
+            count += len(lead) + len(core) + len(landing)
+            previous_end = end + len(landing)
+        return np.concatenate(frames), np.concatenate(weights), np.concatenate(sources)
+
+    def _warm_retry(self, frames, angles):
+        """Where the IK, started from the data's posture, ends off target (far from the data a
+        leg can fold the wrong way into its limits), solve that frame again from the legs of the
+        frame before it, if that one is on target, and keep the better; repeated, so that a run
+        of such frames is recovered one by one."""
+        p = self.placement
+        legs = tuple(np.array(indices) for indices in zip(*[pair for joints in self.ik.joints for pair in joints]))
+        for _ in range(_WARM_PASSES):
+            error = self._ik_error(frames, angles)
+            follows = np.r_[False, np.diff(frames) == 1]
+            retry = np.flatnonzero(follows & (error > _WARM_TOLERANCE) & (np.r_[np.inf, error[:-1]] <= _WARM_TOLERANCE))
+            if not retry.size:
+                break
+            start = angles[retry].copy()
+            start[:, legs[0], legs[1]] = angles[retry - 1][:, legs[0], legs[1]]
+            rows = frames[retry]
+            again = self.ik.solve(start, self.joints.yaw[rows], self.root[rows], p.targets[rows], p.pinned[rows],
+                                  p.contact[rows])
+            better = self._ik_error(rows, again) < error[retry]
+            angles[retry[better]] = again[better]
+            if not better.any():
+                break
+        return angles
+
+    def _ik_error(self, frames, angles):
+        """(N,) the largest distance (m) of a pinned paw coordinate from its target."""
+        world = self.skeleton.forward(self.compose(angles, self.joints.yaw[frames]), self.root[frames])
+        off = np.abs(self.skeleton.paws(world) - self.placement.targets[frames])
+        return np.where(self.placement.pinned[frames], off, 0.0).max(axis=(1, 2))
+
+    def _keep_flights_ballistic(self, flights, planned):
+        """The leg IK moves the limbs and so, a little, the centre of mass: shift the body so that
+        the centre of mass, measured after the IK, is where the placement put it at the two
+        take-off frames and through the flight; so it leaves with the planned velocity and flies
+        the planned parabola to the planned touchdown. The IK after a shift moves the limbs
+        again, so this repeats, for all flights at once, until the shift is negligible."""
+        moved, weight, source = flights
+        full = weight >= 1.0
         best, kept = np.inf, None
         for n in range(_FLIGHT_PASSES + 1):
-            com_takeoff = self._com(takeoff.ravel()).reshape(-1, 2, 3)
-            velocity = (com_takeoff[:, 1] - com_takeoff[:, 0]) / dt
-            parabola = ballistic(com_takeoff[flight_of, 1], velocity[flight_of], tau)
-            shift = np.where(airborne[:, None], parabola - self._com(moved), 0.0)
-            off = np.abs(shift).max()
+            shift = planned - self._com(moved)
+            off = np.abs(shift[full]).max()
             if off < best:   # the legs' lifts can make the passes wander: keep the closest
                 best, kept = off, self._flight_state(moved)
             if off < _FLIGHT_TOLERANCE or n == _FLIGHT_PASSES:
                 break
-            shift = np.where(airborne[:, None], shift, shift[last_air][flight_of]) * weight[:, None]
-            self._shift(moved, shift)
+            self._shift(moved, shift[source] * weight[:, None])
         self._flight_state(moved, kept)
 
     def _flight_state(self, moved, state=None):
@@ -283,5 +329,6 @@ class Simulation:
             phase=self.joints.phase, gait=np.array(self.joints.gait, dtype=str),
             alpha=self.alpha, period=self.period, turn=self.turn,
             hurdles=self._hurdles(), events=self._events(),
+            jumps=np.array([[j.takeoff, j.touchdown] for j in self.joints.timings]).reshape(-1, 2),
             bone_names=np.array(self.rig.names), rotations=joined["rotations"],
             rig=np.array(self.rig.name))
