@@ -51,6 +51,17 @@ def test_a_jump_holds_its_paws_and_flies_ballistically(gait, period, flight, alp
     assert apex - G / course.fps ** 2 / 8 - 1e-3 <= z[takeoff:touchdown].max() - z[takeoff] <= apex + 1e-6
 
 
+def test_a_jump_off_the_left_or_the_right_hind_paw_is_the_same_jump():
+    """A trot's next hind step is the left or the right one, wherever the frames fall: both take
+    off at the step itself (between frames) and push for as long, so the jump is the same."""
+    sizes = []
+    for time in (1.3, 1.6, 1.75):        # LH, RH and RH half a frame later
+        course = parse_course({"gait": "trot", "period": 0.5, "duration": 5,
+                               "keys": [{"time": time, "jump": {"flight": 0.4}}]})
+        sizes.append(measured_size(Simulation(course).run()))
+    np.testing.assert_allclose(sizes, [sizes[0]] * 3, rtol=0.01)
+
+
 def test_a_longer_flight_jumps_higher_and_further():
     (_, short), (_, long) = jump("trot", 0.5, 0.25, 1.0), jump("trot", 0.5, 0.45, 1.0)
 
@@ -90,7 +101,7 @@ def measured_size(motion):
     touchdown instant) and apex (the top of its parabola), fitted to the frames in the air."""
     takeoff, touchdown = motion["jumps"][0]
     t = motion["time"]
-    air = (t > takeoff) & (t < touchdown)
+    air = (t > takeoff + 1e-9) & (t < touchdown - 1e-9)      # a frame may fall on either instant
     com = motion["com"][air]
     z = np.polyfit(t[air], com[:, 2], 2)
     assert z[0] == pytest.approx(-G / 2, rel=1e-3)
@@ -101,7 +112,7 @@ def measured_size(motion):
 def test_a_jump_flies_at_the_speed_asked_for_and_lands_back_at_the_approach_speed():
     course, motion = jump("trot", 0.5, 0.5, 1.0, speed=3.5)
     takeoff, touchdown = motion["jumps"][0]
-    air = (motion["time"] > takeoff) & (motion["time"] < touchdown)
+    air = (motion["time"] > takeoff + 1e-9) & (motion["time"] < touchdown - 1e-9)
     velocity = np.diff(motion["com"][air, :2], axis=0) * course.fps
     assert np.allclose(np.linalg.norm(velocity, axis=1), 3.5, atol=1e-3)
     # Before the jump and once it is over the dog trots at its own speed (2 m/s at alpha 1).

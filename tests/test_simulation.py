@@ -61,6 +61,27 @@ def test_found_gait_changes_hold_their_paws_and_fly_ballistically(course):
     assert figures["flight_com_error_mm"] <= 1.0
 
 
+# Found by the same search once jumps flew at their own speed: the gait after a landing kept a
+# hind paw planted a whole stance longer (24 mm skate); a galloping landing held its forepaws
+# for a frame more than their sweep (3-6 mm skate); a galloping take-off held the hind paw that
+# was down before the one it leaves from through the whole push (1.5-2.8 mm skate).
+@pytest.mark.parametrize("course", [
+    {"gait": "trot", "duration": 6.0, "alpha": 1.375, "period": 0.5,
+     "keys": [{"time": 1.0, "jump": {"flight": 0.25, "alpha": 0.875}}]},
+    {"gait": "gallop", "duration": 6.0, "period": 0.40625, "turn": 6.0,
+     "keys": [{"time": 1.0, "jump": {"flight": 0.25}}]},
+    {"gait": "gallop", "duration": 6.0, "period": 0.5, "turn": 21.0,
+     "keys": [{"time": 1.0, "jump": {"flight": 0.25, "alpha": 0.875}}]},
+    {"gait": "gallop", "duration": 6.0, "alpha": 0.75, "period": 0.5, "turn": 25.0,
+     "keys": [{"time": 1.0, "jump": {"flight": 0.5}}]},
+    {"gait": "gallop", "duration": 8.0, "alpha": 0.84375, "period": 0.5436631776755714, "turn": 20.0,
+     "keys": [{"time": 1.125, "jump": {"flight": 0.5}}]},
+], ids=["stance-after-landing", "short-gallop-landing", "held-forepaws", "held-hind-paw", "held-hind-paw-2"])
+def test_found_jumps_hold_their_paws_and_fly_ballistically(course):
+    figures = assert_planted_paws_hold(run(course))
+    assert figures["flight_com_error_mm"] <= 1.0
+
+
 def test_trot_suspension_is_a_ballistic_flight():
     motion = run({"gait": "trot", "duration": 6, "turn": 10, "keys": [{"time": 2.5, "period": 0.42}]})
     airborne = ~motion["contact"].any(axis=1)

@@ -76,11 +76,14 @@ class JointTrack:
         self._skeleton = Skeleton(rig)
         self._sweeps: dict[tuple[str, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def jump_clock(self, name: str, flight: float, alpha: float, approach: float, air: float) -> JumpClock:
+    def jump_clock(self, name: str, flight: float, alpha: float, approach: float, air: float,
+                   lag: float = 0.0, dt: float = 0.0) -> JumpClock:
         """The clock of jump gait ``name`` at ``alpha``: a push that takes the body from the
         ``approach`` speed to the ``air`` speed (m/s, over the ground), ``flight`` seconds in the
         air, and a landing that brings it back to the approach speed, each speed changing evenly
-        with time."""
+        with time. With a frame step ``dt``, the push is drawn out (by less than a frame) so that
+        the jump, begun ``lag`` seconds before a frame, leaves the ground exactly on a frame:
+        wherever the frames fall, the last frame down is then as far through the push."""
         gait = self.gaits[name]
         takeoff = max(gait.contact[paw][0][1] for paw in PAW_ORDER if paw[1] == "H")
         touchdown = min(gait.contact[paw][1][0] for paw in PAW_ORDER)
@@ -94,6 +97,8 @@ class JointTrack:
             inside = (grid >= a) & (grid <= b)
             back = np.maximum.accumulate(sweep[inside])      # where a planted paw has swept to
             length = float(np.clip(2.0 * (back[-1] - back[0]) / (v0 + v1), *bounds))
+            if a == 0.0 and dt > 0.0:
+                length = float(np.ceil((length - lag) / dt - 1e-9)) * dt + lag
             swept = v0 * share + 0.5 * (v1 - v0) * share ** 2   # the speed changes evenly with time
             # Strictly increasing for the inverse; where the sweep stalls, u runs evenly.
             key = back + 1e-6 * (back[-1] - back[0] + 1e-3) * np.linspace(0.0, 1.0, len(back))
@@ -169,8 +174,8 @@ class JointTrack:
             jump = None
             if pending and pending[0][0] < end:
                 wanted, flight, jump_alpha, approach, air = pending.pop(0)
-                clock = self.jump_clock(next(iter(self.jumps)), flight, jump_alpha, approach, air)
                 takeoff, lag = self._next_hind_touchdown(gait, phase, offset, max(wanted, cursor + 1), F, dt)
+                clock = self.jump_clock(next(iter(self.jumps)), flight, jump_alpha, approach, air, lag, dt)
                 length = int(np.ceil((clock.duration - lag) * fps))
                 if takeoff + length <= F:
                     end, jump = takeoff, (length, jump_alpha, clock, lag, air)
@@ -223,7 +228,7 @@ class JointTrack:
         u = clock(np.arange(end - start) * dt + lag)
         own = np.zeros((end - start, self.rig.bone_count, 3))
         own[:, gait.channel_bone, gait.channel_axis] = function.angles(u, alpha[frames])
-        leaving, leaving_yaw, leaving_stance, _ = self._steady(
+        leaving, leaving_yaw, leaving_stance, leaving_progress = self._steady(
             previous, phase[frames] + shift[start - 1], alpha[start - 1:start].repeat(end - start), turn[frames])
         w = smoothstep(np.arange(end - start) / max(1, round(JUMP_BLEND * (end - start))))
         angles[frames] = (1.0 - w)[:, None, None] * leaving + w[:, None, None] * own
@@ -231,20 +236,29 @@ class JointTrack:
         planted = leaving_stance[0]
         girdle_push = {paw: max(gait.contact[other][0][1] for other in PAW_ORDER if other[1] == paw[1])
                        for paw in PAW_ORDER}
+        # A paw that was down before the step the jump leaves from lifts when the gait would have
+        # lifted it, if that comes first: held through the whole push, it would be left behind.
+        cycles = (phase[start] - phase[start - 1]) / dt                    # strides per second
+        entering = planted & ~stance[start - 1]
+        remaining = np.where(entering, np.inf,
+                             (1.0 - leaving_progress[0]) * self.gaits[previous].duty / max(cycles, 1e-9))
+        elapsed = np.arange(end - start) * dt
         for k, paw in enumerate(PAW_ORDER):
             push_end = girdle_push[paw]
             land_start, land_end = gait.contact[paw][1]
-            pushing = planted[k] & (u < push_end)
-            landed = u >= land_start
+            # A push that ends on a frame has left the ground by it, whatever the rounding.
+            pushing = planted[k] & (u < push_end - 1e-9) & (elapsed < remaining[k] - 1e-9)
+            landed = u >= land_start - 1e-9
             stance[frames, k] = pushing | landed
             progress[frames, k] = np.where(landed, 0.5 * (u - land_start) / (land_end - land_start),
                                            0.5 + 0.5 * u / push_end)
-        pushed = max(girdle_push[paw] for k, paw in enumerate(PAW_ORDER) if planted[k])
         began = start * dt - lag
+        lifted = max(min(clock.at(girdle_push[paw]), lag + remaining[k]) for k, paw in enumerate(PAW_ORDER)
+                     if planted[k])
         lands = [k for k, paw in enumerate(PAW_ORDER) if gait.contact[paw][1][0] <= clock.touchdown]
         below = self._sweep(name, alpha[start])[2][:, lands].mean(axis=1)
         height = float(np.interp(clock.touchdown, np.linspace(0.0, 1.0, _CLOCK_SAMPLES), below))
-        return JumpTiming(first=start, end=end, takeoff=began + clock.at(pushed),
+        return JumpTiming(first=start, end=end, takeoff=began + lifted,
                           touchdown=began + clock.at(clock.touchdown), speed=float(air), landing_height=height)
 
     def _next_hind_touchdown(self, gait: Gait, phase, offset, start, F, dt) -> tuple[int, float]:
