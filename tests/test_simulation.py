@@ -55,7 +55,10 @@ def test_planted_paws_stay_put_and_nothing_goes_below_ground(course):
     {"gait": "pace", "duration": 3.0, "alpha": 1.25, "period": 0.625, "keys": [{"time": 0.4, "gait": "trot"}]},
     {"gait": "pace", "duration": 3.0, "alpha": 1.25, "period": 0.625, "turn": 20.0,
      "keys": [{"time": 1.0, "gait": "trot"}]},
-], ids=["unconverged-leg", "wandering-flight"])
+    # A take-off on the frame straight after a landing: no room to bend the push, so the flight
+    # must follow the launch the curve has (it flew the one it wanted: 21 mm off).
+    {"gait": "gallop", "duration": 8.0, "period": 0.46875, "keys": [{"time": 1.062, "gait": "trot"}]},
+], ids=["unconverged-leg", "wandering-flight", "no-room-to-push"])
 def test_found_gait_changes_hold_their_paws_and_fly_ballistically(course):
     figures = assert_planted_paws_hold(run(course))
     assert figures["flight_com_error_mm"] <= 1.0
@@ -76,7 +79,10 @@ def test_found_gait_changes_hold_their_paws_and_fly_ballistically(course):
      "keys": [{"time": 1.0, "jump": {"flight": 0.5}}]},
     {"gait": "gallop", "duration": 8.0, "alpha": 0.84375, "period": 0.5436631776755714, "turn": 20.0,
      "keys": [{"time": 1.125, "jump": {"flight": 0.5}}]},
-], ids=["stance-after-landing", "short-gallop-landing", "held-forepaws", "held-hind-paw", "held-hind-paw-2"])
+    # A one-frame push: the speed in the air must be reached by the last frame down (64 mm off).
+    {"gait": "gallop", "duration": 8.0, "period": 0.4, "keys": [{"time": 0.812, "jump": {"flight": 0.5, "alpha": 0.875}}]},
+], ids=["stance-after-landing", "short-gallop-landing", "held-forepaws", "held-hind-paw", "held-hind-paw-2",
+        "one-frame-push"])
 def test_found_jumps_hold_their_paws_and_fly_ballistically(course):
     figures = assert_planted_paws_hold(run(course))
     assert figures["flight_com_error_mm"] <= 1.0

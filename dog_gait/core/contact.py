@@ -300,7 +300,9 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jump
             needed = (touchdown - lift) / airtime + 0.5 * G * airtime
             since = flights[n - 1][1] if n > 0 else 0
             _prepare_launch(height, needed - climb, takeoff, max(since, takeoff - int(np.ceil(10 * LANDING_TIME / dt))), dt)
-            climb = needed
+            # The launch the curve now has (no room before a take-off straight after a landing to
+            # bend it): the flight follows it, and its landing absorbs what it misses by.
+            climb = (lift - height[takeoff - 1] - com_z[takeoff - 1]) / dt
         stop = min(end + 1, F)            # the touchdown frame too, to measure the landing's offset
         tau = (np.arange(start, stop) - takeoff) * dt
         air = lift + climb * tau - 0.5 * G * tau * tau - com_z[start:stop]
@@ -373,7 +375,7 @@ def _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps):
         # the first frame down again.
         last, down = int(np.ceil(jump.takeoff / dt - 1e-9)) - 1, int(np.ceil(jump.touchdown / dt - 1e-9))
         f = np.arange(first, end)
-        rise = np.clip((f - first) / max(last - first, 1), 0.0, 1.0)
+        rise = np.clip((f - first + 1) / max(last - first + 1, 1), 0.0, 1.0)
         fall = np.clip((f - down) / max(end - down, 1), 0.0, 1.0)
         along = np.where(f < down, speed + (air - speed) * rise, air + (speed - air) * fall)
         step[first:end] = along[:, None] * mean / max(speed, 1e-9) * dt - com_step[first:end]

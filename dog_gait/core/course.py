@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -82,6 +82,7 @@ class Course:
     hurdles: tuple[dict, ...] = ()     # {"distance", "height", "width"}, m, in distance order
     planned: bool = False              # the hurdle planner has turned the hurdles into keys
     sized: bool = False                # jumps asked for by length or height have their flights
+    tracks: dict = field(default_factory=dict)   # alpha, period, turn given per frame (F,), see with_tracks
     data: dict = field(default_factory=dict)
 
     @property
@@ -109,7 +110,38 @@ class Course:
             for name, values in (("alpha", alpha), ("period", period), ("turn", turn)):
                 if name in key:
                     values[frames] = key[name]
+        for name, values in (("alpha", alpha), ("period", period), ("turn", turn)):
+            if name in self.tracks:
+                values[:] = self.tracks[name]
         return gait, alpha, period, turn, jumps
+
+
+def with_tracks(course: Course, **tracks) -> Course:
+    """The course with ``alpha``, ``period`` (s) or ``turn`` (degrees per stride) given per frame,
+    arrays of ``course.frame_count`` values that replace the course's own, as a Blender property
+    animated by keyframes gives them. A value out of range is refused naming the first frame."""
+    gait = course.controls()[0]
+    for name, values in tracks.items():
+        values = np.asarray(values, dtype=float)
+        if name not in ("alpha", "period", "turn") or values.shape != (course.frame_count,):
+            raise CourseError(f"{course.source}: {name}: a track needs one value per frame "
+                              f"({course.frame_count}) of alpha, period or turn")
+        if name == "period":
+            low = np.array([course.gaits[g].period_range[0] for g in gait])
+            high = np.array([course.gaits[g].period_range[1] for g in gait])
+        else:
+            low, high = np.full(len(values), 0.0), np.full(len(values), 0.0)
+            low[:], high[:] = ALPHA_RANGE if name == "alpha" else TURN_RANGE
+        bad = np.flatnonzero(~np.isfinite(values) | (values < low - 1e-9) | (values > high + 1e-9))
+        if bad.size:
+            f = int(bad[0])
+            raise CourseError(f"{course.source}: {name}: {values[f]:g} at frame {f} is out of range "
+                              f"[{low[f]:g}, {high[f]:g}]")
+        tracks[name] = values
+    if tracks and course.hurdles:
+        raise CourseError(f"{course.source}: hurdles: a hurdle course runs with steady controls; "
+                          f"{', '.join(sorted(tracks))} may not change over it")
+    return replace(course, tracks={**course.tracks, **tracks})
 
 
 def load_course(path: str | Path) -> Course:

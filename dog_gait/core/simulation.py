@@ -296,7 +296,7 @@ class Simulation:
         return np.array([[*(start + h["distance"] * direction), h["height"], heading, h["width"]]
                          for h in self.course.hurdles]).reshape(-1, 5)
 
-    def _events(self) -> np.ndarray:
+    def events(self) -> np.ndarray:
         """(H, 2): each hurdle's take-off frame (the last one on the ground) and landing frame."""
         airborne = self.placement.flight
         out = []
@@ -328,7 +328,7 @@ class Simulation:
             com=joined["com"], root=self.root, heading=np.degrees(self.placement.heading),
             phase=self.joints.phase, gait=np.array(self.joints.gait, dtype=str),
             alpha=self.alpha, period=self.period, turn=self.turn,
-            hurdles=self._hurdles(), events=self._events(),
+            hurdles=self._hurdles(), events=self.events(),
             jumps=np.array([[j.takeoff, j.touchdown] for j in self.joints.timings]).reshape(-1, 2),
             bone_names=np.array(self.rig.names), rotations=joined["rotations"],
             rig=np.array(self.rig.name))
