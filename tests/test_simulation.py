@@ -289,3 +289,37 @@ def test_gallop_suspensions_follow_the_parabola():
     # The centre of mass rises after take-off: the push-off gives it an upward speed.
     com = motion["com"][:, 2]
     assert np.mean([com[n + 2] - com[n] > 0 for n in flights]) > 0.9
+
+
+def test_a_control_track_runs_like_the_keys_it_stands_for():
+    """A keyframed Blender property arrives as a value per frame: the same step as a key."""
+    from dog_gait.core.course import with_tracks
+
+    keyed = parse_course({"gait": "trot", "duration": 4, "keys": [{"time": 2.0, "alpha": 1.3}]})
+    plain = parse_course({"gait": "trot", "duration": 4})
+    alpha = np.where(np.arange(plain.frame_count) / plain.fps >= 2.0 - 1e-9, 1.3, 1.0)
+    tracked = with_tracks(plain, alpha=alpha)
+    np.testing.assert_array_equal(tracked.controls()[1], keyed.controls()[1])
+    np.testing.assert_allclose(Simulation(tracked).run()["points"], Simulation(keyed).run()["points"], atol=1e-12)
+
+
+@pytest.mark.parametrize("tracks, expected", [
+    ({"alpha": np.full(121, 1.6)}, "alpha: 1.6 at frame 0 is out of range [0.5, 1.5]"),
+    ({"period": np.r_[np.full(60, 0.5), np.full(61, 0.9)]}, "period: 0.9 at frame 60 is out of range [0.36, 0.7]"),
+    ({"turn": np.zeros(7)}, "turn: a track needs one value per frame (121) of alpha, period or turn"),
+])
+def test_a_track_out_of_range_is_refused_naming_its_first_frame(tracks, expected):
+    from dog_gait.core.course import with_tracks
+
+    with pytest.raises(CourseError, match="^<course>: " + expected.replace("[", r"\[").replace("]", r"\]")
+                       .replace("(", r"\(").replace(")", r"\)")):
+        with_tracks(parse_course({"gait": "trot", "duration": 4}), **tracks)
+
+
+def test_a_hurdle_course_refuses_changing_controls():
+    from dog_gait.core.course import with_tracks
+
+    course = parse_course({"gait": "trot", "duration": 8, "hurdles": [{"distance": 6, "height": 0.3}]})
+    with pytest.raises(CourseError, match="^<course>: hurdles: a hurdle course runs with steady controls; "
+                                          "alpha may not change over it$"):
+        with_tracks(course, alpha=np.full(course.frame_count, 1.1))

@@ -1,8 +1,8 @@
 """The bpy layer: each module owns its classes and its register()/unregister()."""
 
-from . import operators, panel, properties
+from . import live, operators, panel, properties
 
-_modules = (properties, operators, panel)
+_modules = (properties, operators, panel, live)
 
 
 def register():

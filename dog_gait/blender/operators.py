@@ -3,10 +3,18 @@
 import bpy
 
 from ..core.rigspec import RIGS_DIR, RigError, load_rig
+from . import live
+from .bake import bake
+from .hurdle_build import add_hurdle
 from .rig_build import build_dog
 
-
 _rig_item_cache = []  # Blender needs the enum strings kept alive by Python
+
+PRESETS = {   # gait, joint ratio, period (s): each gait at its measured, unscaled motion
+    "walk": ("walk", 1.0, 0.70),
+    "trot": ("trot", 1.0, 0.50),
+    "gallop": ("gallop", 1.0, 0.44),
+}
 
 
 def _rig_items(self, context):
@@ -14,6 +22,21 @@ def _rig_items(self, context):
         (path.stem, path.stem.capitalize(), f"The rig in {path.name}") for path in sorted(RIGS_DIR.glob("*.toml"))
     ]
     return _rig_item_cache
+
+
+def dog_problem(obj):
+    """Why ``obj`` cannot be driven as a dog, or None."""
+    if obj is None or obj.type != "ARMATURE":
+        return "Select a dog's armature (Add > Armature > Dog makes one)"
+    try:
+        rig = live.rig_of(obj)
+    except RigError as exc:
+        return str(exc)
+    missing = [name for name in rig.names if name not in obj.pose.bones]
+    if missing:
+        return (f"{obj.name} lacks {len(missing)} of the rig's bones ({', '.join(missing[:4])}"
+                f"{', ...' if len(missing) > 4 else ''}); add them or build the dog with Add Dog")
+    return None
 
 
 class DOGGAIT_OT_add_dog(bpy.types.Operator):
@@ -37,7 +60,112 @@ class DOGGAIT_OT_add_dog(bpy.types.Operator):
             return {"CANCELLED"}
         cursor = context.scene.cursor.location
         rig_object = build_dog(context, rig, location=(cursor.x, cursor.y, 0.0))
+        rig_object.dog_gait.start_frame = context.scene.frame_start
         self.report({"INFO"}, f"Added {rig_object.name}: {rig.bone_count} bones from {rig.path.name}")
+        return {"FINISHED"}
+
+
+class DOGGAIT_OT_add_hurdle(bpy.types.Operator):
+    """Add a hurdle (two posts and a bar) to the active dog's course, on its path ahead of it"""
+
+    bl_idname = "dog_gait.add_hurdle"
+    bl_label = "Add Hurdle"
+    bl_options = {"REGISTER", "UNDO"}
+
+    distance: bpy.props.FloatProperty(
+        name="Distance", default=0.0, min=0.0, soft_max=50.0, unit="LENGTH",
+        description="How far ahead of the dog along its path (0: 7 m beyond the last hurdle, or 6 m)")
+    height: bpy.props.FloatProperty(name="Height", default=0.45, min=0.0, max=1.0, unit="LENGTH",
+                                    description="Height of the bar above the ground")
+
+    @classmethod
+    def poll(cls, context):
+        return context.mode == "OBJECT"
+
+    def execute(self, context):
+        dog = context.active_object
+        problem = dog_problem(dog)
+        if problem:
+            self.report({"ERROR"}, problem)
+            return {"CANCELLED"}
+        settings = dog.dog_gait
+        if settings.course is None:
+            collection = bpy.data.collections.new(f"{dog.name} Course")
+            context.scene.collection.children.link(collection)
+            settings.course = collection
+        distance = self.distance
+        if distance <= 0.0:
+            ahead = [live.path_distance(dog, h.matrix_world.translation) for h in live.hurdles_of(dog)]
+            distance = max(ahead) + 7.0 if ahead else 6.0
+        location = live.path_point(dog, distance)
+        hurdle = add_hurdle(context, settings.course, (location.x, location.y, 0.0), height=self.height)
+        hurdle.rotation_euler.z = dog.matrix_world.to_euler().z
+        live.refresh(dog, context.scene)
+        self.report({"INFO"}, f"Added {hurdle.name} {distance:.2f} m ahead of {dog.name}, {self.height:.2f} m high")
+        return {"FINISHED"}
+
+
+class DOGGAIT_OT_preset(bpy.types.Operator):
+    """Set the gait, joint ratio and period to a gait's measured motion"""
+
+    bl_idname = "dog_gait.preset"
+    bl_label = "Gait Preset"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: bpy.props.EnumProperty(
+        name="Preset", items=[(key, key.capitalize(), f"The {key} as measured") for key in PRESETS])
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "ARMATURE"
+
+    def execute(self, context):
+        gait, alpha, period = PRESETS[self.preset]
+        settings = context.active_object.dog_gait
+        settings.gait, settings.alpha, settings.period = gait, alpha, period
+        return {"FINISHED"}
+
+
+class DOGGAIT_OT_bake(bpy.types.Operator):
+    """Bake the dog's motion over the scene's frame range into a new Action named after it
+    (its current Action is kept untouched); live posing is turned off afterwards"""
+
+    bl_idname = "dog_gait.bake"
+    bl_label = "Bake to Action"
+    bl_options = {"REGISTER", "UNDO"}
+
+    frame_start: bpy.props.IntProperty(name="Start", default=-1,
+                                       description="First frame to bake (-1: the scene's start)")
+    frame_end: bpy.props.IntProperty(name="End", default=-1,
+                                     description="Last frame to bake (-1: the scene's end)")
+
+    @classmethod
+    def poll(cls, context):
+        return context.mode == "OBJECT"
+
+    def execute(self, context):
+        dog, scene = context.active_object, context.scene
+        problem = dog_problem(dog)
+        if problem:
+            self.report({"ERROR"}, problem)
+            return {"CANCELLED"}
+        start = scene.frame_start if self.frame_start < 0 else self.frame_start
+        end = scene.frame_end if self.frame_end < 0 else self.frame_end
+        if end < start:
+            self.report({"ERROR"}, f"Bake range {start}-{end}: the end comes before the start")
+            return {"CANCELLED"}
+        window_manager = context.window_manager
+        window_manager.progress_begin(0.0, 1.0)
+        try:
+            action = bake(dog, scene, start, end, progress=window_manager.progress_update)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        finally:
+            window_manager.progress_end()
+        dog.dog_gait.live = False
+        self.report({"INFO"}, f"Baked frames {start}-{end} of {dog.name} into Action '{action.name}'")
         return {"FINISHED"}
 
 
@@ -45,7 +173,7 @@ def _draw_add_menu(self, context):
     self.layout.operator(DOGGAIT_OT_add_dog.bl_idname, text="Dog", icon="OUTLINER_OB_ARMATURE")
 
 
-classes = (DOGGAIT_OT_add_dog,)
+classes = (DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_preset, DOGGAIT_OT_bake)
 
 
 def register():

@@ -1,8 +1,36 @@
 """The "Dog" tab of the 3D viewport's sidebar."""
 
 import bpy
+import numpy as np
 
-from .operators import DOGGAIT_OT_add_dog
+from . import live
+from .operators import (
+    PRESETS, DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_bake, DOGGAIT_OT_preset, dog_problem)
+
+
+def readouts(obj, scene) -> dict:
+    """What the panel reports of the dog at the current frame: its stride (m) and speed (m/s),
+    the next hurdle ahead and how far before it the dog takes off, or the course's problem."""
+    made = live.entry(obj, scene)
+    if made.simulation is None:
+        return {"error": made.error}
+    simulation = made.simulation
+    frame = int(np.clip(scene.frame_current - made.start_frame, 0, simulation.frame_count - 1))
+    period = float(simulation.period[frame])
+    back = min(frame, max(1, int(round(period * simulation.fps))))
+    here = simulation.pose(frame).com
+    speed = float(np.linalg.norm((here - simulation.pose(frame - back).com)[:2]) * simulation.fps / back) if back else 0.0
+    out = {"stride": speed * period, "speed": speed}
+    start = simulation.course.start_position
+    along = float(start[1] - here[1])
+    events = simulation.events()
+    for (name, distance), (takeoff, _) in zip(made.hurdles, events):
+        if distance > along:
+            out["next"] = (name, distance - along)
+            if takeoff >= 0:
+                out["takeoff"] = float(distance - (start[1] - simulation.pose(int(takeoff)).com[1]))
+            break
+    return out
 
 
 class DOGGAIT_PT_main(bpy.types.Panel):
@@ -12,15 +40,86 @@ class DOGGAIT_PT_main(bpy.types.Panel):
     bl_region_type = "UI"
     bl_category = "Dog"
 
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is None or obj.type == "ARMATURE"
+
     def draw(self, context):
         layout = self.layout
-        layout.operator(DOGGAIT_OT_add_dog.bl_idname, icon="OUTLINER_OB_ARMATURE")
+        row = layout.row(align=True)
+        row.operator(DOGGAIT_OT_add_dog.bl_idname, icon="OUTLINER_OB_ARMATURE")
         obj = context.active_object
-        if obj is not None and obj.type == "ARMATURE" and obj.dog_gait.rig:
-            layout.label(text=f"Rig: {obj.dog_gait.rig}")
+        problem = dog_problem(obj)
+        if problem:
+            layout.label(text=problem, icon="INFO")
+            return
+        settings = obj.dog_gait
+        layout.prop(settings, "live", toggle=True, icon="PLAY")
+        layout.prop(settings, "gait")
+        presets = layout.row(align=True)
+        for key in PRESETS:
+            presets.operator(DOGGAIT_OT_preset.bl_idname, text=key.capitalize()).preset = key
+        column = layout.column(align=True)
+        column.prop(settings, "alpha", slider=True)
+        column.prop(settings, "period", slider=True)
+        column.prop(settings, "turn", slider=True)
+        layout.prop(settings, "start_frame")
+        layout.prop(settings, "course")
+
+        figures = readouts(obj, context.scene)
+        box = layout.box()
+        if "error" in figures:
+            for line in _wrapped(figures["error"]):
+                box.label(text=line, icon="ERROR")
+        else:
+            box.label(text=f"Stride {figures['stride']:.2f} m   Speed {figures['speed']:.2f} m/s")
+            if "next" in figures:
+                name, ahead = figures["next"]
+                box.label(text=f"Next hurdle: {name}, {ahead:.2f} m ahead")
+                if "takeoff" in figures:
+                    box.label(text=f"Take-off {figures['takeoff']:.2f} m before it")
+            else:
+                box.label(text="No hurdle ahead")
+
+        row = layout.row(align=True)
+        row.operator(DOGGAIT_OT_add_hurdle.bl_idname, icon="MESH_CUBE")
+        row.operator(DOGGAIT_OT_bake.bl_idname, icon="ACTION")
+        if settings.baked_action:
+            layout.label(text=f"Baked into Action '{settings.baked_action}'", icon="CHECKMARK")
 
 
-classes = (DOGGAIT_PT_main,)
+def _wrapped(text: str, width: int = 48):
+    """The message in lines of about ``width`` characters, for a narrow sidebar."""
+    lines, line = [], ""
+    for word in text.split():
+        if line and len(line) + 1 + len(word) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = f"{line} {word}".strip()
+    return lines + ([line] if line else [])
+
+
+class DOGGAIT_PT_hurdle(bpy.types.Panel):
+    bl_idname = "DOGGAIT_PT_hurdle"
+    bl_label = "Hurdle"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Dog"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.dog_gait_hurdle.is_hurdle
+
+    def draw(self, context):
+        settings = context.active_object.dog_gait_hurdle
+        self.layout.prop(settings, "height")
+        self.layout.prop(settings, "width")
+
+
+classes = (DOGGAIT_PT_main, DOGGAIT_PT_hurdle)
 
 
 def register():

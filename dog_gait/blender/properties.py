@@ -1,26 +1,100 @@
-"""Per-object settings of a dog, stored in the .blend as ``object.dog_gait``."""
+"""Per-object settings, stored in the .blend: ``object.dog_gait`` on a dog's armature and
+``object.dog_gait_hurdle`` on a hurdle."""
+
+import math
 
 import bpy
+
+from . import live
+
+GAIT_ITEMS = (
+    ("walk", "Walk", "Lateral-sequence walk, always two or three paws down"),
+    ("trot", "Trot", "Diagonal pairs in step, with a short suspension"),
+    ("pace", "Pace", "Lateral pairs in step"),
+    ("gallop", "Gallop", "Rotary gallop, with a long suspension"),
+)
+
+
+def _changed(settings, context):
+    live.refresh(settings.id_data, context.scene)
+
+
+def _gait_changed(settings, context):
+    # A new gait starts at its own period, as a course key without a period does.
+    settings["period"] = live.gait_period(settings.id_data, settings.gait, settings.period)
+    live.refresh(settings.id_data, context.scene)
+
+
+def _live_changed(settings, context):
+    live.refresh(settings.id_data, context.scene, rest_when_off=True)
 
 
 class DogGaitSettings(bpy.types.PropertyGroup):
     rig: bpy.props.StringProperty(
-        name="Rig",
-        description="The rig file this dog was built from: a name under rigs/ or a path",
-        default="",
-    )
+        name="Rig", default="",
+        description="The rig file this dog was built from: a name under rigs/ or a path")
+    gait: bpy.props.EnumProperty(
+        name="Gait", items=GAIT_ITEMS, default="trot", update=_gait_changed,
+        description="The measured gait the dog runs; changing it resets the period to the gait's own")
+    alpha: bpy.props.FloatProperty(
+        name="Joint Ratio", default=1.0, min=0.5, max=1.5, soft_min=0.7, soft_max=1.3, step=1,
+        update=_changed, options={"ANIMATABLE"},
+        description="Joint-angle change ratio alpha: every joint swings this many times its measured "
+                    "range about its mean (1 reproduces the data); larger gives longer strides and higher steps")
+    period: bpy.props.FloatProperty(
+        name="Period", default=0.5, min=0.2, max=1.5, soft_min=0.36, soft_max=1.1, step=1, precision=3,
+        unit="TIME_ABSOLUTE", update=_changed, options={"ANIMATABLE"},
+        description="Seconds per stride: shorter is a faster cadence, and with the same joint ratio a "
+                    "faster dog; each gait allows its own range")
+    turn: bpy.props.FloatProperty(
+        name="Turn", default=0.0, min=math.radians(-45.0), max=math.radians(45.0),
+        soft_min=math.radians(-30.0), soft_max=math.radians(30.0), subtype="ANGLE", unit="ROTATION",
+        update=_changed, options={"ANIMATABLE"},
+        description="Heading change per stride, counter-clockwise seen from above: the legs twist "
+                    "and each planted leg turns the body")
+    live: bpy.props.BoolProperty(
+        name="Live", default=False, update=_live_changed,
+        description="Pose the dog from the simulation whenever the frame changes (playback, scrubbing, "
+                    "renders)")
+    course: bpy.props.PointerProperty(
+        name="Course", type=bpy.types.Collection, update=_changed,
+        description="The collection holding this dog's hurdles (Add Hurdle makes one)")
+    start_frame: bpy.props.IntProperty(
+        name="Start Frame", default=1, update=_changed,
+        description="The frame at which the dog starts from where it stands")
+    baked_action: bpy.props.StringProperty(
+        name="Baked Action", default="", description="The Action the last bake wrote")
 
 
-classes = (DogGaitSettings,)
+def _hurdle_changed(settings, context):
+    from .hurdle_build import shape_hurdle
+
+    shape_hurdle(settings.id_data)
+    live.refresh_all(context.scene)
+
+
+class DogGaitHurdle(bpy.types.PropertyGroup):
+    is_hurdle: bpy.props.BoolProperty(name="Hurdle", default=False)
+    height: bpy.props.FloatProperty(
+        name="Height", default=0.45, min=0.0, max=1.0, unit="LENGTH", update=_hurdle_changed,
+        description="Height of the bar above the ground; the planner sizes the jump over it")
+    width: bpy.props.FloatProperty(
+        name="Width", default=1.2, min=0.3, max=3.0, unit="LENGTH", update=_hurdle_changed,
+        description="Length of the bar between its posts")
+
+
+classes = (DogGaitSettings, DogGaitHurdle)
 
 
 def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     bpy.types.Object.dog_gait = bpy.props.PointerProperty(type=DogGaitSettings)
+    bpy.types.Object.dog_gait_hurdle = bpy.props.PointerProperty(type=DogGaitHurdle)
 
 
 def unregister():
+    del bpy.types.Object.dog_gait_hurdle
     del bpy.types.Object.dog_gait
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

@@ -9,6 +9,7 @@ from mathutils import Matrix, Vector
 from ..core.rigspec import Rig
 from ..core.skeleton import Skeleton
 from ..core.skin import bone_weights
+from .materials import plain_material
 
 BODY_RESOLUTION = 0.015  # m, metaball polygonisation step
 METABALL_THRESHOLD = 0.6
@@ -87,7 +88,7 @@ def _build_body(context, rig_object, rig: Rig) -> bpy.types.Object:
     bpy.data.metaballs.remove(metaball)
     hull.name = f"{rig_object.name}_body"
     hull.shade_smooth()
-    hull.materials.append(_body_material())
+    hull.materials.append(plain_material("DogGait Coat", BODY_COLOUR))
     body = bpy.data.objects.new(f"{rig_object.name}_body", hull)
     context.collection.objects.link(body)
 
@@ -104,15 +105,3 @@ def _build_body(context, rig_object, rig: Rig) -> bpy.types.Object:
     deform.object = rig_object
     body.matrix_parent_inverse = Matrix.Identity(4)
     return body
-
-
-def _body_material() -> bpy.types.Material:
-    material = bpy.data.materials.get("DogGait Coat") or bpy.data.materials.new("DogGait Coat")
-    material.diffuse_color = BODY_COLOUR
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True  # always on from Blender 5.0
-    principled = material.node_tree.nodes.get("Principled BSDF") if material.node_tree else None
-    if principled is not None:
-        principled.inputs["Base Color"].default_value = BODY_COLOUR
-        principled.inputs["Roughness"].default_value = 0.8
-    return material

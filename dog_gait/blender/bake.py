@@ -1,0 +1,69 @@
+"""Bake a dog's live motion into a new Action: every pose bone's rotation and the root's location
+at every frame, written with ``keyframe_points.foreach_set``. Blender 4.4 and later keep
+F-curves in a slot's channelbag; 4.2 and 4.3 in the Action itself."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from . import live
+
+_LINEAR = 1   # the F-curve keyframe interpolation enum's value for 'LINEAR'
+
+
+def bake(obj, scene, frame_start: int, frame_end: int, progress=None) -> bpy.types.Action:
+    """A new Action named after the dog with its motion from ``frame_start`` to ``frame_end``,
+    assigned to it; the Action it had before is kept (with a fake user) and not touched."""
+    made = live.entry(obj, scene)
+    if made.simulation is None:
+        raise ValueError(made.error)
+    frames = np.arange(frame_start, frame_end + 1)
+    rotations, locations = live.pose_arrays(obj, made.simulation, frames - made.start_frame)
+    # Neighbouring keys on the same side of the quaternion sphere, so that nothing flips between frames.
+    flip = np.cumsum((np.einsum("fjq,fjq->fj", rotations[1:], rotations[:-1]) < 0), axis=0) % 2
+    rotations[1:] *= np.where(flip[..., None] == 1, -1.0, 1.0)
+
+    animation = obj.animation_data or obj.animation_data_create()
+    previous = animation.action
+    if previous is not None:
+        previous.use_fake_user = True
+    action = bpy.data.actions.new(f"{obj.name} Gait")
+    fcurves = _fcurves(obj, animation, action)
+    names = [bone.name for bone in obj.pose.bones]
+    channels = [(j, "rotation_quaternion", axis, rotations[:, :, axis]) for j in range(len(names)) for axis in range(4)]
+    channels += [(0, "location", axis, locations[:, :, axis]) for axis in range(3)]
+    keyed = np.empty(2 * len(frames), dtype=np.float32)
+    keyed[0::2] = frames
+    interpolation = np.full(len(frames), _LINEAR, dtype=np.int32)
+    for n, (j, path, axis, values) in enumerate(channels):
+        fcurve = fcurves.new(f'pose.bones["{names[j]}"].{path}', index=axis, **_group(action, names[j]))
+        fcurve.keyframe_points.add(len(frames))
+        keyed[1::2] = values[:, j]
+        fcurve.keyframe_points.foreach_set("co", keyed)
+        fcurve.keyframe_points.foreach_set("interpolation", interpolation)
+        fcurve.update()
+        if progress is not None:
+            progress((n + 1) / len(channels))
+    obj.dog_gait.baked_action = action.name
+    return action
+
+
+def _fcurves(obj, animation, action):
+    """Where the new Action's F-curves go, with the Action assigned to the dog."""
+    if hasattr(action, "slots"):              # Blender 4.4 and later
+        from bpy_extras import anim_utils
+
+        slot = action.slots.new(id_type="OBJECT", name=obj.name)
+        animation.action = action
+        animation.action_slot = slot
+        return anim_utils.action_ensure_channelbag_for_slot(action, slot).fcurves
+    animation.action = action
+    return action.fcurves
+
+
+def _group(action, bone_name):
+    """The F-curve group argument of ``fcurves.new`` on this Blender version."""
+    if hasattr(action, "slots"):
+        return {"group_name": bone_name}
+    return {"action_group": bone_name}

@@ -1,0 +1,269 @@
+"""The Dog panel's dog in headless Blender: live posing, keyframed settings, hurdles, bake, files."""
+
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from support import ADDON_MODULE
+from dog_gait.core.rigspec import load_rig
+from dog_gait.core.skeleton import Skeleton
+
+RIG = load_rig("labrador")
+SKELETON = Skeleton(RIG)
+
+
+def evaluated_bones(bpy, dog):
+    """(J, 4, 4) world matrices of the dog's bones as Blender evaluates them."""
+    evaluated = dog.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    world = np.array(evaluated.matrix_world)
+    return np.stack([world @ np.array(evaluated.pose.bones[name].matrix) for name in RIG.names])
+
+
+def evaluated_paws(bpy, dog):
+    bones = evaluated_bones(bpy, dog)[RIG.paw_bone]
+    return np.einsum("kab,kb->ka", bones[:, :3, :3], SKELETON.paw_local) + bones[:, :3, 3]
+
+
+def play(bpy, scene, frames):
+    """Set each frame in turn; per frame, the evaluated bones (J, 4, 4) and paws (4, 3)."""
+    bones, paws = [], []
+    for frame in frames:
+        scene.frame_set(frame)
+        bones.append(evaluated_bones(bpy, bpy.context.active_object))
+        paws.append(evaluated_paws(bpy, bpy.context.active_object))
+    return np.array(bones), np.array(paws)
+
+
+def entry_of(dog):
+    return sys.modules[f"{ADDON_MODULE}.dog_gait.blender.live"].entry(dog, dog.users_scene[0])
+
+
+@pytest.fixture
+def live_dog(blender, dog):
+    scene = blender.context.scene
+    scene.frame_start, scene.frame_end = 1, 200
+    dog.dog_gait.start_frame = 1
+    dog.dog_gait.live = True
+    return dog
+
+
+def test_live_posing_moves_the_dog_and_its_paws_hold_in_blenders_own_pose(blender, live_dog):
+    scene = blender.context.scene
+    live_dog.dog_gait.turn = math.radians(10.0)
+    frames = range(1, 201)
+    bones, paws = play(blender, scene, frames)
+    simulation = entry_of(live_dog).simulation
+    # Blender's evaluated pose is the core's, bone for bone, every frame.
+    points = np.stack([simulation.pose(f - 1).points[: RIG.bone_count] for f in frames])
+    np.testing.assert_allclose(bones[:, :, :3, 3], points, atol=1e-5)
+    assert np.ptp(bones[:, 0, 1, 3]) > 3.0                       # it travels
+    contact = simulation.placement.contact[: len(frames)]
+    held = contact[1:] & contact[:-1]
+    skate = np.linalg.norm(np.diff(paws[..., :2], axis=0), axis=2)[held]
+    assert skate.max() * 1e3 <= 0.1
+    assert paws[..., 2].min() >= -1e-3 and np.abs(paws[..., 2][contact]).max() <= 1e-3
+
+
+def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender, live_dog):
+    scene = blender.context.scene
+    settings = live_dog.dog_gait
+    settings.alpha = 1.0
+    settings.keyframe_insert("alpha", frame=1)
+    settings.alpha = 1.3
+    settings.keyframe_insert("alpha", frame=100)
+    fcurve = sys.modules[f"{ADDON_MODULE}.dog_gait.blender.live"].fcurve_for(live_dog, "dog_gait.alpha")
+    for point in fcurve.keyframe_points:
+        point.interpolation = "CONSTANT"
+    _, paws = play(blender, scene, range(1, 201))
+    simulation = entry_of(live_dog).simulation
+    np.testing.assert_allclose(simulation.alpha[:99], 1.0, atol=1e-6)     # Blender's keys are float32
+    np.testing.assert_allclose(simulation.alpha[99:], 1.3, atol=1e-6)
+    com = np.stack([simulation.pose(f).com for f in range(200)])
+    before = np.linalg.norm(com[90, :2] - com[60, :2])
+    after = np.linalg.norm(com[190, :2] - com[160, :2])
+    assert after > 1.15 * before
+    # Well before the key the dog moves as it would without it.
+    from dataclasses import replace
+
+    from dog_gait.core.simulation import Simulation
+
+    free = Simulation(replace(simulation.course, tracks={}))
+    np.testing.assert_allclose(np.stack([free.pose(f).points for f in range(60)]),
+                               np.stack([simulation.pose(f).points for f in range(60)]), atol=1e-5)
+
+
+def hurdle_course(bpy, dog, heights=(0.3, 0.45, 0.35)):
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 330
+    for height in heights:
+        assert bpy.ops.dog_gait.add_hurdle(height=height) == {"FINISHED"}
+        bpy.context.view_layer.objects.active = dog
+    return scene
+
+
+def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, live_dog):
+    dog = live_dog
+    user_action = blender.data.actions.new("Sniffing")
+    dog.animation_data_create().action = user_action
+    if hasattr(user_action, "slots"):
+        dog.animation_data.action_slot = user_action.slots.new(id_type="OBJECT", name=dog.name)
+    dog.keyframe_insert("location", index=2, frame=1)
+    user_keys = [tuple(p.co) for fc in _fcurves(dog) for p in fc.keyframe_points]
+    scene = hurdle_course(blender, dog)
+    assert len(dog.dog_gait.course.objects) == 3
+    entry = entry_of(dog)
+    assert entry.error == "" and len(entry.simulation.joints.jumps) == 3
+    live_bones, _ = play(blender, scene, range(1, 331))
+
+    assert blender.ops.dog_gait.bake() == {"FINISHED"}
+    assert not dog.dog_gait.live
+    action = dog.animation_data.action
+    assert action.name == dog.dog_gait.baked_action == f"{dog.name} Gait" and action is not user_action
+    baked_bones, _ = play(blender, scene, range(1, 331))
+    np.testing.assert_allclose(baked_bones, live_bones, atol=1e-5)
+    # The user's Action is there as it was.
+    assert blender.data.actions.get("Sniffing") is user_action and user_action.use_fake_user
+    dog.animation_data.action = user_action
+    if hasattr(user_action, "slots"):
+        dog.animation_data.action_slot = user_action.slots[0]
+    assert [tuple(p.co) for fc in _fcurves(dog) for p in fc.keyframe_points] == user_keys
+
+
+def _fcurves(dog):
+    animation = dog.animation_data
+    if hasattr(animation, "action_slot"):
+        from bpy_extras import anim_utils
+
+        return list(anim_utils.animdata_get_channelbag_for_assigned_slot(animation).fcurves)
+    return list(animation.action.fcurves)
+
+
+def test_moving_or_raising_a_hurdle_replans_the_course(blender, live_dog):
+    scene = hurdle_course(blender, live_dog, heights=(0.3,))
+    first = entry_of(live_dog)
+    (hurdle,) = live_dog.dog_gait.course.objects
+    hurdle.location.y -= 1.0
+    scene.frame_set(10)
+    moved = entry_of(live_dog)
+    assert moved is not first and moved.hurdles[0][1] == pytest.approx(first.hurdles[0][1] + 1.0, abs=1e-6)
+    hurdle.dog_gait_hurdle.height = 0.5
+    raised = entry_of(live_dog)
+    assert raised is not moved
+    top = max(v.co.z for v in list(hurdle.data.vertices)[16:])      # the bar, after the two posts
+    assert top == pytest.approx(0.5, abs=1e-6)           # the bar follows its height
+
+
+def test_a_saved_file_poses_live_again_when_opened(blender, live_dog, tmp_path):
+    path = str(tmp_path / "dog.blend")
+    blender.ops.wm.save_as_mainfile(filepath=path)
+    blender.ops.wm.open_mainfile(filepath=path)
+    dog = blender.data.objects["Labrador"]
+    blender.context.view_layer.objects.active = dog
+    assert dog.dog_gait.live
+    scene = blender.context.scene
+    scene.frame_set(1)
+    at_start = evaluated_bones(blender, dog)[0].copy()
+    scene.frame_set(40)
+    assert np.linalg.norm(evaluated_bones(blender, dog)[0][:3, 3] - at_start[:3, 3]) > 0.5
+
+
+def test_one_handler_of_ours_whatever_the_enable_cycles(blender):
+    def ours():
+        return [h for h in blender.app.handlers.frame_change_post if h.__module__.startswith(ADDON_MODULE)]
+
+    assert len(ours()) == 1
+    for _ in range(10):
+        blender.ops.preferences.addon_disable(module=ADDON_MODULE)
+        assert ours() == []
+        blender.ops.preferences.addon_enable(module=ADDON_MODULE)
+        assert len(ours()) == 1
+
+
+class RecordingLayout:
+    """Stands in for a UILayout: records every property, operator and label drawn."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def prop(self, data, name, **_):
+        self.log.append(("prop", name))
+
+    def operator(self, idname, **_):
+        self.log.append(("operator", idname))
+        return type("Properties", (), {})()
+
+    def label(self, text="", **_):
+        self.log.append(("label", text))
+
+    def row(self, **_):
+        return self
+
+    column = box = row
+
+
+def test_the_panel_draws_the_sliders_and_the_buttons_for_a_dog(blender, dog):
+    panel_type = blender.types.DOGGAIT_PT_main
+    log = []
+    panel = type("Panel", (), {"layout": RecordingLayout(log)})()
+    panel_type.draw(panel, blender.context)
+    props = [name for kind, name in log if kind == "prop"]
+    operators = [name for kind, name in log if kind == "operator"]
+    assert {"alpha", "period", "turn", "gait", "live"} <= set(props)
+    assert {"dog_gait.add_dog", "dog_gait.add_hurdle", "dog_gait.bake", "dog_gait.preset"} <= set(operators)
+    assert any(kind == "label" and text.startswith("Stride ") for kind, text in log)
+    assert panel_type.poll(blender.context)
+    blender.ops.mesh.primitive_cube_add()
+    assert not panel_type.poll(blender.context)
+
+
+def test_an_impossible_course_shows_the_planners_message(blender, dog):
+    hurdle_course(blender, dog, heights=(0.3,))
+    (hurdle,) = dog.dog_gait.course.objects
+    hurdle.dog_gait_hurdle.height = 0.95
+    log = []
+    blender.types.DOGGAIT_PT_main.draw(type("Panel", (), {"layout": RecordingLayout(log)})(), blender.context)
+    shown = " ".join(text for kind, text in log if kind == "label")
+    assert f"Labrador: hurdle '{hurdle.name}': height 0.95 m is more than this dog clears at a trot" in shown
+
+
+def bake_report(blender):
+    """The bake's result and the error it reported (Blender raises a reported error in Python)."""
+    try:
+        return blender.ops.dog_gait.bake(), ""
+    except RuntimeError as exc:
+        return {"CANCELLED"}, str(exc)
+
+
+def test_bad_cases_are_refused_with_a_message(blender, dog):
+    assert bake_report(blender) == ({"FINISHED"}, "")
+    # An impossible course.
+    hurdle_course(blender, dog, heights=(0.3,))
+    (hurdle,) = dog.dog_gait.course.objects
+    hurdle.dog_gait_hurdle.height = 0.95
+    result, message = bake_report(blender)
+    assert result == {"CANCELLED"}
+    assert message.startswith(f"Error: Labrador: hurdle '{hurdle.name}': height 0.95 m is more than this dog clears")
+    # A rig missing a bone.
+    blender.context.view_layer.objects.active = dog
+    blender.ops.object.mode_set(mode="EDIT")
+    dog.data.edit_bones.remove(dog.data.edit_bones["tibia.L"])
+    blender.ops.object.mode_set(mode="OBJECT")
+    result, message = bake_report(blender)
+    assert result == {"CANCELLED"} and "Labrador lacks 1 of the rig's bones (tibia.L)" in message
+    # Not a dog at all.
+    blender.ops.mesh.primitive_cube_add()
+    result, message = bake_report(blender)
+    assert result == {"CANCELLED"} and "Select a dog's armature" in message
+
+
+def test_dragging_a_slider_reposes_the_dog_at_once(blender, live_dog):
+    scene = blender.context.scene
+    scene.frame_set(60)
+    before = evaluated_bones(blender, live_dog)
+    live_dog.dog_gait.alpha = 1.3          # no frame change: the update callback poses it
+    after = evaluated_bones(blender, live_dog)
+    assert np.abs(after[:, :3, 3] - before[:, :3, 3]).max() > 0.01
+    np.testing.assert_allclose(after[:, :3, 3], entry_of(live_dog).simulation.pose(59).points[: RIG.bone_count],
+                               atol=1e-5)
