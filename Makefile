@@ -3,6 +3,10 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
+# Blender 4.2 LTS for the add-on's tests on the oldest Blender it supports.
+VENV42 := .venv-bpy42
+PY42 := $(VENV42)/bin/python
+BLENDER_TESTS := tests/test_blender_addon.py tests/test_blender_live.py
 BPY_SCRIPTS = $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts
 BLENDER_EXT = $(BPY_SCRIPTS)/addons_core/bl_pkg/cli/blender_ext.py
 # A real Blender, when given (BLENDER=/path/to/blender) or found on PATH; else the .venv module.
@@ -13,9 +17,17 @@ WHEEL_PLATFORMS := manylinux_2_17_x86_64 macosx_12_0_arm64 macosx_10_13_x86_64 w
 WHEELS_STAMP := wheels/.scipy-$(SCIPY_VERSION)
 DIST_DIR ?= dist
 
-.PHONY: setup test demo validate dist wheels clean
+.PHONY: setup setup42 test demo validate dist wheels clean
 
 setup: $(VENV)/.installed
+
+setup42: $(VENV42)/.installed
+
+$(VENV42)/.installed: requirements-bpy42.txt
+	$(PYTHON) -m venv $(VENV42)
+	$(PY42) -m pip install --quiet --upgrade pip
+	$(PY42) -m pip install --quiet -r requirements-bpy42.txt
+	touch $@
 
 $(VENV)/.installed: requirements-dev.txt
 	$(PYTHON) -m venv $(VENV)
@@ -35,8 +47,10 @@ $(WHEELS_STAMP): | setup
 	done
 	touch $@
 
-test: setup wheels
+# Everything on Blender 5.0, then the add-on's tests again on Blender 4.2 LTS.
+test: setup setup42 wheels
 	$(PY) -m pytest
+	$(PY42) -m pytest $(BLENDER_TESTS)
 
 demo: setup
 	@echo "make demo: the rendered hurdle course arrives with the demo issue; nothing to render yet."
