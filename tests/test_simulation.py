@@ -81,8 +81,11 @@ def test_found_gait_changes_hold_their_paws_and_fly_ballistically(course):
      "keys": [{"time": 1.125, "jump": {"flight": 0.5}}]},
     # A one-frame push: the speed in the air must be reached by the last frame down (64 mm off).
     {"gait": "gallop", "duration": 8.0, "period": 0.4, "keys": [{"time": 0.812, "jump": {"flight": 0.5, "alpha": 0.875}}]},
+    # A push drawn out by most of a frame to leave on a frame outran its paw's reach (0.7 mm).
+    {"gait": "gallop", "duration": 8.0, "period": 0.5, "turn": 15.0,
+     "keys": [{"time": 1.0, "alpha": 0.609375}, {"time": 2.0, "jump": {"flight": 0.5, "alpha": 1.125}}]},
 ], ids=["stance-after-landing", "short-gallop-landing", "held-forepaws", "held-hind-paw", "held-hind-paw-2",
-        "one-frame-push"])
+        "one-frame-push", "drawn-out-push"])
 def test_found_jumps_hold_their_paws_and_fly_ballistically(course):
     figures = assert_planted_paws_hold(run(course))
     assert figures["flight_com_error_mm"] <= 1.0

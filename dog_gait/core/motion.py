@@ -81,9 +81,9 @@ class JointTrack:
         """The clock of jump gait ``name`` at ``alpha``: a push that takes the body from the
         ``approach`` speed to the ``air`` speed (m/s, over the ground), ``flight`` seconds in the
         air, and a landing that brings it back to the approach speed, each speed changing evenly
-        with time. With a frame step ``dt``, the push is drawn out (by less than a frame) so that
-        the jump, begun ``lag`` seconds before a frame, leaves the ground exactly on a frame:
-        wherever the frames fall, the last frame down is then as far through the push."""
+        with time. With a frame step ``dt``, the push is drawn out or cut (by half a frame at
+        most) so that the jump, begun ``lag`` seconds before a frame, leaves the ground exactly on
+        a frame: wherever the frames fall, the last frame down is then as far through the push."""
         gait = self.gaits[name]
         takeoff = max(gait.contact[paw][0][1] for paw in PAW_ORDER if paw[1] == "H")
         touchdown = min(gait.contact[paw][1][0] for paw in PAW_ORDER)
@@ -98,7 +98,7 @@ class JointTrack:
             back = np.maximum.accumulate(sweep[inside])      # where a planted paw has swept to
             length = float(np.clip(2.0 * (back[-1] - back[0]) / (v0 + v1), *bounds))
             if a == 0.0 and dt > 0.0:
-                length = float(np.ceil((length - lag) / dt - 1e-9)) * dt + lag
+                length = max(float(np.round((length - lag) / dt)), 1.0) * dt + lag
             swept = v0 * share + 0.5 * (v1 - v0) * share ** 2   # the speed changes evenly with time
             # Strictly increasing for the inverse; where the sweep stalls, u runs evenly.
             key = back + 1e-6 * (back[-1] - back[0] + 1e-3) * np.linspace(0.0, 1.0, len(back))
