@@ -30,7 +30,7 @@ def test_dist_builds_one_zip_per_platform_with_its_scipy(dist_dir):
         wheels = [n for n in names if n.endswith(".whl")]
         assert len(wheels) == 1 and tag in wheels[0] and "cp311" in wheels[0], (platform, wheels)
         assert "rigs/labrador.toml" in names and "blender_manifest.toml" in names
-        assert not any(n.startswith(("tests/", ".ci/", "tools/")) or n == "Makefile" for n in names)
+        assert not any(n.startswith(("tests/", ".ci/", "tools/", ".venv")) or n == "Makefile" for n in names)
 
 
 def _addon_classes():
