@@ -52,8 +52,19 @@ test: setup setup42 wheels
 	$(PY) -m pytest
 	$(PY42) -m pytest $(BLENDER_TESTS)
 
+# The demo: a trot over three hurdles rendered headless with Workbench into out/demo/. With a
+# real Blender (BLENDER=... or `blender` on PATH) it runs inside it; else in the .venv's bpy.
+DEMO_COURSE ?= demo/demo.json
+DEMO_OUT ?= out/demo
+DEMO_ARGS ?=
+RUN_IN_BLENDER = import sys; sys.path.insert(0, '.'); from dog_gait.__main__ import main; sys.exit(main(sys.argv[sys.argv.index('--') + 1:]))
+
 demo: setup
-	@echo "make demo: the rendered hurdle course arrives with the demo issue; nothing to render yet."
+ifneq ($(strip $(BLENDER)),)
+	$(BLENDER) -b --python-expr "$(RUN_IN_BLENDER)" -- render $(DEMO_COURSE) --out $(DEMO_OUT) $(DEMO_ARGS)
+else
+	$(PY) -m dog_gait render $(DEMO_COURSE) --out $(DEMO_OUT) $(DEMO_ARGS)
+endif
 
 validate: setup wheels
 ifneq ($(strip $(BLENDER)),)

@@ -1,5 +1,7 @@
-"""Command line: ``python -m dog_gait simulate COURSE.json -o MOTION.npz`` and
-``python -m dog_gait metrics MOTION.npz [--json]``. Bad input exits with code 2 and one line."""
+"""Command line: ``python -m dog_gait simulate COURSE.json -o MOTION.npz``,
+``python -m dog_gait metrics MOTION.npz [--json]`` and ``python -m dog_gait render COURSE.json
+--out DIR`` (needs bpy: the bpy module, or Blender itself with ``blender -b --python-expr``). Bad
+input exits with code 2 and one line."""
 
 from __future__ import annotations
 
@@ -37,6 +39,43 @@ def _metrics(args) -> int:
     return 0
 
 
+def _frames(text: str):
+    first, _, last = text.partition(":")
+    try:
+        return int(first), int(last)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--frames: {text!r} is not A:B (first and last frame)") from None
+
+
+def _resolution(text: str):
+    width, _, height = text.lower().partition("x")
+    try:
+        return int(width), int(height)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--resolution: {text!r} is not WxH in pixels") from None
+
+
+def _render(args) -> int:
+    import bpy  # noqa: F401  (the bpy module, or Blender running this script)
+
+    from .blender import register, unregister
+    from .blender.render import render
+
+    registered = False
+    try:
+        register()
+        registered = True
+    except (ValueError, RuntimeError):
+        pass   # inside a Blender with the extension enabled: its classes serve
+    try:
+        render(args.course, args.out, engine=args.engine, frames=args.frames, resolution=args.resolution,
+               samples=args.samples, progress=lambda line: print(line, flush=True))
+    finally:
+        if registered:
+            unregister()
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m dog_gait", description="Procedural dog locomotion.")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -48,6 +87,14 @@ def main(argv=None) -> int:
     figures.add_argument("motion")
     figures.add_argument("--json", action="store_true")
     figures.set_defaults(run=_metrics)
+    render = commands.add_parser("render", help="build a scene from a course file and render it (needs bpy)")
+    render.add_argument("course")
+    render.add_argument("--out", required=True, help="output directory")
+    render.add_argument("--engine", choices=("workbench", "eevee", "cycles"), default="workbench")
+    render.add_argument("--frames", type=_frames, default=None, help="A:B, first and last frame (default: all)")
+    render.add_argument("--resolution", type=_resolution, default=(640, 360), help="WxH (default 640x360)")
+    render.add_argument("--samples", type=int, default=16, help="render samples (EEVEE, Cycles)")
+    render.set_defaults(run=_render)
     args = parser.parse_args(argv)
     try:
         return args.run(args)

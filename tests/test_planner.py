@@ -120,6 +120,14 @@ def test_a_hurdle_too_close_to_the_previous_landing_is_refused():
         Simulation(parse_course(course))
 
 
+def test_a_course_that_ends_at_a_hurdles_landing_is_refused():
+    # It used to be refused as "no jump clears 0.35 m": the jump was measured without its landing.
+    course = {"gait": "trot", "fps": 24, "duration": 3.5, "hurdles": [{"distance": 5.0, "height": 0.35}]}
+    with pytest.raises(PlanError, match=r"^<course>: hurdles\[0\]: the course ends 0\.\d\d s after this hurdle's "
+                                        r"landing; it needs 1 s to run on$"):
+        Simulation(parse_course(course))
+
+
 @pytest.mark.parametrize("gait", ["trot", "gallop"])
 def test_the_jump_table_clears_more_with_a_longer_flight(gait):
     table = jump_table(parse_course({"gait": gait}), 1.0, max(approach(gait)[1], HURDLE_SPEED))

@@ -13,13 +13,20 @@ _LINEAR = 1   # the F-curve keyframe interpolation enum's value for 'LINEAR'
 
 
 def bake(obj, scene, frame_start: int, frame_end: int, progress=None) -> bpy.types.Action:
-    """A new Action named after the dog with its motion from ``frame_start`` to ``frame_end``,
-    assigned to it; the Action it had before is kept (with a fake user) and not touched."""
+    """A new Action named after the dog with its live motion from ``frame_start`` to
+    ``frame_end``, assigned to it; the Action it had before is kept (with a fake user) and not
+    touched."""
     made = live.entry(obj, scene)
     if made.simulation is None:
         raise ValueError(made.error)
+    return bake_simulation(obj, made.simulation, made.start_frame, frame_start, frame_end, progress)
+
+
+def bake_simulation(obj, simulation, start_frame: int, frame_start: int, frame_end: int,
+                    progress=None) -> bpy.types.Action:
+    """As :func:`bake`, from ``simulation`` begun at scene frame ``start_frame``."""
     frames = np.arange(frame_start, frame_end + 1)
-    rotations, locations = live.pose_arrays(obj, made.simulation, frames - made.start_frame)
+    rotations, locations = live.pose_arrays(obj, simulation, frames - start_frame)
     # Neighbouring keys on the same side of the quaternion sphere, so that nothing flips between frames.
     flip = np.cumsum((np.einsum("fjq,fjq->fj", rotations[1:], rotations[:-1]) < 0), axis=0) % 2
     rotations[1:] *= np.where(flip[..., None] == 1, -1.0, 1.0)
@@ -29,7 +36,7 @@ def bake(obj, scene, frame_start: int, frame_end: int, progress=None) -> bpy.typ
     if previous is not None:
         previous.use_fake_user = True
     action = bpy.data.actions.new(f"{obj.name} Gait")
-    fcurves = _fcurves(obj, animation, action)
+    fcurves = assign_new_action(obj, animation, action)
     names = [bone.name for bone in obj.pose.bones]
     channels = [(j, "rotation_quaternion", axis, rotations[:, :, axis]) for j in range(len(names)) for axis in range(4)]
     channels += [(0, "location", axis, locations[:, :, axis]) for axis in range(3)]
@@ -49,7 +56,7 @@ def bake(obj, scene, frame_start: int, frame_end: int, progress=None) -> bpy.typ
     return action
 
 
-def _fcurves(obj, animation, action):
+def assign_new_action(obj, animation, action):
     """Where the new Action's F-curves go, with the Action assigned to the dog."""
     if hasattr(action, "slots"):              # Blender 4.4 and later
         from bpy_extras import anim_utils

@@ -30,6 +30,7 @@ FLIGHTS = np.linspace(0.2, 0.75, 12)  # s, the jump table's grid (the jump's own
 ZONE_STRIDES = 3            # the adjustment zone is at least this many strides
 TAKEOFF_TOLERANCE = 0.02    # m, how close to the ideal take-off point the plan must land
 PASSES = 8
+RUN_ON = 1.0                # s the course must go on after a hurdle's landing, to measure the jump by
 SIZE_TOLERANCE = 0.002      # of the wanted size: how close a jump sized by length or height must come
 SIZE_PASSES = 4
 JUMP_TABLE_VERSION = 6
@@ -288,8 +289,11 @@ def _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, directi
         motion = simulation.run()
         at = (motion["com"][jump_start, :2] - start) @ direction
         profile = clearance_profile(motion, jump_start, direction, distances)
-        profile = np.where(np.isfinite(profile), profile, 0.0)
         bar = hurdle["distance"] - at
+        if jump_end + RUN_ON * course.fps > course.frame_count:
+            raise PlanError(f"{where}: the course ends {(course.frame_count - jump_end) / course.fps:.2f} s after "
+                            f"this hurdle's landing; it needs {RUN_ON:g} s to run on")
+        profile = np.where(np.isfinite(profile), profile, 0.0)
         clear = float(np.interp(bar, distances, profile))
         if clear >= wanted:
             break

@@ -288,7 +288,7 @@ class Simulation:
             self._blocks[index] = block
         return block
 
-    def _hurdles(self) -> np.ndarray:
+    def hurdles(self) -> np.ndarray:
         """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
         heading = self.course.start_heading
         direction = np.array([np.sin(np.radians(heading)), -np.cos(np.radians(heading))])
@@ -328,7 +328,7 @@ class Simulation:
             com=joined["com"], root=self.root, heading=np.degrees(self.placement.heading),
             phase=self.joints.phase, gait=np.array(self.joints.gait, dtype=str),
             alpha=self.alpha, period=self.period, turn=self.turn,
-            hurdles=self._hurdles(), events=self.events(),
+            hurdles=self.hurdles(), events=self.events(),
             jumps=np.array([[j.takeoff, j.touchdown] for j in self.joints.timings]).reshape(-1, 2),
             bone_names=np.array(self.rig.names), rotations=joined["rotations"],
             rig=np.array(self.rig.name))

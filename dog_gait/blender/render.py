@@ -1,0 +1,227 @@
+"""Render a course headless: a scene built from the course file (ground, hurdles, the dog, a
+camera following it from the side, lights), the motion baked into an Action, the scene saved,
+PNG frames and an MP4 through Blender's own FFmpeg, a contact sheet and a footfall diagram.
+
+Runs in the bpy module (``python -m dog_gait render``) or inside Blender
+(``blender -b --python-expr ... -- render ...``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from ..core.course import load_course
+from ..core.footfall import footfall_diagram
+from ..core.simulation import Simulation
+from .bake import assign_new_action, bake_simulation
+from .hurdle_build import add_hurdle
+from .materials import plain_material
+from .rig_build import build_dog
+
+CAMERA_DISTANCE = 3.6      # m to the side of the dog's path
+CAMERA_HEIGHT = 0.7        # m
+CAMERA_LENS = 35.0         # mm
+CAMERA_SMOOTHING = 1.0     # s over which the camera averages the dog's travel
+GROUND_COLOUR = (0.35, 0.45, 0.30, 1.0)
+SHEET_FRAMES = 12
+SHEET_COLUMNS = 4
+SHEET_SHRINK = 2          # the contact sheet's frames at half the render's size
+
+
+def engine_id(engine: str) -> str:
+    if engine == "workbench":
+        return "BLENDER_WORKBENCH"
+    if engine == "cycles":
+        return "CYCLES"
+    return "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+
+
+def build_scene(course_path, progress=print):
+    """A new scene for the course; returns (scene, dog, simulation)."""
+    course = load_course(course_path)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = int(round(course.fps)), round(course.fps) / course.fps
+    scene.frame_start, scene.frame_end = 1, course.frame_count
+
+    progress(f"render: simulating {course.frame_count} frames")
+    simulation = Simulation(course)
+    motion_com = np.stack([simulation.pose(f).com for f in range(course.frame_count)])
+
+    dog = build_dog(bpy.context, course.rig)
+    # The course's start and heading place the armature; the motion is in the course's world.
+    progress("render: baking")
+    action = bake_simulation(dog, simulation, 1, 1, course.frame_count)
+    progress(f"render: baked into Action '{action.name}'")
+
+    for x, y, height, heading, width in simulation.hurdles():
+        hurdle = add_hurdle(bpy.context, scene.collection, (x, y, 0.0), height=height, width=width)
+        hurdle.rotation_euler.z = np.radians(heading)
+
+    _ground(scene, motion_com)
+    _camera(scene, motion_com, course.fps)
+    _lights(scene)
+    return scene, dog, simulation
+
+
+def _ground(scene, com):
+    centre = 0.5 * (com[:, :2].min(axis=0) + com[:, :2].max(axis=0))
+    size = float(np.ptp(com[:, :2], axis=0).max()) + 30.0
+    bpy.ops.mesh.primitive_plane_add(size=size, location=(centre[0], centre[1], 0.0))
+    ground = bpy.context.active_object
+    ground.name = "Ground"
+    ground.data.materials.append(plain_material("DogGait Ground", GROUND_COLOUR, roughness=1.0))
+
+
+def _camera(scene, com, fps):
+    """A camera beside the path at a fixed height, following the dog's smoothed travel."""
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    camera.data.lens = CAMERA_LENS
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    window = max(1, int(round(CAMERA_SMOOTHING * fps)))
+    padded = np.pad(com[:, :2], ((window, window), (0, 0)), mode="edge")
+    kernel = np.ones(2 * window + 1) / (2 * window + 1)
+    smooth = np.stack([np.convolve(padded[:, axis], kernel, mode="valid") for axis in (0, 1)], axis=1)
+    travel = com[-1, :2] - com[0, :2]
+    heading = np.arctan2(travel[0], -travel[1]) if np.linalg.norm(travel) > 1e-6 else 0.0
+    side = np.array([np.cos(heading), np.sin(heading)])           # to the dog's left (+X at heading 0)
+    camera.rotation_euler = (np.pi / 2, 0.0, heading + np.pi / 2)
+    frames = np.arange(1, len(com) + 1, dtype=np.float32)
+    animation = camera.animation_data_create()
+    action = bpy.data.actions.new("Camera Follow")
+    fcurves = assign_new_action(camera, animation, action)
+    positions = np.column_stack([smooth + CAMERA_DISTANCE * side, np.full(len(com), CAMERA_HEIGHT)])
+    for axis in range(3):
+        fcurve = fcurves.new("location", index=axis)
+        fcurve.keyframe_points.add(len(frames))
+        keyed = np.empty(2 * len(frames), dtype=np.float32)
+        keyed[0::2], keyed[1::2] = frames, positions[:, axis]
+        fcurve.keyframe_points.foreach_set("co", keyed)
+        fcurve.keyframe_points.foreach_set("interpolation", np.ones(len(frames), dtype=np.int32))
+        fcurve.update()
+
+
+def _lights(scene):
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy = 3.0
+    sun.rotation_euler = (np.radians(40.0), 0.0, np.radians(30.0))
+    scene.collection.objects.link(sun)
+    world = bpy.data.worlds.new("Sky")
+    world.color = (0.55, 0.70, 0.90)
+    scene.world = world
+
+
+def render(course_path, out_dir, engine="workbench", frames=None, resolution=(640, 360), samples=16,
+           progress=print) -> dict:
+    """Render the course into ``out_dir``; returns the paths written."""
+    out = Path(out_dir)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    stem = Path(course_path).stem
+    scene, dog, simulation = build_scene(course_path, progress)
+    first, last = frames or (scene.frame_start, scene.frame_end)
+    scene.frame_start, scene.frame_end = first, last
+    scene.render.engine = engine_id(engine)
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    if engine == "cycles":
+        scene.cycles.device = "CPU"
+        scene.cycles.samples = samples
+    elif engine == "eevee":
+        scene.eevee.taa_render_samples = samples
+    scene.render.image_settings.file_format = "PNG"
+    written = {"blend": out / f"{stem}.blend"}
+    bpy.ops.wm.save_as_mainfile(filepath=str(written["blend"]))
+    pngs = []
+    for n, frame in enumerate(range(first, last + 1)):
+        scene.frame_set(frame)
+        scene.render.filepath = str(out / "frames" / f"{frame:05d}.png")
+        bpy.ops.render.render(write_still=True)
+        pngs.append(scene.render.filepath)
+        progress(f"render: frame {frame} ({n + 1}/{last - first + 1})")
+    written["frames"] = pngs
+    written["mp4"] = encode_mp4(pngs, out / f"{stem}.mp4", scene.render.fps, scene.render.fps_base, resolution)
+    motion = simulation.run()
+    chosen = sheet_frames(motion["jumps"], simulation.fps, first, last)
+    written["contact_sheet"] = contact_sheet([pngs[f - first] for f in chosen], out / "contact_sheet.png")
+    image = footfall_diagram(motion["contact"], simulation.fps, motion["jumps"])
+    written["gait_diagram"] = save_png(image, out / "gait_diagram.png")
+    progress(f"render: wrote {', '.join(str(p) for k, p in written.items() if k != 'frames')}")
+    return written
+
+
+def encode_mp4(pngs, path, fps, fps_base, resolution) -> Path:
+    """The PNG frames as an H.264 MP4, through the FFmpeg built into Blender's sequencer."""
+    scene = bpy.data.scenes.new("Encode")
+    scene.render.fps, scene.render.fps_base = fps, fps_base
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    editor = scene.sequence_editor_create()
+    strips = editor.strips if hasattr(editor, "strips") else editor.sequences
+    strip = strips.new_image("Frames", pngs[0], channel=1, frame_start=1)
+    for png in pngs[1:]:
+        strip.elements.append(Path(png).name)
+    scene.frame_start, scene.frame_end = 1, len(pngs)
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):          # Blender 5.0 sorts formats by media type
+        settings.media_type = "VIDEO"
+    settings.file_format = "FFMPEG"
+    scene.render.ffmpeg.format = "MPEG4"
+    scene.render.ffmpeg.codec = "H264"
+    scene.render.ffmpeg.constant_rate_factor = "MEDIUM"
+    scene.render.filepath = str(path)
+    scene.render.use_file_extension = False
+    bpy.ops.render.render(animation=True, scene=scene.name)
+    bpy.data.scenes.remove(scene)
+    return Path(path)
+
+
+def read_png(path) -> np.ndarray:
+    """(H, W, 4) float RGBA, row 0 at the top."""
+    image = bpy.data.images.load(str(path), check_existing=False)
+    width, height = image.size
+    pixels = np.empty(width * height * 4, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    bpy.data.images.remove(image)
+    return pixels.reshape(height, width, 4)[::-1]
+
+
+def save_png(pixels: np.ndarray, path) -> Path:
+    """Write (H, W, 4) RGBA, row 0 at the top, as a PNG."""
+    height, width = pixels.shape[:2]
+    image = bpy.data.images.new(Path(path).stem, width, height, alpha=True)
+    image.pixels.foreach_set(np.ascontiguousarray(pixels[::-1], dtype=np.float32).ravel())
+    image.filepath_raw = str(path)
+    image.file_format = "PNG"
+    image.save()
+    bpy.data.images.remove(image)
+    return Path(path)
+
+
+def sheet_frames(jumps, fps, first, last, count=SHEET_FRAMES) -> list:
+    """About ``count`` scene frames within ``first``..``last``: the approach, then each jump's
+    take-off, top of the flight and touchdown."""
+    around = []
+    for takeoff, touchdown in jumps:
+        around += [int(round(t * fps)) + 1 for t in (takeoff, 0.5 * (takeoff + touchdown), touchdown)]
+    around = [f for f in around if first <= f <= last][: count - 3]
+    before = around[0] if around else last
+    approach = np.linspace(first, max(first, before - 6), count - len(around)).round().astype(int).tolist()
+    return sorted(set(approach + around))
+
+
+def contact_sheet(pngs, path, columns=SHEET_COLUMNS, shrink=SHEET_SHRINK) -> Path:
+    """The frames in a grid, each shrunk ``shrink`` times (pixels averaged)."""
+    tiles = [read_png(png) for png in pngs]
+    height, width = (size // shrink * shrink for size in tiles[0].shape[:2])
+    tiles = [tile[:height, :width].reshape(height // shrink, shrink, width // shrink, shrink, 4).mean(axis=(1, 3))
+             for tile in tiles]
+    height, width = tiles[0].shape[:2]
+    rows = -(-len(tiles) // columns)
+    sheet = np.ones((rows * height, columns * width, 4), dtype=np.float32)
+    for n, tile in enumerate(tiles):
+        r, c = divmod(n, columns)
+        sheet[r * height:(r + 1) * height, c * width:(c + 1) * width] = tile
+    return save_png(sheet, path)

@@ -1,0 +1,109 @@
+"""Headless renders of a course: Workbench in a subprocess (a missing EGL aborts the process),
+Cycles in-process, the footfall diagram, and `make demo` on a shortened course."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from support import REPO
+from dog_gait.core.course import parse_course
+from dog_gait.core.footfall import column_of, footfall_diagram, row_span
+from dog_gait.core.simulation import Simulation
+
+SHORT = {"fps": 24, "duration": 5.0, "gait": "trot", "hurdles": [{"distance": 5.0, "height": 0.35}]}
+SKY = np.array([0.55, 0.70, 0.90])
+HURDLE = np.array([0.85, 0.12, 0.10])
+COAT = np.array([0.80, 0.58, 0.30])
+
+
+def run(args, tmp_path, **kw):
+    env = dict(os.environ, HOME=str(tmp_path))
+    return subprocess.run(args, cwd=REPO, env=env, capture_output=True, text=True, timeout=900, **kw)
+
+
+def write_course(tmp_path, course, name="demo"):
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(course))
+    return path
+
+
+def read_png(path):
+    """(H, W, 4) pixels of a PNG, through Blender in a subprocess (no image library here)."""
+    out = path.with_suffix(".npy")
+    code = ("import sys, numpy as np, bpy; sys.path.insert(0, %r); from dog_gait.blender.render import read_png; "
+            "np.save(%r, read_png(%r))" % (str(REPO), str(out), str(path)))
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, env=dict(os.environ, HOME=str(path.parent)))
+    return np.load(out)
+
+
+def classify(pixels):
+    """Masks of the dog's coat, the hurdle's red and neither sky nor ground, by colour."""
+    r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    coat = (r > b + 0.1) & (g > b + 0.06) & (r - g < 0.15)     # yellow: red and green over blue
+    red = (r > g + 0.15) & (np.abs(g - b) < 0.08)               # red alone
+    return coat, red
+
+
+def test_two_workbench_frames_show_the_dog_moving_on_and_the_hurdle(tmp_path):
+    course = write_course(tmp_path, SHORT)
+    result = run([sys.executable, "-m", "dog_gait", "render", str(course), "--out", str(tmp_path / "out"),
+                  "--frames", "44:56", "--resolution", "320x180"], tmp_path)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert "render: frame 56 (13/13)" in result.stdout
+    first, last = (read_png(tmp_path / "out" / "frames" / f"{f:05d}.png") for f in (44, 56))
+    (coat0, red0), (coat1, red1) = classify(first), classify(last)
+    assert coat0.sum() > 300 and coat1.sum() > 300          # the dog is there in both
+    assert red0.sum() > 30 and red1.sum() > 30              # and the hurdle
+    # Against the hurdle, which stands still, the dog runs on to the left: the camera is on its
+    # left (+X) side and it runs towards -Y.
+    def centre(mask):
+        return np.flatnonzero(mask.any(axis=0)).mean()
+
+    assert centre(coat1) - centre(red1) < centre(coat0) - centre(red0) - 20
+
+
+def test_cycles_renders_a_tiny_frame_in_process(blender, tmp_path):
+    from importlib import import_module
+
+    render = import_module("bl_ext.user_default.dog_gait.dog_gait.blender.render")
+    course = write_course(tmp_path, {**SHORT, "duration": 1.0, "hurdles": []}, "tiny")
+    written = render.render(str(course), str(tmp_path / "out"), engine="cycles", frames=(10, 10),
+                            resolution=(64, 36), samples=2, progress=lambda line: None)
+    pixels = render.read_png(written["frames"][0])
+    assert pixels.shape == (36, 64, 4)
+    coat, _ = classify(pixels)
+    assert coat.sum() > 5 and np.ptp(pixels[..., :3]) > 0.2
+
+
+def test_the_gait_diagram_draws_the_motions_contacts(tmp_path):
+    motion = Simulation(parse_course(SHORT)).run()
+    image = footfall_diagram(motion["contact"], 24.0, motion["jumps"], scale=3)
+    from dog_gait.core.footfall import PAW_COLOURS
+
+    for paw in range(4):
+        top, bottom = row_span(paw)
+        middle = (top + bottom) // 2
+        for frame in range(len(motion["contact"])):
+            pixel = image[middle, column_of(frame, 3) + 1, :3]
+            on = np.allclose(pixel, PAW_COLOURS[paw])
+            assert on == bool(motion["contact"][frame, paw]), (paw, frame)
+    # The jump is shaded where no paw is down.
+    takeoff, touchdown = motion["jumps"][0]
+    airborne = int(np.ceil(takeoff * 24)) + 1
+    assert not np.allclose(image[row_span(0)[0] + 2, column_of(airborne, 3) + 1, :3], 1.0)
+
+
+def test_make_demo_renders_a_shortened_course(tmp_path):
+    course = write_course(tmp_path, {**SHORT, "duration": 4.5})
+    out = tmp_path / "demo"
+    result = run(["make", "--no-print-directory", "demo", f"DEMO_COURSE={course}", f"DEMO_OUT={out}",
+                  "DEMO_ARGS=--resolution 160x90"], tmp_path)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    for name in ("demo.mp4", "demo.blend", "contact_sheet.png", "gait_diagram.png"):
+        assert (out / name).stat().st_size > 1000, name
+    assert len(list((out / "frames").glob("*.png"))) == 109
+    assert (out / "demo.mp4").read_bytes()[4:8] == b"ftyp"
