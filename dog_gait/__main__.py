@@ -56,9 +56,7 @@ def _resolution(text: str):
 
 
 def _render(args) -> int:
-    import bpy  # noqa: F401  (the bpy module, or Blender running this script)
-
-    from .blender import register, unregister
+    from .blender import register, unregister   # needs bpy: the bpy module, or Blender running this
     from .blender.render import render
 
     registered = False

@@ -7,7 +7,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from support import REPO
 from dog_gait.core.course import parse_course

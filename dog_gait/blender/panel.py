@@ -33,12 +33,17 @@ def readouts(obj, scene) -> dict:
     return out
 
 
-class DOGGAIT_PT_main(bpy.types.Panel):
-    bl_idname = "DOGGAIT_PT_main"
-    bl_label = "Dog Gait"
+class _DogTab:
+    """In the 3D viewport's sidebar, under the "Dog" tab."""
+
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Dog"
+
+
+class DOGGAIT_PT_main(_DogTab, bpy.types.Panel):
+    bl_idname = "DOGGAIT_PT_main"
+    bl_label = "Dog Gait"
 
     @classmethod
     def poll(cls, context):
@@ -101,12 +106,9 @@ def _wrapped(text: str, width: int = 48):
     return lines + ([line] if line else [])
 
 
-class DOGGAIT_PT_hurdle(bpy.types.Panel):
+class DOGGAIT_PT_hurdle(_DogTab, bpy.types.Panel):
     bl_idname = "DOGGAIT_PT_hurdle"
     bl_label = "Hurdle"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Dog"
 
     @classmethod
     def poll(cls, context):
