@@ -84,8 +84,15 @@ def test_found_gait_changes_hold_their_paws_and_fly_ballistically(course):
     # A push drawn out by most of a frame to leave on a frame outran its paw's reach (0.7 mm).
     {"gait": "gallop", "duration": 8.0, "period": 0.5, "turn": 15.0,
      "keys": [{"time": 1.0, "alpha": 0.609375}, {"time": 2.0, "jump": {"flight": 0.5, "alpha": 1.125}}]},
+    # A galloping push of one frame straight after the gallop's suspension: no room to launch,
+    # so the flight fell from the take-off frame into the ground (1.2 m) or, raised, left the
+    # paw in the air (46 mm).
+    {"gait": "gallop", "duration": 8.0, "alpha": 1.25, "period": 0.53125,
+     "keys": [{"time": 1.0, "jump": {"flight": 0.5, "alpha": 0.875}}]},
+    {"gait": "gallop", "duration": 8.0, "alpha": 1.125, "period": 0.4375,
+     "keys": [{"time": 1.0, "jump": {"flight": 0.5}}]},
 ], ids=["stance-after-landing", "short-gallop-landing", "held-forepaws", "held-hind-paw", "held-hind-paw-2",
-        "one-frame-push", "drawn-out-push"])
+        "one-frame-push", "drawn-out-push", "no-room-to-launch", "no-room-to-launch-2"])
 def test_found_jumps_hold_their_paws_and_fly_ballistically(course):
     figures = assert_planted_paws_hold(run(course))
     assert figures["flight_com_error_mm"] <= 1.0

@@ -297,11 +297,18 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jump
             if jump is not None:
                 # A jump: its first paws to land reach the ground at the touchdown instant.
                 airtime, touchdown = jump.touchdown - takeoff * dt, jump.landing_height
-            needed = (touchdown - lift) / airtime + 0.5 * G * airtime
             since = flights[n - 1][1] if n > 0 else 0
-            _prepare_launch(height, needed - climb, takeoff, max(since, takeoff - int(np.ceil(10 * LANDING_TIME / dt))), dt)
-            # The launch the curve now has (no room before a take-off straight after a landing to
-            # bend it): the flight follows it, and its landing absorbs what it misses by.
+            first = max(since, takeoff - int(np.ceil(10 * LANDING_TIME / dt)))
+            if first < takeoff:
+                needed = (touchdown - lift) / airtime + 0.5 * G * airtime
+                _prepare_launch(height, needed - climb, takeoff, first, dt)
+            else:
+                # Down for one frame only, straight after a flight: that frame itself is the push,
+                # placed so that its step launches the flight to the touchdown.
+                base = lift - climb * dt
+                needed = ((touchdown - base) / airtime + 0.5 * G * airtime) / (1.0 + dt / airtime)
+                height[takeoff] += base + needed * dt - lift
+                lift = base + needed * dt
             climb = (lift - height[takeoff - 1] - com_z[takeoff - 1]) / dt
         stop = min(end + 1, F)            # the touchdown frame too, to measure the landing's offset
         tau = (np.arange(start, stop) - takeoff) * dt

@@ -24,6 +24,7 @@ _ALIGNMENT_STEPS = 200
 _MIN_SLEW = 1e-3     # rad per frame, so that every transient ends
 JUMP_BLEND = 0.15    # fraction of a jump over which its postures take over from the gait
 PUSH_TIME = (0.04, 0.30)      # s, bounds on the push
+PUSH_FRAMES = 2      # frames at least that a push leaves the planted paw down, room to launch from
 LANDING_TIME_RANGE = (0.02, 0.40)  # s, bounds on the landing
 LANDING_BLEND = 0.15  # s over which the gait takes over from the landing posture
 _CLOCK_SAMPLES = 401  # normalised times at which a jump's paw sweep is measured
@@ -98,7 +99,7 @@ class JointTrack:
             back = np.maximum.accumulate(sweep[inside])      # where a planted paw has swept to
             length = float(np.clip(2.0 * (back[-1] - back[0]) / (v0 + v1), *bounds))
             if a == 0.0 and dt > 0.0:
-                length = max(float(np.round((length - lag) / dt)), 1.0) * dt + lag
+                length = max(float(np.round((length - lag) / dt)), PUSH_FRAMES) * dt + lag
             swept = v0 * share + 0.5 * (v1 - v0) * share ** 2   # the speed changes evenly with time
             # Strictly increasing for the inverse; where the sweep stalls, u runs evenly.
             key = back + 1e-6 * (back[-1] - back[0] + 1e-3) * np.linspace(0.0, 1.0, len(back))
