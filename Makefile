@@ -17,7 +17,7 @@ WHEEL_PLATFORMS := manylinux_2_17_x86_64 macosx_12_0_arm64 macosx_10_13_x86_64 w
 WHEELS_STAMP := wheels/.scipy-$(SCIPY_VERSION)
 DIST_DIR ?= dist
 
-.PHONY: setup setup42 test demo validate dist wheels clean
+.PHONY: setup setup42 test demo bench validate dist wheels clean
 
 setup: $(VENV)/.installed
 
@@ -65,6 +65,10 @@ ifneq ($(strip $(BLENDER)),)
 else
 	$(PY) -m dog_gait render $(DEMO_COURSE) --out $(DEMO_OUT) $(DEMO_ARGS)
 endif
+
+# Speed, measured: bench/results.json and a table (each figure the median of 5 runs).
+bench: setup
+	$(PY) bench/bench.py --runs 5
 
 validate: setup wheels
 ifneq ($(strip $(BLENDER)),)

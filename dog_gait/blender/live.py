@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+import weakref
 from dataclasses import dataclass
 
 import bpy
@@ -176,19 +177,30 @@ def entry(obj, scene) -> Entry:
     return made
 
 
+_root_poses: "weakref.WeakKeyDictionary[Simulation, tuple]" = weakref.WeakKeyDictionary()
+
+
+def _root_pose(simulation: Simulation):
+    """(F, 4) quaternions and (F, 3) locations of the root's pose basis at every frame, worked
+    out once per simulation: the root's placement relative to its rest, in armature space."""
+    if simulation not in _root_poses:
+        basis = np.linalg.inv(simulation.skeleton.rest[0]) @ simulation.root
+        _root_poses[simulation] = (matrix_to_quaternion(basis[:, :3, :3]), basis[:, :3, 3].copy())
+    return _root_poses[simulation]
+
+
 def pose_arrays(obj, simulation: Simulation, frames: np.ndarray):
     """(quaternions (F, J, 4), locations (F, J, 3)) of the dog's pose bones at simulation
     ``frames``: each bone's rotation from its rest, and the root's placement in armature space."""
     rig = simulation.rig
     frames = np.clip(frames, 0, simulation.frame_count - 1)
     rotations = np.empty((len(frames), rig.bone_count, 4))
-    roots = simulation.root[frames]
     for n, frame in enumerate(frames):
         rotations[n] = simulation.pose(int(frame)).rotations
-    basis = np.linalg.inv(simulation.skeleton.rest[0]) @ roots          # the root's pose basis
-    rotations[:, 0] = matrix_to_quaternion(basis[:, :3, :3])
+    root_rotation, root_location = _root_pose(simulation)
+    rotations[:, 0] = root_rotation[frames]
     locations = np.zeros((len(frames), rig.bone_count, 3))
-    locations[:, 0] = basis[:, :3, 3]
+    locations[:, 0] = root_location[frames]
     return rotations, locations
 
 
