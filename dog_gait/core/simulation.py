@@ -246,7 +246,10 @@ class Simulation:
                 best, kept = off, self._flight_state(moved)
             if off < _FLIGHT_TOLERANCE or n == _FLIGHT_PASSES:
                 break
-            self._shift(moved, shift[source] * weight[:, None])
+            step = shift[source] * weight[:, None]
+            # Frames already where they belong need no new IK.
+            needed = np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE
+            self._shift(moved[needed], step[needed])
         self._flight_state(moved, kept)
 
     def _flight_state(self, moved, state=None):
