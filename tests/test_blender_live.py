@@ -92,6 +92,12 @@ def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender,
     free = Simulation(replace(simulation.course, tracks={}))
     np.testing.assert_allclose(np.stack([free.pose(f).points for f in range(60)]),
                                np.stack([simulation.pose(f).points for f in range(60)]), atol=1e-5)
+    # Editing a key replans; playing the keys does not.
+    scene.frame_set(150)
+    assert entry_of(live_dog).simulation is simulation
+    fcurve.keyframe_points[1].co.y = 1.2
+    scene.frame_set(151)
+    np.testing.assert_allclose(entry_of(live_dog).simulation.alpha[99:], 1.2, atol=1e-6)
 
 
 def hurdle_course(bpy, dog, heights=(0.3, 0.45, 0.35)):

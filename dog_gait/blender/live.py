@@ -88,16 +88,35 @@ def _tracks(obj, scene) -> dict:
     return tracks
 
 
+def _keys_of(fcurve) -> bytes:
+    """What the F-curve's values depend on: its keys, handles, interpolation and extrapolation,
+    read in bulk (the frame handler checks this every frame). With modifiers, whose settings are
+    many, its values at every frame of the scene instead."""
+    if len(fcurve.modifiers):
+        scene = bpy.context.scene
+        return np.array([fcurve.evaluate(f) for f in range(scene.frame_start, scene.frame_end + 1)]).tobytes()
+    count = len(fcurve.keyframe_points)
+    parts = [fcurve.extrapolation.encode()]
+    for attribute, width, kind in (("co", 2, np.float32), ("handle_left", 2, np.float32),
+                                   ("handle_right", 2, np.float32), ("interpolation", 1, np.int32),
+                                   ("easing", 1, np.int32), ("back", 1, np.float32), ("amplitude", 1, np.float32),
+                                   ("period", 1, np.float32)):
+        values = np.empty(count * width, dtype=kind)
+        fcurve.keyframe_points.foreach_get(attribute, values)
+        parts.append(values.tobytes())
+    return b"".join(parts)
+
+
 def _signature(obj, scene) -> bytes:
     """Everything the dog's motion depends on, hashed."""
     s = obj.dog_gait
     digest = hashlib.sha256()
     digest.update(repr((s.rig, s.gait, s.start_frame, scene.frame_end, scene.render.fps,
                         scene.render.fps_base)).encode())
-    tracks = _tracks(obj, scene)
     for name in ANIMATED:
-        # A keyframed value changes with the frame as it plays: its samples count instead.
-        digest.update(name.encode() + (tracks[name].tobytes() if name in tracks else repr(getattr(s, name)).encode()))
+        # A keyframed value changes with the frame as it plays: its keys count instead.
+        fcurve = fcurve_for(obj, f"dog_gait.{name}")
+        digest.update(name.encode() + (_keys_of(fcurve) if fcurve else repr(getattr(s, name)).encode()))
     inverse = obj.matrix_world.inverted()
     for hurdle in sorted(hurdles_of(obj), key=lambda o: o.name):
         where = inverse @ hurdle.matrix_world.translation
