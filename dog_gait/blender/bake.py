@@ -40,20 +40,23 @@ def bake_simulation(obj, simulation, start_frame: int, frame_start: int, frame_e
     names = [bone.name for bone in obj.pose.bones]
     channels = [(j, "rotation_quaternion", axis, rotations[:, :, axis]) for j in range(len(names)) for axis in range(4)]
     channels += [(0, "location", axis, locations[:, :, axis]) for axis in range(3)]
-    keyed = np.empty(2 * len(frames), dtype=np.float32)
-    keyed[0::2] = frames
-    interpolation = np.full(len(frames), _LINEAR, dtype=np.int32)
     for n, (j, path, axis, values) in enumerate(channels):
         fcurve = fcurves.new(f'pose.bones["{names[j]}"].{path}', index=axis, **_group(action, names[j]))
-        fcurve.keyframe_points.add(len(frames))
-        keyed[1::2] = values[:, j]
-        fcurve.keyframe_points.foreach_set("co", keyed)
-        fcurve.keyframe_points.foreach_set("interpolation", interpolation)
-        fcurve.update()
+        write_keys(fcurve, frames, values[:, j])
         if progress is not None:
             progress((n + 1) / len(channels))
     obj.dog_gait.baked_action = action.name
     return action
+
+
+def write_keys(fcurve, frames, values) -> None:
+    """One linear key per frame on a new F-curve, written in bulk."""
+    keyed = np.empty(2 * len(frames), dtype=np.float32)
+    keyed[0::2], keyed[1::2] = frames, values
+    fcurve.keyframe_points.add(len(frames))
+    fcurve.keyframe_points.foreach_set("co", keyed)
+    fcurve.keyframe_points.foreach_set("interpolation", np.full(len(frames), _LINEAR, dtype=np.int32))
+    fcurve.update()
 
 
 def assign_new_action(obj, animation, action):

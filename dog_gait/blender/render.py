@@ -15,7 +15,7 @@ import numpy as np
 from ..core.course import load_course
 from ..core.footfall import footfall_diagram
 from ..core.simulation import Simulation
-from .bake import assign_new_action, bake_simulation
+from .bake import assign_new_action, bake_simulation, write_keys
 from .hurdle_build import add_hurdle
 from .materials import plain_material
 from .rig_build import build_dog
@@ -95,13 +95,7 @@ def _camera(scene, com, fps):
     fcurves = assign_new_action(camera, animation, action)
     positions = np.column_stack([smooth + CAMERA_DISTANCE * side, np.full(len(com), CAMERA_HEIGHT)])
     for axis in range(3):
-        fcurve = fcurves.new("location", index=axis)
-        fcurve.keyframe_points.add(len(frames))
-        keyed = np.empty(2 * len(frames), dtype=np.float32)
-        keyed[0::2], keyed[1::2] = frames, positions[:, axis]
-        fcurve.keyframe_points.foreach_set("co", keyed)
-        fcurve.keyframe_points.foreach_set("interpolation", np.ones(len(frames), dtype=np.int32))
-        fcurve.update()
+        write_keys(fcurves.new("location", index=axis), frames, positions[:, axis])
 
 
 def _lights(scene):
