@@ -261,7 +261,8 @@ def courses(draw):
             if draw(st.booleans()):
                 jump["speed"] = draw(st.floats(1.0, 5.5))
             course["keys"].append({"time": round(time, 3), "jump": jump})
-            time += 0.7 + jump["flight"] + 0.7
+            # The next key comes after the jump, which lasts as long as its approach makes it.
+            time = parse_course(course).keys[-1]["jump"]["end"]
             continue
         if control == "jump":
             continue

@@ -449,6 +449,12 @@ class LegIK:
             chains.append(chain)
         longest = max(len(chain) for chain in chains)
         self.chain_bones = np.array([chain + chain[-1:] * (longest - len(chain)) for chain in chains]).ravel()
+        # Every bone the legs' joints move: the chains and whatever hangs from them.
+        moved = set(int(b) for chain in chains for b in chain)
+        for bone in range(rig.bone_count):
+            if rig.parent[bone] in moved:
+                moved.add(bone)
+        self.leg_bones = np.array(sorted(moved))
         # How far each leg reaches from its root: its bones and the pad, short of straight.
         self.reach = np.empty(4)
         for k, bone in enumerate(rig.paw_bone):
@@ -461,28 +467,36 @@ class LegIK:
             self.reach[k] = REACH * length
 
     def solve(self, angles, yaw, root, targets, pinned, flat=None):
-        """Angles (F, J, 3) with each pinned paw coordinate moved onto its target. Where ``flat``
-        (F, 4) holds, the leg's digits may roll onto their toes (heel-off) but not tip back past
-        lying flat, which would put the joint behind them below the ground."""
+        """Angles (F, J, 3) with each pinned paw coordinate moved onto its target, and their
+        world matrices (F, J, 4, 4). Where ``flat`` (F, 4) holds, the leg's digits may roll onto
+        their toes (heel-off) but not tip back past lying flat, which would put the joint behind
+        them below the ground."""
         angles = angles.copy()
         flat = np.zeros(pinned.shape[:2], dtype=bool) if flat is None else flat
+        local = self.compose(angles, yaw)
+        posed = self.skeleton.forward(local, root)
         rows = np.flatnonzero(pinned.any(axis=(1, 2)))
-        if rows.size == 0:
-            return angles
-        for _ in range(IK_ITERATIONS):
+        local, world = local[rows], posed[rows]
+        legs = self.leg_bones
+        for iteration in range(IK_ITERATIONS + 1):
+            if not rows.size:
+                break
             # Rows already on target drop out, so the hard ones can take more iterations cheaply.
-            sub_angles, sub_yaw, sub_root = angles[rows], yaw[rows], root[rows]
+            sub_angles = angles[rows]
             sub_targets, sub_pinned, sub_flat = targets[rows], pinned[rows], flat[rows]
-            local = self.compose(sub_angles, sub_yaw)
-            world = self.skeleton.forward(local, sub_root)
+            if iteration:   # only the legs moved: the rest of the body is as it was
+                local[:, legs] = self.compose(sub_angles, yaw[rows], legs)
+                self.skeleton.refresh(world, local[:, legs], legs)
+            if iteration == IK_ITERATIONS:
+                posed[rows] = world
+                break
             paws = self.skeleton.paws(world)
             digits = world[:, self.skeleton.rig.paw_bone][..., :3, 1]               # (F, 4, 3)
             tipped = np.where(sub_flat, np.maximum(digits[..., 2] - self.digits_rest_z, 0.0), 0.0)
             error = np.concatenate([np.where(sub_pinned, sub_targets - paws, 0.0),
                                     (-tipped * self.digits_length)[..., None]], axis=2)   # (F, 4, 4)
             live = np.abs(error).max(axis=(1, 2)) >= IK_TOLERANCE
-            if not live.any():
-                break
+            posed[rows[~live]] = world[~live]
             rows, sub_angles, local, world, paws, digits, error = (
                 rows[live], sub_angles[live], local[live], world[live], paws[live], digits[live], error[live])
             for k, joints in enumerate(self.joints):
@@ -517,7 +531,7 @@ class LegIK:
                     sub_angles[:, bone, axis] = np.clip(sub_angles[:, bone, axis] + delta[:, n],
                                                         self.low[bone, axis], self.high[bone, axis])
             angles[rows] = sub_angles
-        return angles
+        return angles, posed
 
     @staticmethod
     def _step(jac, weights, error):

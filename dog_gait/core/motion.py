@@ -386,11 +386,13 @@ class JointTrack:
                 n = stop
         return out
 
-    def compose(self, skeleton, angles: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    def compose(self, skeleton, angles: np.ndarray, yaw: np.ndarray, bones=None) -> np.ndarray:
         """(F, J, 3, 3) local rotations: Euler XYZ angles, then each leg's yaw about the body's
-        vertical axis at its shoulder or hip."""
-        rotations = euler_xyz_matrix(angles)
-        up_local = np.einsum("jba,b->ja", skeleton.rest[self.twist_bones, :3, :3], np.array([0.0, 0.0, 1.0]))
-        twist = axis_angle_matrix(up_local[None, :, :], yaw)       # (F, 4, 3, 3)
-        rotations[:, self.twist_bones] = twist @ rotations[:, self.twist_bones]
+        vertical axis at its shoulder or hip. With ``bones``, only theirs: (F, len(bones), 3, 3)."""
+        bones = np.arange(angles.shape[1]) if bones is None else bones
+        rotations = euler_xyz_matrix(angles[:, bones])
+        twisted, legs = np.nonzero(bones[:, None] == self.twist_bones[None, :])
+        up_local = skeleton.rest[bones[twisted], 2, :3]    # the world's up in each bone's rest frame
+        twist = axis_angle_matrix(up_local[None, :, :], yaw[:, legs])
+        rotations[:, twisted] = twist @ rotations[:, twisted]
         return rotations

@@ -20,13 +20,14 @@ from .motion import JointTrack
 from .skeleton import Skeleton, matrix_to_quaternion
 
 BLOCK = 32           # frames per cached block of world poses
-_BODY_CHUNK = 4096   # frames per FK and IK chunk, to bound memory
+_BODY_CHUNK = 1024   # frames per FK and IK chunk, to bound memory
 _FLIGHT_PASSES = 8
 _LIFT_PASSES = 3
 _LIFT_MARGIN = 2e-4     # m above the ground for a lifted leg
 SPINE = ("spine.001", "spine.002", "spine.003")   # the joints that bend into a turn
 SPINE_MARGIN = 0.9     # of their side-bend limits
 _FLIGHT_TOLERANCE = 1e-5   # m
+_FLIGHT_GAIN = (0.5, 1.5)  # the range trusted of a body shift's effect on the centre of mass
 _WARM_PASSES = 4
 _WARM_TOLERANCE = 1e-4     # m off target that makes the IK try again from the frame before
 
@@ -76,23 +77,25 @@ class Simulation:
 
         untwisted = np.zeros_like(self.joints.yaw)
         dt = 1.0 / self.fps
-        self.curve = curvature(self._body_frame(self.joints.angles, untwisted)["paws"], self.joints.stance,
-                               self.joints.yaw, self.period, dt)
+        unbent, = self._body_frame(self.joints.angles, untwisted)
+        self.curve = curvature(unbent["paws"], self.joints.stance, self.joints.yaw, self.period, dt)
         self.base_angles = self._bend_spine(self.joints.angles, self.curve)
-        straight = self._body_frame(self.base_angles, untwisted)
-        posed = self._body_frame(self.base_angles, self.joints.yaw)
+        straight, posed = self._body_frame(self.base_angles, untwisted, self.joints.yaw)
         self.placement = place_body(straight["paws"], posed["paws"], posed["com"], posed["hips"], self.ik.reach,
                                     self.joints.stance, self.joints.progress, self.joints.yaw, self.period,
                                     self.fps, course.start_position, np.radians(course.start_heading),
                                     self.curve, posed["girdle_turn"], self.joints.timings)
-        self.root = self.placement.matrix() @ self.body_root
+        placement = self.placement.matrix()
+        self.root = placement @ self.body_root
         self.angles = self.base_angles
         if legs:
+            self.angles, com = self._solve_frames(np.arange(self.frame_count), self.base_angles)
             flights = self._flight_frames()
-            planned = self._com(flights[0]) if flights is not None else None
-            self.angles = self._solve_legs()
             if flights is not None:
-                self._keep_flights_ballistic(flights, planned)
+                moved = flights[0]
+                # Where the placement put the centre of mass, before the leg IK moved the limbs.
+                planned = np.einsum("fab,fb->fa", placement[moved, :3, :3], posed["com"][moved])
+                self._keep_flights_ballistic(flights, planned + placement[moved, :3, 3], com[moved])
         self._blocks: dict[int, dict[str, np.ndarray]] = {}
 
     def _speed_at(self, joints, frame) -> float:
@@ -122,43 +125,49 @@ class Simulation:
         bent[:, spine, 2] = np.clip(bent[:, spine, 2] + share[:, None], SPINE_MARGIN * low, SPINE_MARGIN * high)
         return bent
 
-    def _body_frame(self, angles, yaw):
+    def _body_frame(self, angles, *yaws):
         """Paws, centre of mass, the legs' roots and how far the spine turns each leg's girdle, in
-        the body frame."""
+        the body frame, for each of ``yaws``: the legs' twists only move the legs, so the body is
+        posed once and the legs again for each further twist."""
         F = self.frame_count
-        out = dict(paws=np.empty((F, 4, 3)), com=np.empty((F, 3)), hips=np.empty((F, 4, 3)),
-                   girdle_turn=np.empty((F, 4)))
+        outs = [dict(paws=np.empty((F, 4, 3)), com=np.empty((F, 3)), hips=np.empty((F, 4, 3)),
+                     girdle_turn=np.empty((F, 4))) for _ in yaws]
         parents = self.rig.parent[self.ik.roots]
         rest = self.skeleton.rest[parents, :3, :3]
+        legs = self.ik.leg_bones
         for start in range(0, F, _BODY_CHUNK):
             frames = slice(start, min(F, start + _BODY_CHUNK))
             n = frames.stop - start
-            world = self.skeleton.forward(self.compose(angles[frames], yaw[frames]),
+            world = self.skeleton.forward(self.compose(angles[frames], yaws[0][frames]),
                                           np.broadcast_to(self.body_root, (n, 4, 4)))
-            out["paws"][frames] = self.skeleton.paws(world)
-            out["com"][frames] = self.skeleton.centre_of_mass(world)
-            out["hips"][frames] = world[:, self.ik.roots][..., :3, 3]
-            turned = world[:, parents][..., :3, :3] @ np.swapaxes(rest, -1, -2)[None]
-            out["girdle_turn"][frames] = np.arctan2(turned[..., 1, 0], turned[..., 0, 0])
-        return out
+            for yaw, out in zip(yaws, outs):
+                if yaw is not yaws[0]:
+                    self.skeleton.refresh(world, self.compose(angles[frames], yaw[frames], legs), legs)
+                out["paws"][frames] = self.skeleton.paws(world)
+                out["com"][frames] = self.skeleton.centre_of_mass(world)
+                out["hips"][frames] = world[:, self.ik.roots][..., :3, 3]
+                turned = world[:, parents][..., :3, :3] @ np.swapaxes(rest, -1, -2)[None]
+                out["girdle_turn"][frames] = np.arctan2(turned[..., 1, 0], turned[..., 0, 0])
+        return outs
 
-    def _solve_legs(self):
-        angles = np.empty_like(self.joints.angles)
-        for start in range(0, self.frame_count, _BODY_CHUNK):
-            frames = np.arange(start, min(self.frame_count, start + _BODY_CHUNK))
-            angles[frames] = self._solve(frames, self.base_angles[frames])
-        return angles
+    def _solve_frames(self, frames, angles):
+        """:meth:`_solve` in chunks (numpy is fastest on arrays that stay in the cache): the
+        legs' angles at ``frames`` and the centre of mass they give."""
+        solved, com = np.empty_like(angles), np.empty((len(frames), 3))
+        for start in range(0, len(frames), _BODY_CHUNK):
+            chunk = slice(start, start + _BODY_CHUNK)
+            solved[chunk], com[chunk] = self._solve(frames[chunk], angles[chunk])
+        return solved, com
 
     def _solve(self, frames, angles):
         """Leg IK onto the placement's targets, planted digits kept from tipping back; then a
         swinging leg that the IK left with its paw or any joint below the ground is lifted by
-        that much, its path given up."""
+        that much, its path given up. The angles and the centre of mass they give."""
         p, yaw, root = self.placement, self.joints.yaw[frames], self.root[frames]
-        angles = self.ik.solve(angles, yaw, root, p.targets[frames], p.pinned[frames], p.contact[frames])
-        angles = self._warm_retry(frames, angles)
+        angles, world = self.ik.solve(angles, yaw, root, p.targets[frames], p.pinned[frames], p.contact[frames])
+        angles = self._warm_retry(frames, angles, world)
         swinging = ~p.contact[frames]
         for _ in range(_LIFT_PASSES):
-            world = self.skeleton.forward(self.compose(angles, yaw), root)
             paws = self.skeleton.paws(world)
             joints = world[:, self.ik.chain_bones][..., 2, 3].reshape(len(paws), 4, -1)
             lowest = np.minimum(paws[..., 2], joints.min(axis=2))
@@ -170,8 +179,8 @@ class Simulation:
             lift[..., 2] = sunk[rows]
             targets = paws[rows].copy()
             targets[..., 2] -= np.where(sunk[rows], lowest[rows] - _LIFT_MARGIN, 0.0)
-            angles[rows] = self.ik.solve(angles[rows], yaw[rows], root[rows], targets, lift)
-        return angles
+            angles[rows], world[rows] = self.ik.solve(angles[rows], yaw[rows], root[rows], targets, lift)
+        return angles, self.skeleton.centre_of_mass(world)
 
     def _flight_frames(self):
         """The frames each flight's correction moves: ``(frames, weights, sources)``. The two
@@ -200,15 +209,16 @@ class Simulation:
             previous_end = end + len(landing)
         return np.concatenate(frames), np.concatenate(weights), np.concatenate(sources)
 
-    def _warm_retry(self, frames, angles):
+    def _warm_retry(self, frames, angles, world):
         """Where the IK, started from the data's posture, ends off target (far from the data a
         leg can fold the wrong way into its limits), solve that frame again from the legs of the
         frame before it, if that one is on target, and keep the better; repeated, so that a run
-        of such frames is recovered one by one."""
+        of such frames is recovered one by one. ``world``, the pose of ``angles``, is kept up to
+        date."""
         p = self.placement
         legs = tuple(np.array(indices) for indices in zip(*[pair for joints in self.ik.joints for pair in joints]))
+        error = self._ik_error(frames, world)
         for _ in range(_WARM_PASSES):
-            error = self._ik_error(frames, angles)
             follows = np.r_[False, np.diff(frames) == 1]
             retry = np.flatnonzero(follows & (error > _WARM_TOLERANCE) & (np.r_[np.inf, error[:-1]] <= _WARM_TOLERANCE))
             if not retry.size:
@@ -216,40 +226,49 @@ class Simulation:
             start = angles[retry].copy()
             start[:, legs[0], legs[1]] = angles[retry - 1][:, legs[0], legs[1]]
             rows = frames[retry]
-            again = self.ik.solve(start, self.joints.yaw[rows], self.root[rows], p.targets[rows], p.pinned[rows],
-                                  p.contact[rows])
-            better = self._ik_error(rows, again) < error[retry]
-            angles[retry[better]] = again[better]
+            again, again_world = self.ik.solve(start, self.joints.yaw[rows], self.root[rows], p.targets[rows],
+                                               p.pinned[rows], p.contact[rows])
+            again_error = self._ik_error(rows, again_world)
+            better = again_error < error[retry]
+            kept = retry[better]
+            angles[kept], world[kept], error[kept] = again[better], again_world[better], again_error[better]
             if not better.any():
                 break
         return angles
 
-    def _ik_error(self, frames, angles):
+    def _ik_error(self, frames, world):
         """(N,) the largest distance (m) of a pinned paw coordinate from its target."""
-        world = self.skeleton.forward(self.compose(angles, self.joints.yaw[frames]), self.root[frames])
         off = np.abs(self.skeleton.paws(world) - self.placement.targets[frames])
         return np.where(self.placement.pinned[frames], off, 0.0).max(axis=(1, 2))
 
-    def _keep_flights_ballistic(self, flights, planned):
+    def _keep_flights_ballistic(self, flights, planned, com):
         """The leg IK moves the limbs and so, a little, the centre of mass: shift the body so that
-        the centre of mass, measured after the IK, is where the placement put it at the two
-        take-off frames and through the flight; so it leaves with the planned velocity and flies
-        the planned parabola to the planned touchdown. The IK after a shift moves the limbs
-        again, so this repeats, for all flights at once, until the shift is negligible."""
+        the centre of mass, measured after the IK (``com``), is where the placement put it at
+        the two take-off frames and through the flight; so it leaves with the planned velocity
+        and flies the planned parabola to the planned touchdown. The IK after a shift moves the
+        limbs again (a planted leg keeps part of its mass back), so this repeats, for all flights
+        at once, each frame's shift scaled by how far the last one moved its centre of mass,
+        until the shift is negligible."""
         moved, weight, source = flights
         full = weight >= 1.0
         best, kept = np.inf, None
+        gain = np.ones((len(moved), 3))
         for n in range(_FLIGHT_PASSES + 1):
-            shift = planned - self._com(moved)
+            shift = planned - com
             off = np.abs(shift[full]).max()
             if off < best:   # the legs' lifts can make the passes wander: keep the closest
                 best, kept = off, self._flight_state(moved)
             if off < _FLIGHT_TOLERANCE or n == _FLIGHT_PASSES:
                 break
-            step = shift[source] * weight[:, None]
+            body = shift / gain
+            step = body[source] * weight[:, None]
             # Frames already where they belong need no new IK.
-            needed = np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE
-            self._shift(moved[needed], step[needed])
+            needed = np.flatnonzero(np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE)
+            before = com[needed]
+            com[needed] = self._shift(moved[needed], step[needed])
+            measured = np.abs(step[needed]) > _FLIGHT_TOLERANCE
+            response = np.divide(com[needed] - before, step[needed], out=np.ones_like(before), where=measured)
+            gain[needed] = np.where(measured, np.clip(response, *_FLIGHT_GAIN), gain[needed])
         self._flight_state(moved, kept)
 
     def _flight_state(self, moved, state=None):
@@ -264,7 +283,7 @@ class Simulation:
     def _shift(self, moved, shift):
         """Move the body at frames ``moved`` by ``shift`` and solve the legs again: planted paws
         stay pinned where they touched down; swinging paws move with the body and stay above the
-        ground."""
+        ground. The centre of mass at ``moved`` after it."""
         self.root[moved, :3, 3] += shift
         self.placement.translation[moved] += shift
         targets, pinned = self.placement.targets, self.placement.pinned
@@ -274,11 +293,8 @@ class Simulation:
         targets[moved, :, 2] = np.where(below, 0.0, targets[moved, :, 2])
         pinned[moved, :, :2] &= ~below[..., None]
         pinned[moved, :, 2] |= below
-        self.angles[moved] = self._solve(moved, self.angles[moved])
-
-    def _com(self, frames):
-        local = self.compose(self.angles[frames], self.joints.yaw[frames])
-        return self.skeleton.centre_of_mass(self.skeleton.forward(local, self.root[frames]))
+        self.angles[moved], com = self._solve_frames(moved, self.angles[moved])
+        return com
 
     def _block(self, index: int) -> dict[str, np.ndarray]:
         block = self._blocks.get(index)

@@ -53,11 +53,18 @@ def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray
     x, y, z = np.moveaxis(np.broadcast_to(axis, np.broadcast_shapes(axis.shape, angle.shape + (3,))), -1, 0)
     c, s = np.cos(angle), np.sin(angle)
     t = 1.0 - c
-    return np.stack([
-        np.stack([t * x * x + c, t * x * y - s * z, t * x * z + s * y], -1),
-        np.stack([t * x * y + s * z, t * y * y + c, t * y * z - s * x], -1),
-        np.stack([t * x * z - s * y, t * y * z + s * x, t * z * z + c], -1),
-    ], -2)
+    # Written element by element into one array: stacking rows is several times slower here.
+    out = np.empty(x.shape + (3, 3))
+    out[..., 0, 0] = t * x * x + c
+    out[..., 0, 1] = t * x * y - s * z
+    out[..., 0, 2] = t * x * z + s * y
+    out[..., 1, 0] = t * x * y + s * z
+    out[..., 1, 1] = t * y * y + c
+    out[..., 1, 2] = t * y * z - s * x
+    out[..., 2, 0] = t * x * z - s * y
+    out[..., 2, 1] = t * y * z + s * x
+    out[..., 2, 2] = t * z * z + c
+    return out
 
 
 def euler_xyz_matrix(angles: np.ndarray) -> np.ndarray:
@@ -65,11 +72,18 @@ def euler_xyz_matrix(angles: np.ndarray) -> np.ndarray:
     angles = np.asarray(angles, dtype=float)
     cx, cy, cz = np.moveaxis(np.cos(angles), -1, 0)
     sx, sy, sz = np.moveaxis(np.sin(angles), -1, 0)
-    return np.stack([
-        np.stack([cy * cz, sx * sy * cz - cx * sz, cx * sy * cz + sx * sz], -1),
-        np.stack([cy * sz, sx * sy * sz + cx * cz, cx * sy * sz - sx * cz], -1),
-        np.stack([-sy, sx * cy, cx * cy], -1),
-    ], -2)
+    sx_sy, cx_sy = sx * sy, cx * sy
+    out = np.empty(angles.shape[:-1] + (3, 3))
+    out[..., 0, 0] = cy * cz
+    out[..., 0, 1] = sx_sy * cz - cx * sz
+    out[..., 0, 2] = cx_sy * cz + sx * sz
+    out[..., 1, 0] = cy * sz
+    out[..., 1, 1] = sx_sy * sz + cx * cz
+    out[..., 1, 2] = cx_sy * sz - sx * cz
+    out[..., 2, 0] = -sy
+    out[..., 2, 1] = sx * cy
+    out[..., 2, 2] = cx * cy
+    return out
 
 
 def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
@@ -108,7 +122,7 @@ class Skeleton:
         depth = np.zeros(J, dtype=np.int64)
         for j, p in enumerate(rig.parent):  # parents come first in a Rig
             depth[j] = depth[p] + 1 if p >= 0 else 0
-        self.levels = [np.flatnonzero(depth == d) for d in range(1, depth.max() + 1)]
+        self.depth = depth
         # Each paw's contact point in its bone's local frame.
         self.paw_local = np.stack([
             self.rest_inverse[b] @ np.append(rig.tail[b] + rig.paw_offset[k], 1.0)
@@ -141,27 +155,38 @@ class Skeleton:
         ``rotations[:, 0]`` is ignored: the root's full matrix is ``root``.
         """
         rotations = np.asarray(rotations, dtype=float)
-        root = np.asarray(root, dtype=float)
         F, J = rotations.shape[:2]
-        # Rotations and translations kept apart: mixing an index array with ``:3, 3`` would
-        # move numpy's advanced-index axis to the front.
-        world_r = np.empty((F, J, 3, 3))
-        world_t = np.empty((F, J, 3))
-        world_r[:, 0] = root[:, :3, :3]
-        world_t[:, 0] = root[:, :3, 3]
-        rel_r = self.relative_rest[:, :3, :3]
-        rel_t = self.relative_rest[:, :3, 3]
-        for level in self.levels:
-            parent = self.rig.parent[level]
-            parent_r = world_r[:, parent]
-            # R_world = R_parent @ R_rel @ R_local;  t_world = R_parent @ t_rel + t_parent
-            world_r[:, level] = parent_r @ (rel_r[level] @ rotations[:, level])
-            world_t[:, level] = np.einsum("fjab,jb->fja", parent_r, rel_t[level]) + world_t[:, parent]
         world = np.zeros((F, J, 4, 4))
-        world[..., :3, :3] = world_r
-        world[..., :3, 3] = world_t
         world[..., 3, 3] = 1.0
+        world[:, 0] = root
+        return self.refresh(world, rotations[:, 1:], np.arange(1, J))
+
+    def refresh(self, world: np.ndarray, rotations: np.ndarray, bones: np.ndarray) -> np.ndarray:
+        """``world`` with the matrices of ``bones`` recomputed in place from their local
+        rotations (F, len(bones), 3, 3), each bone's parent either among ``bones`` or already
+        right in ``world``: the IK re-poses the legs this way without the rest of the body."""
+        levels = self._levels_of(tuple(int(b) for b in bones))
+        relative = self.relative_rest[bones, :3, :]
+        # M[j] = M[parent] @ [R_rel @ R | t_rel]: one 3x3 @ 3x4 product per bone.
+        local = np.empty(rotations.shape[:2] + (3, 4))
+        np.matmul(relative[None, :, :, :3], rotations, out=local[..., :3])
+        local[..., 3] = relative[:, :, 3]
+        for level, columns in levels:
+            parent = world[:, self.rig.parent[level]]
+            placed = parent[..., :3, :3] @ local[:, columns]
+            placed[..., 3] += parent[..., :3, 3]
+            world[:, level, :3] = placed
         return world
+
+    def _levels_of(self, bones: tuple[int, ...]) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``bones`` grouped by depth, parents first: each group's bone indices and their
+        positions in ``bones``."""
+        cache = self.__dict__.setdefault("_levels_cache", {})
+        if bones not in cache:
+            order = np.array(bones)
+            depth = self.depth[order]
+            cache[bones] = [(order[depth == d], np.flatnonzero(depth == d)) for d in np.unique(depth)]
+        return cache[bones]
 
     def heads(self, world: np.ndarray) -> np.ndarray:
         return world[..., :3, 3]
