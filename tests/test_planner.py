@@ -11,23 +11,7 @@ from dog_gait.core.planner import HURDLE_SPEED, PlanError, jump_table
 from dog_gait.core.rigspec import PAW_ORDER
 from dog_gait.core.simulation import Simulation
 from dog_gait.core.tables import gait_table
-
-
-
-def lowest_crossings(motion):
-    """For each hurdle, the lowest height (skin included) at which any body point crosses the
-    bar's vertical plane within the bar's width, minus the bar's height."""
-    out = []
-    for x, y, height, heading, width in motion["hurdles"]:
-        ahead_dir = np.array([np.sin(np.radians(heading)), -np.cos(np.radians(heading))])
-        side_dir = np.array([-ahead_dir[1], ahead_dir[0]])
-        offset = motion["points"][..., :2] - [x, y]
-        ahead, side = offset @ ahead_dir, np.abs(offset @ side_dir)
-        z = motion["points"][..., 2] - motion["radii"][None, :]
-        cross = (np.sign(ahead[:-1]) != np.sign(ahead[1:])) & (np.minimum(side[:-1], side[1:]) < width / 2)
-        t = ahead[:-1][cross] / (ahead[:-1][cross] - ahead[1:][cross])
-        out.append(float((z[:-1][cross] + t * (z[1:][cross] - z[:-1][cross])).min() - height))
-    return out
+from support import lowest_crossings
 
 
 @functools.cache

@@ -1,5 +1,5 @@
-"""Bake a dog's live motion into a new Action: every pose bone's rotation and the root's location
-at every frame, written with ``keyframe_points.foreach_set``. Blender 4.4 and later keep
+"""Bake a dog's live motion into a new Action: every driven pose bone's rotation and the root's
+location at every frame, written with ``keyframe_points.foreach_set``. Blender 4.4 and later keep
 F-curves in a slot's channelbag; 4.2 and 4.3 in the Action itself."""
 
 from __future__ import annotations
@@ -26,7 +26,8 @@ def bake_simulation(obj, simulation, start_frame: int, frame_start: int, frame_e
                     progress=None) -> bpy.types.Action:
     """As :func:`bake`, from ``simulation`` begun at scene frame ``start_frame``."""
     frames = np.arange(frame_start, frame_end + 1)
-    rotations, locations = live.pose_arrays(obj, simulation, frames - start_frame)
+    pose = live.pose_arrays(obj, simulation, frames - start_frame)
+    rotations = pose.rotations
     # Neighbouring keys on the same side of the quaternion sphere, so that nothing flips between frames.
     flip = np.cumsum((np.einsum("fjq,fjq->fj", rotations[1:], rotations[:-1]) < 0), axis=0) % 2
     rotations[1:] *= np.where(flip[..., None] == 1, -1.0, 1.0)
@@ -38,8 +39,9 @@ def bake_simulation(obj, simulation, start_frame: int, frame_start: int, frame_e
     action = bpy.data.actions.new(f"{obj.name} Gait")
     fcurves = assign_new_action(obj, animation, action)
     names = [bone.name for bone in obj.pose.bones]
-    channels = [(j, "rotation_quaternion", axis, rotations[:, :, axis]) for j in range(len(names)) for axis in range(4)]
-    channels += [(0, "location", axis, locations[:, :, axis]) for axis in range(3)]
+    channels = [(j, "rotation_quaternion", axis, rotations[:, :, axis]) for j in np.flatnonzero(pose.driven)
+                for axis in range(4)]
+    channels += [(pose.root, "location", axis, pose.locations[:, :, axis]) for axis in range(3)]
     for n, (j, path, axis, values) in enumerate(channels):
         fcurve = fcurves.new(f'pose.bones["{names[j]}"].{path}', index=axis, **_group(action, names[j]))
         write_keys(fcurve, frames, values[:, j])

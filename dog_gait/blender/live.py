@@ -15,6 +15,7 @@ from bpy.app.handlers import persistent
 
 from ..core.course import CourseError, parse_course, with_tracks
 from ..core.gait import GaitError, load_gaits
+from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
 from ..core.simulation import Simulation
 from ..core.skeleton import Skeleton, matrix_to_quaternion
@@ -38,8 +39,57 @@ def _key(obj) -> int:
     return obj.session_uid
 
 
-def rig_of(obj):
+def base_rig(obj):
+    """The rig file whose joints and gaits drive the dog."""
     return load_rig(obj.dog_gait.rig or "labrador")
+
+
+def bone_map_of(obj) -> dict:
+    """The armature's bone map: canonical joint -> bone name, the mapped ones."""
+    return {item.joint: item.bone for item in obj.data.dog_gait_map.joints if item.bone}
+
+
+def armature_of(data) -> Armature:
+    """An armature's rest pose, read in bulk."""
+    bones = data.bones
+    matrices = np.empty(len(bones) * 16, dtype=np.float32)
+    bones.foreach_get("matrix_local", matrices)
+    lengths = np.empty(len(bones), dtype=np.float32)
+    bones.foreach_get("length", lengths)
+    index = {bone.name: n for n, bone in enumerate(bones)}
+    parent = np.array([index[bone.parent.name] if bone.parent else -1 for bone in bones], dtype=np.int64)
+    # foreach_get gives each matrix column by column.
+    return Armature(name=data.name, names=tuple(index), parent=parent,
+                    matrix=np.swapaxes(matrices.reshape(-1, 4, 4), 1, 2).astype(float), length=lengths.astype(float))
+
+
+_retargets: dict[bytes, Retarget] = {}
+
+
+def _map_digest(obj) -> bytes:
+    bones = obj.data.bones
+    matrices = np.empty(len(bones) * 16, dtype=np.float32)
+    bones.foreach_get("matrix_local", matrices)
+    return hashlib.sha256(repr((obj.data.name, obj.dog_gait.rig, sorted(bone_map_of(obj).items()),
+                                [b.name for b in bones])).encode() + matrices.tobytes()).digest()
+
+
+def retarget_of(obj) -> Retarget | None:
+    """How the core's rig drives the armature through its bone map; None without a map (a rig
+    of this add-on, whose bones are the rig file's own). Raises MapError for a map that cannot
+    drive it."""
+    if not bone_map_of(obj):
+        return None
+    digest = _map_digest(obj)
+    if digest not in _retargets:
+        _retargets[digest] = retarget(base_rig(obj), armature_of(obj.data), bone_map_of(obj))
+    return _retargets[digest]
+
+
+def rig_of(obj):
+    """The rig the core runs for the dog: made of the armature's bones when it has a bone map."""
+    mapped = retarget_of(obj)
+    return mapped.rig if mapped is not None else base_rig(obj)
 
 
 def gait_period(obj, gait: str, fallback: float) -> float:
@@ -113,6 +163,7 @@ def _signature(obj, scene) -> bytes:
     digest = hashlib.sha256()
     digest.update(repr((s.rig, s.gait, s.start_frame, scene.frame_end, scene.render.fps,
                         scene.render.fps_base)).encode())
+    digest.update(_map_digest(obj))
     for name in ANIMATED:
         # A keyframed value changes with the frame as it plays: its keys count instead.
         fcurve = fcurve_for(obj, f"dog_gait.{name}")
@@ -163,7 +214,7 @@ def build_course(obj, scene):
                             "width": h.dog_gait_hurdle.width} for distance, h in placed]
     names = [h.name for _, h in placed]
     try:
-        course = parse_course(data, source=obj.name)
+        course = parse_course(data, source=obj.name, rig=rig_of(obj))
         tracks = _tracks(obj, scene)
         if tracks:
             course = with_tracks(course, **tracks)
@@ -189,58 +240,101 @@ def entry(obj, scene) -> Entry:
     try:
         course, hurdles = build_course(obj, scene)
         simulation, error = Simulation(course), ""
-    except (CourseError, RigError, GaitError) as exc:
+    except (CourseError, RigError, GaitError, MapError) as exc:
         simulation, error = None, _name_hurdles(str(exc), [name for name, _ in hurdles])
+    else:
+        _use_quaternions(obj)
     made = Entry(signature=signature, simulation=simulation, error=error, start_frame=start, hurdles=hurdles)
     _entries[_key(obj)] = made
     return made
 
 
-_root_poses: "weakref.WeakKeyDictionary[Simulation, tuple]" = weakref.WeakKeyDictionary()
+_root_poses: "weakref.WeakKeyDictionary[Simulation, np.ndarray]" = weakref.WeakKeyDictionary()
 
 
-def _root_pose(simulation: Simulation):
-    """(F, 4) quaternions and (F, 3) locations of the root's pose basis at every frame, worked
-    out once per simulation: the root's placement relative to its rest, in armature space."""
+def _root_basis(simulation: Simulation) -> np.ndarray:
+    """(F, 4, 4) the root's pose basis at every frame, worked out once per simulation: its
+    placement relative to its rest, in armature space."""
     if simulation not in _root_poses:
-        basis = np.linalg.inv(simulation.skeleton.rest[0]) @ simulation.root
-        _root_poses[simulation] = (matrix_to_quaternion(basis[:, :3, :3]), basis[:, :3, 3].copy())
+        _root_poses[simulation] = np.linalg.inv(simulation.skeleton.rest[0]) @ simulation.root
     return _root_poses[simulation]
 
 
-def pose_arrays(obj, simulation: Simulation, frames: np.ndarray):
-    """(quaternions (F, J, 4), locations (F, J, 3)) of the dog's pose bones at simulation
-    ``frames``: each bone's rotation from its rest, and the root's placement in armature space."""
-    rig = simulation.rig
+@dataclass
+class PoseArrays:
+    """The dog's pose bones at some frames, in the armature's bone order."""
+
+    rotations: np.ndarray   # (F, B, 4) quaternions, each bone's rotation from its rest
+    locations: np.ndarray   # (F, B, 3)
+    driven: np.ndarray      # (B,) bool: the bones the dog's motion poses (the others are left alone)
+    root: int               # the bone that carries the dog, the one with a location
+
+
+def pose_arrays(obj, simulation: Simulation, frames: np.ndarray) -> PoseArrays:
+    """The dog's pose bones at simulation ``frames``."""
     frames = np.clip(frames, 0, simulation.frame_count - 1)
-    rotations = np.empty((len(frames), rig.bone_count, 4))
+    basis = _root_basis(simulation)[frames]
+    mapped = retarget_of(obj)
+    if mapped is not None:
+        local = simulation.compose(simulation.angles[frames], simulation.joints.yaw[frames])
+        rotations, locations = mapped.pose(local, basis)
+        return PoseArrays(matrix_to_quaternion(rotations), locations, mapped.driven >= 0,
+                          int(np.flatnonzero(mapped.driven == 0)[0]))
+    rotations = np.empty((len(frames), simulation.rig.bone_count, 4))
     for n, frame in enumerate(frames):
         rotations[n] = simulation.pose(int(frame)).rotations
-    root_rotation, root_location = _root_pose(simulation)
-    rotations[:, 0] = root_rotation[frames]
-    locations = np.zeros((len(frames), rig.bone_count, 3))
-    locations[:, 0] = root_location[frames]
-    return rotations, locations
+    rotations[:, 0] = matrix_to_quaternion(basis[:, :3, :3])
+    locations = np.zeros((len(frames), simulation.rig.bone_count, 3))
+    locations[:, 0] = basis[:, :3, 3]
+    return PoseArrays(rotations, locations, np.ones(simulation.rig.bone_count, dtype=bool), 0)
 
 
-def apply_pose(obj, rotations: np.ndarray, locations: np.ndarray) -> None:
+def apply_pose(obj, rotations: np.ndarray, locations: np.ndarray, driven: np.ndarray) -> None:
+    """Pose the ``driven`` bones; the others keep the pose they have."""
     bones = obj.pose.bones
+    if not driven.all():
+        current = np.empty(len(bones) * 4, dtype=np.float32)
+        bones.foreach_get("rotation_quaternion", current)
+        rotations = np.where(driven[:, None], rotations, current.reshape(-1, 4))
+        current = np.empty(len(bones) * 3, dtype=np.float32)
+        bones.foreach_get("location", current)
+        locations = np.where(driven[:, None], locations, current.reshape(-1, 3))
     bones.foreach_set("rotation_quaternion", rotations.astype(np.float32).ravel())
     bones.foreach_set("location", locations.astype(np.float32).ravel())
     obj.update_tag()
 
 
+def _use_quaternions(obj) -> None:
+    """The driven bones rotate by quaternion, which is what the dog's motion writes."""
+    try:
+        mapped = retarget_of(obj)
+    except MapError:
+        return
+    for n, bone in enumerate(obj.pose.bones):
+        if (mapped is None or mapped.driven[n] >= 0) and bone.rotation_mode != "QUATERNION":
+            bone.rotation_mode = "QUATERNION"
+
+
+def _driven(obj) -> np.ndarray:
+    try:
+        mapped = retarget_of(obj)
+    except MapError:
+        mapped = None
+    return mapped.driven >= 0 if mapped is not None else np.ones(len(obj.pose.bones), dtype=bool)
+
+
 def rest(obj) -> None:
     count = len(obj.pose.bones)
-    apply_pose(obj, np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)), np.zeros((count, 3)))
+    apply_pose(obj, np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)), np.zeros((count, 3)), _driven(obj))
 
 
 def pose_frame(obj, scene, frame: int) -> Entry:
     """Pose the dog at scene ``frame`` from its cached simulation."""
     made = entry(obj, scene)
-    if made.simulation is not None and len(obj.pose.bones) == made.simulation.rig.bone_count:
-        rotations, locations = pose_arrays(obj, made.simulation, np.array([frame - made.start_frame]))
-        apply_pose(obj, rotations[0], locations[0])
+    if made.simulation is not None:
+        pose = pose_arrays(obj, made.simulation, np.array([frame - made.start_frame]))
+        if len(pose.driven) == len(obj.pose.bones):
+            apply_pose(obj, pose.rotations[0], pose.locations[0], pose.driven)
     return made
 
 
@@ -274,6 +368,7 @@ def dog_gait_frame_change(scene, depsgraph=None):
 def dog_gait_load_post(*_args):
     """A file just loaded: its dogs' settings came with it; drop the caches of the old file."""
     _entries.clear()
+    _retargets.clear()
     scene = bpy.context.scene
     if scene is not None:
         refresh_all(scene)
@@ -297,3 +392,4 @@ def unregister():
         for old in [h for h in handlers if getattr(h, "__name__", "") == function.__name__]:
             handlers.remove(old)
     _entries.clear()
+    _retargets.clear()

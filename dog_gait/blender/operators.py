@@ -2,6 +2,8 @@
 
 import bpy
 
+from ..core.automap import auto_map
+from ..core.retarget import MapError, leg_length, missing
 from ..core.rigspec import RIGS_DIR, RigError, load_rig
 from . import live
 from .bake import bake
@@ -28,14 +30,18 @@ def dog_problem(obj):
     """Why ``obj`` cannot be driven as a dog, or None."""
     if obj is None or obj.type != "ARMATURE":
         return "Select a dog's armature (Add > Armature > Dog makes one)"
+    if obj.data.dog_gait_map.joints:
+        unmapped = missing(live.bone_map_of(obj))
+        if unmapped:
+            return f"{obj.name}: map the required joints {', '.join(unmapped)} (Bone Map below)"
     try:
         rig = live.rig_of(obj)
-    except RigError as exc:
+    except (RigError, MapError) as exc:
         return str(exc)
-    missing = [name for name in rig.names if name not in obj.pose.bones]
-    if missing:
-        return (f"{obj.name} lacks {len(missing)} of the rig's bones ({', '.join(missing[:4])}"
-                f"{', ...' if len(missing) > 4 else ''}); add them or build the dog with Add Dog")
+    if live.retarget_of(obj) is None:
+        lacking = [name for name in rig.names if name not in obj.pose.bones]
+        if lacking:
+            return f"{obj.name} is not one of this add-on's dogs: press Auto Map under Bone Map to drive its bones"
     return None
 
 
@@ -74,7 +80,8 @@ class DOGGAIT_OT_add_hurdle(bpy.types.Operator):
 
     distance: bpy.props.FloatProperty(
         name="Distance", default=0.0, min=0.0, soft_max=50.0, unit="LENGTH",
-        description="How far ahead of the dog along its path (0: 7 m beyond the last hurdle, or 6 m)")
+        description="How far ahead of the dog along its path (0: 7 m beyond the last hurdle, or 6 m, "
+                    "for a dog the Labrador's size, and in proportion for others)")
     height: bpy.props.FloatProperty(name="Height", default=0.45, min=0.0, max=1.0, unit="LENGTH",
                                     description="Height of the bar above the ground")
 
@@ -95,8 +102,10 @@ class DOGGAIT_OT_add_hurdle(bpy.types.Operator):
             settings.course = collection
         distance = self.distance
         if distance <= 0.0:
+            # Spaced for the Labrador's stride, and for a bigger dog's in proportion.
+            scale = leg_length(live.rig_of(dog)) / leg_length(live.base_rig(dog))
             ahead = [live.path_distance(dog, h.matrix_world.translation) for h in live.hurdles_of(dog)]
-            distance = max(ahead) + 7.0 if ahead else 6.0
+            distance = (max(ahead) + 7.0 * scale) if ahead else 6.0 * scale
         location = live.path_point(dog, distance)
         hurdle = add_hurdle(context, settings.course, (location.x, location.y, 0.0), height=self.height)
         hurdle.rotation_euler.z = dog.matrix_world.to_euler().z
@@ -169,11 +178,42 @@ class DOGGAIT_OT_bake(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class DOGGAIT_OT_auto_map(bpy.types.Operator):
+    """Find which of the armature's bones plays each joint of the dog (by the rig's names, Rigify's
+    wolf, the usual naming conventions, then its shape), replacing its bone map"""
+
+    bl_idname = "dog_gait.auto_map"
+    bl_label = "Auto Map"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "ARMATURE" and context.mode in {"OBJECT", "POSE"}
+
+    def execute(self, context):
+        obj = context.active_object
+        try:
+            joints = live.base_rig(obj).names
+        except RigError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        found = auto_map(live.armature_of(obj.data))
+        bone_map = obj.data.dog_gait_map
+        bone_map.joints.clear()
+        for joint in joints:
+            item = bone_map.joints.add()
+            item.joint, item["bone"] = joint, found.mapping.get(joint, "")
+        live.refresh(obj, context.scene)
+        self.report({"WARNING" if found.missing else "INFO"}, f"{obj.name}: {found.summary()}")
+        return {"FINISHED"}
+
+
 def _draw_add_menu(self, context):
     self.layout.operator(DOGGAIT_OT_add_dog.bl_idname, text="Dog", icon="OUTLINER_OB_ARMATURE")
 
 
-classes = (DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_preset, DOGGAIT_OT_bake)
+classes = (DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_preset, DOGGAIT_OT_bake, DOGGAIT_OT_auto_map)
 
 
 def register():

@@ -3,9 +3,11 @@
 import bpy
 import numpy as np
 
+from ..core.retarget import REQUIRED
 from . import live
 from .operators import (
-    PRESETS, DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_bake, DOGGAIT_OT_preset, dog_problem)
+    PRESETS, DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_auto_map, DOGGAIT_OT_bake, DOGGAIT_OT_preset,
+    dog_problem)
 
 
 def readouts(obj, scene) -> dict:
@@ -57,7 +59,8 @@ class DOGGAIT_PT_main(_DogTab, bpy.types.Panel):
         obj = context.active_object
         problem = dog_problem(obj)
         if problem:
-            layout.label(text=problem, icon="INFO")
+            for line in _wrapped(problem):
+                layout.label(text=line, icon="INFO")
             return
         settings = obj.dog_gait
         layout.prop(settings, "live", toggle=True, icon="PLAY")
@@ -121,7 +124,39 @@ class DOGGAIT_PT_hurdle(_DogTab, bpy.types.Panel):
         self.layout.prop(settings, "width")
 
 
-classes = (DOGGAIT_PT_main, DOGGAIT_PT_hurdle)
+class DOGGAIT_UL_bone_map(bpy.types.UIList):
+    """Each joint of the dog and the armature bone that plays it."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
+        required = item.joint in REQUIRED
+        row = layout.row(align=True)
+        row.alert = required and not item.bone
+        row.label(text=item.joint + (" *" if required else ""), icon="BONE_DATA" if item.bone else "DOT")
+        row.prop_search(item, "bone", data.id_data, "bones", text="")
+
+
+class DOGGAIT_PT_bone_map(_DogTab, bpy.types.Panel):
+    """Which bone of the armature plays each joint (* required)."""
+
+    bl_idname = "DOGGAIT_PT_bone_map"
+    bl_label = "Bone Map"
+    bl_parent_id = "DOGGAIT_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "ARMATURE"
+
+    def draw(self, context):
+        layout = self.layout
+        bone_map = context.active_object.data.dog_gait_map
+        layout.operator(DOGGAIT_OT_auto_map.bl_idname, icon="BONE_DATA")
+        if bone_map.joints:
+            layout.template_list("DOGGAIT_UL_bone_map", "", bone_map, "joints", bone_map, "active", rows=8)
+
+
+classes = (DOGGAIT_PT_main, DOGGAIT_UL_bone_map, DOGGAIT_PT_bone_map, DOGGAIT_PT_hurdle)
 
 
 def register():

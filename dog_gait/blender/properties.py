@@ -1,4 +1,5 @@
-"""Per-object settings, stored in the .blend: ``object.dog_gait`` on a dog's armature and
+"""Settings stored in the .blend: ``object.dog_gait`` on a dog's armature object,
+``armature.dog_gait_map`` (which bone plays each joint) on its armature data, and
 ``object.dog_gait_hurdle`` on a hurdle."""
 
 import math
@@ -83,7 +84,25 @@ class DogGaitHurdle(bpy.types.PropertyGroup):
         description="Length of the bar between its posts")
 
 
-classes = (DogGaitSettings, DogGaitHurdle)
+def _map_changed(joint, context):
+    for obj in context.scene.objects:
+        if obj.data == joint.id_data:
+            live.refresh(obj, context.scene)
+
+
+class DogGaitJoint(bpy.types.PropertyGroup):
+    joint: bpy.props.StringProperty(name="Joint", description="A joint of the dog_gait rig")
+    bone: bpy.props.StringProperty(
+        name="Bone", update=_map_changed,
+        description="The armature's bone that plays this joint (empty: none; optional joints may stay empty)")
+
+
+class DogGaitBoneMap(bpy.types.PropertyGroup):
+    joints: bpy.props.CollectionProperty(type=DogGaitJoint)
+    active: bpy.props.IntProperty(name="Active Joint")
+
+
+classes = (DogGaitSettings, DogGaitHurdle, DogGaitJoint, DogGaitBoneMap)
 
 
 def register():
@@ -91,9 +110,11 @@ def register():
         bpy.utils.register_class(cls)
     bpy.types.Object.dog_gait = bpy.props.PointerProperty(type=DogGaitSettings)
     bpy.types.Object.dog_gait_hurdle = bpy.props.PointerProperty(type=DogGaitHurdle)
+    bpy.types.Armature.dog_gait_map = bpy.props.PointerProperty(type=DogGaitBoneMap)
 
 
 def unregister():
+    del bpy.types.Armature.dog_gait_map
     del bpy.types.Object.dog_gait_hurdle
     del bpy.types.Object.dog_gait
     for cls in reversed(classes):

@@ -447,14 +447,16 @@ class LegIK:
             while chain[-1] != self.roots[k]:
                 chain.append(rig.parent[chain[-1]])
             chains.append(chain)
-        longest = max(len(chain) for chain in chains)
-        self.chain_bones = np.array([chain + chain[-1:] * (longest - len(chain)) for chain in chains]).ravel()
-        # Every bone the legs' joints move: the chains and whatever hangs from them.
-        moved = set(int(b) for chain in chains for b in chain)
-        for bone in range(rig.bone_count):
-            if rig.parent[bone] in moved:
-                moved.add(bone)
-        self.leg_bones = np.array(sorted(moved))
+        # Every bone of each leg: its chain and whatever hangs from it (a wolf's toes), padded to
+        # one length per leg: (4 * n,). These must stay above the ground.
+        limbs = [set(chain) for chain in chains]
+        for bone in range(rig.bone_count):      # parents come first
+            for limb in limbs:
+                if rig.parent[bone] in limb:
+                    limb.add(bone)
+        longest = max(len(limb) for limb in limbs)
+        self.limb_bones = np.array([sorted(limb) + [min(limb)] * (longest - len(limb)) for limb in limbs]).ravel()
+        self.leg_bones = np.array(sorted(set().union(*limbs)))
         # How far each leg reaches from its root: its bones and the pad, short of straight.
         self.reach = np.empty(4)
         for k, bone in enumerate(rig.paw_bone):

@@ -155,7 +155,9 @@ def load_course(path: str | Path) -> Course:
     return parse_course(data, source=str(path), base=path.parent)
 
 
-def parse_course(data, source: str = "<course>", base: Path | None = None) -> Course:
+def parse_course(data, source: str = "<course>", base: Path | None = None, rig: Rig | None = None) -> Course:
+    """The course ``data`` describes; on ``rig`` (a rig made from an armature, see retarget.py)
+    rather than the one it names."""
     def fail(where, problem):
         raise CourseError(f"{source}: {where}: {problem}")
 
@@ -175,7 +177,7 @@ def parse_course(data, source: str = "<course>", base: Path | None = None) -> Co
     if base is not None and rig_path.suffix == ".toml" and not rig_path.is_absolute() and (base / rig_path).exists():
         rig_name = str(base / rig_path)
     try:
-        rig = load_rig(rig_name)
+        rig = rig or load_rig(rig_name)
         gaits = load_gaits(rig)
     except (RigError, GaitError) as exc:
         fail("rig", f"cannot load '{data.get('rig', 'labrador')}': {exc}")

@@ -196,6 +196,8 @@ def load_gait(path: Path, rig: Rig) -> Gait:
         where = f"joint '{channel}'"
         if axis not in AXES or not bone:
             fail(where, "name must be '<bone>.<axis>' with axis x, y or z")
+        if bone in rig.held:
+            continue
         if bone not in rig.names:
             fail(where, f"unknown bone '{bone}' in rig '{rig.name}'")
         if not isinstance(values, list) or not all(
@@ -218,6 +220,7 @@ def load_gait(path: Path, rig: Rig) -> Gait:
             fail(f"joint '{rig.names[b]}.{AXES[a]}'",
                  f"angles {math.degrees(worst[0]):.1f}..{math.degrees(worst[1]):.1f} deg leave the rig's limits "
                  f"[{math.degrees(low):.1f}, {math.degrees(high):.1f}]")
+    channel_bone, channel_axis, samples = _spread(rig, channel_bone, channel_axis, samples)
 
     offsets = np.zeros(4)
     duty = np.ones(4)
@@ -252,10 +255,27 @@ def load_gait(path: Path, rig: Rig) -> Gait:
 
     return Gait(
         name=str(name), kind=kind, path=path, digest=hashlib.sha256(raw).hexdigest(), period=period,
-        period_range=period_range, speed=speed, froude=froude, channel_names=tuple(joints), channel_bone=np.array(channel_bone),
+        period_range=period_range, speed=speed, froude=froude,
+        channel_names=tuple(f"{rig.names[b]}.{AXES[a]}" for b, a in zip(channel_bone, channel_axis)),
+        channel_bone=np.array(channel_bone),
         channel_axis=np.array(channel_axis), knots=knots, samples=samples, offsets=offsets, duty=duty,
         contact=contact, phases=phases,
     )
+
+
+def _spread(rig: Rig, channel_bone, channel_axis, samples):
+    """Each channel of a joint whose rotation the rig's bones share (``Rig.spans``) shared
+    equally between them."""
+    bones, axes, columns = list(channel_bone), list(channel_axis), list(samples.T)
+    for c, (bone, axis) in enumerate(zip(channel_bone, channel_axis)):
+        members = rig.spans.get(rig.names[bone], ())
+        if members:
+            columns[c] = samples[:, c] / (len(members) + 1)
+            for member in members:
+                bones.append(rig.index(member))
+                axes.append(axis)
+                columns.append(columns[c])
+    return bones, axes, np.array(columns).T.reshape(samples.shape[0], len(bones))
 
 
 class GaitFunction:

@@ -50,6 +50,10 @@ class Rig:
     paw_bone: np.ndarray        # (4,) int, LF, RF, LH, RH
     paw_offset: np.ndarray      # (4, 3) contact point minus bone tail, rest armature axes
     anatomical: dict = field(default_factory=dict)  # bone -> (joint, rest angle rad, sign)
+    # A rig made of another armature's bones (see retarget.py): the bones that share each
+    # joint's rotation with it, and the joints whose gait channels it leaves at rest.
+    spans: dict = field(default_factory=dict)       # joint -> (bone, ...)
+    held: frozenset = frozenset()
 
     @property
     def length(self) -> np.ndarray:

@@ -169,8 +169,10 @@ class Simulation:
         swinging = ~p.contact[frames]
         for _ in range(_LIFT_PASSES):
             paws = self.skeleton.paws(world)
-            joints = world[:, self.ik.chain_bones][..., 2, 3].reshape(len(paws), 4, -1)
-            lowest = np.minimum(paws[..., 2], joints.min(axis=2))
+            limb = world[:, self.ik.limb_bones]
+            heads = limb[..., 2, 3]
+            tails = heads + limb[..., 2, 1] * self.rig.length[self.ik.limb_bones]
+            lowest = np.minimum(paws[..., 2], np.minimum(heads, tails).reshape(len(paws), 4, -1).min(axis=2))
             sunk = swinging & (lowest < 0.0)
             if not sunk.any():
                 break
