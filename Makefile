@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 # Blender 4.2 LTS for the add-on's tests on the oldest Blender it supports.
 VENV42 := .venv-bpy42
 PY42 := $(VENV42)/bin/python
-BLENDER_TESTS := tests/test_blender_addon.py tests/test_blender_live.py
+BLENDER_TESTS := tests/test_blender_addon.py tests/test_blender_live.py tests/test_blender_retarget.py
 BPY_SCRIPTS = $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts
 BLENDER_EXT = $(BPY_SCRIPTS)/addons_core/bl_pkg/cli/blender_ext.py
 # A real Blender, when given (BLENDER=/path/to/blender) or found on PATH; else the .venv module.

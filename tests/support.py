@@ -22,3 +22,31 @@ def lowest_crossings(motion):
         t = ahead[:-1][cross] / (ahead[:-1][cross] - ahead[1:][cross])
         out.append(float((z[:-1][cross] + t * (z[1:][cross] - z[:-1][cross])).min() - height))
     return out
+
+
+class RecordingLayout:
+    """Stands in for a UILayout: records every property, operator and label drawn."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def prop(self, data, name, **_):
+        self.log.append(("prop", name))
+
+    def operator(self, idname, **_):
+        self.log.append(("operator", idname))
+        return type("Properties", (), {})()
+
+    def label(self, text="", **_):
+        self.log.append(("label", text))
+
+    def prop_search(self, data, name, search_data, search_name, **_):
+        self.log.append(("prop_search", name, search_name))
+
+    def template_list(self, list_type, list_id, data, name, active_data, active_name, **_):
+        self.log.append(("template_list", list_type, name))
+
+    def row(self, **_):
+        return self
+
+    column = box = row

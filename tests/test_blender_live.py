@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from support import ADDON_MODULE
+from support import ADDON_MODULE, RecordingLayout
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import Skeleton
 
@@ -185,28 +185,6 @@ def test_one_handler_of_ours_whatever_the_enable_cycles(blender):
         assert ours() == []
         blender.ops.preferences.addon_enable(module=ADDON_MODULE)
         assert len(ours()) == 1
-
-
-class RecordingLayout:
-    """Stands in for a UILayout: records every property, operator and label drawn."""
-
-    def __init__(self, log):
-        self.log = log
-
-    def prop(self, data, name, **_):
-        self.log.append(("prop", name))
-
-    def operator(self, idname, **_):
-        self.log.append(("operator", idname))
-        return type("Properties", (), {})()
-
-    def label(self, text="", **_):
-        self.log.append(("label", text))
-
-    def row(self, **_):
-        return self
-
-    column = box = row
 
 
 def test_the_panel_draws_the_sliders_and_the_buttons_for_a_dog(blender, dog):

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from support import ADDON_MODULE, lowest_crossings
+from support import ADDON_MODULE, RecordingLayout, lowest_crossings
 from dog_gait.core.automap import RIGIFY_WOLF
 
 SKATE_MM = 0.1
@@ -92,3 +92,86 @@ def test_the_wolf_metarig_maps_exactly_and_runs_a_hurdle_course_live_and_baked(b
     assert not settings.live
     baked = play(blender, wolf, frames)
     np.testing.assert_allclose(baked[..., :3, 3], bones[..., :3, 3], atol=1e-5)
+
+
+RENAMED = {"scapula": "shoulder", "humerus": "upper_arm", "radius": "forearm", "metacarpus": "hand",
+           "fore_digits": "fingers", "femur": "thigh", "tibia": "shin", "metatarsus": "foot", "hind_digits": "toe",
+           "ear": "ear"}
+
+
+def renamed(name: str) -> str:
+    if "." not in name or name.startswith(("spine", "neck", "tail")):
+        return name.replace(".", "_")
+    bone, side = name.rsplit(".", 1)
+    return f"{RENAMED[bone]}_{side}"
+
+
+def renamed_copy(bpy, dog, drop=()):
+    """A copy of the dog's armature with its bones renamed ``_L/_R`` style, each rolled by its
+    own amount, and the bones ``drop`` deleted."""
+    copy = dog.copy()
+    copy.data = dog.data.copy()
+    copy.animation_data_clear()
+    bpy.context.scene.collection.objects.link(copy)
+    for bone in copy.data.bones:
+        bone.name = renamed(bone.name)
+    bpy.context.view_layer.objects.active = copy
+    bpy.ops.object.mode_set(mode="EDIT")
+    for n, bone in enumerate(copy.data.edit_bones):
+        bone.roll += 0.4 + 0.1 * n
+    for name in drop:
+        copy.data.edit_bones.remove(copy.data.edit_bones[renamed(name)])
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return copy
+
+
+def test_a_renamed_rig_with_other_rolls_maps_by_names_and_moves_as_the_original(blender, dog):
+    scene = blender.context.scene
+    scene.frame_start, scene.frame_end = 1, 120
+    dog.dog_gait.turn = 0.2
+    copy = renamed_copy(blender, dog)
+    copy.dog_gait.turn = 0.2
+    assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
+    mapping = live_module().bone_map_of(copy)
+    assert mapping == {name: renamed(name) for name in (b.name for b in dog.data.bones)}
+    dog.dog_gait.live = copy.dog_gait.live = True
+    ours, theirs = [], []
+    order = [copy.data.bones.find(renamed(b.name)) for b in dog.data.bones]
+    for frame in range(1, 121, 4):
+        scene.frame_set(frame)
+        ours.append(evaluated(blender, copy)[order])
+        theirs.append(evaluated(blender, dog))
+    ours, theirs = np.array(ours), np.array(theirs)
+    np.testing.assert_allclose(ours[..., :3, 3], theirs[..., :3, 3], atol=1e-5)
+    assert np.ptp(theirs[:, 0, 1, 3]) > 2.0
+    # The renamed bones' own axes turn with them: the same motion in their other rolls.
+    rolls = np.array([np.array(copy.data.bones[renamed(b.name)].matrix_local)[:3, :3].T
+                      @ np.array(b.matrix_local)[:3, :3] for b in dog.data.bones])
+    np.testing.assert_allclose(ours[..., :3, :3] @ rolls[None], theirs[..., :3, :3], atol=1e-4)
+
+
+def test_a_rig_missing_a_leg_is_refused_naming_the_missing_joints(blender, dog):
+    copy = renamed_copy(blender, dog, drop=("hind_digits.R", "metatarsus.R", "tibia.R", "femur.R"))
+    assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
+    log = []
+    blender.types.DOGGAIT_PT_main.draw(type("Panel", (), {"layout": RecordingLayout(log)})(), blender.context)
+    shown = " ".join(entry[1] for entry in log if entry[0] == "label")
+    assert "map the required joints femur.R, tibia.R" in shown
+    with pytest.raises(RuntimeError, match=r"map the required joints femur\.R, tibia\.R"):
+        blender.ops.dog_gait.bake()
+    assert copy.animation_data is None or copy.animation_data.action is None
+
+
+def test_the_bone_map_panel_lists_every_joint_with_a_bone_search(blender, wolf):
+    assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
+    panel_type = blender.types.DOGGAIT_PT_bone_map
+    assert panel_type.poll(blender.context)
+    log = []
+    panel_type.draw(type("Panel", (), {"layout": RecordingLayout(log)})(), blender.context)
+    assert ("operator", "dog_gait.auto_map") in log and ("template_list", "DOGGAIT_UL_bone_map", "joints") in log
+    joints = wolf.data.dog_gait_map.joints
+    assert len(joints) == 31
+    row = []
+    ui_list = blender.types.DOGGAIT_UL_bone_map
+    ui_list.draw_item(None, blender.context, RecordingLayout(row), wolf.data.dog_gait_map, joints[0], 0, None, "", 0)
+    assert ("label", "pelvis *") in row and ("prop_search", "bone", "bones") in row

@@ -104,13 +104,22 @@ def _by_names(armature: Armature) -> dict:
             mapping.setdefault(joint, bone)
         elif side and re.fullmatch(r"ear(_?\d+)?", rest):
             mapping.setdefault(f"ear.{side}", bone)
+    spine = _chain(armature, "spine|back|lumbar")
+    chest = _chain(armature, "chest|thorax|withers")
+    if chest:
+        spine.append(chest[0])
+    if len(spine) >= 3:
+        mapping.update({"spine.001": spine[0], "spine.002": spine[1], "spine.003": spine[-1]})
     for word, joints in (("neck", ("neck.001", "neck.002")), ("tail", ("tail.001", "tail.002", "tail.003"))):
-        # A numbered chain: its bones from the body outwards.
-        chain = sorted((b for b, name in enumerate(armature.names) if re.fullmatch(rf"{word}(_?\d+)?", _normal(name))),
-                       key=lambda b: len(armature.ancestors(b)))
-        for joint, bone in zip(joints, chain):
-            mapping.setdefault(joint, armature.names[bone])
+        for joint, bone in zip(joints, _chain(armature, word)):
+            mapping.setdefault(joint, bone)
     return mapping
+
+
+def _chain(armature: Armature, words: str) -> list[str]:
+    """The bones named ``words`` (optionally numbered), from the body outwards."""
+    found = [b for b, name in enumerate(armature.names) if re.fullmatch(rf"({words})(_?\d+)?", _normal(name))]
+    return [armature.names[b] for b in sorted(found, key=lambda b: len(armature.ancestors(b)))]
 
 
 def _limb_joint(rest: str):
