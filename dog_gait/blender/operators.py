@@ -40,6 +40,9 @@ def dog_problem(obj):
         return str(exc)
     if live.retarget_of(obj) is None:
         lacking = [name for name in rig.names if name not in obj.pose.bones]
+        if lacking and obj.dog_gait.rig:
+            return (f"{obj.name} lacks {len(lacking)} of the rig's bones ({', '.join(lacking[:4])}"
+                    f"{', ...' if len(lacking) > 4 else ''}); add them, or map its bones with Auto Map (Bone Map)")
         if lacking:
             return f"{obj.name} is not one of this add-on's dogs: press Auto Map under Bone Map to drive its bones"
     return None

@@ -236,7 +236,7 @@ class _Builder:
         armature = self.armature
         limbs = {f"{bone}.{side}" for side in "LR" for bones in LEGS.values() for bone in bones}
         for bone in range(len(armature.names)):          # parents come first
-            if bone in self.joint_of:
+            if bone in self.joint_of or "~" + armature.names[bone] in self.nodes:
                 continue
             parent = armature.parent[bone]
             above = self.joint_of.get(parent) or ("~" + armature.names[parent] if parent >= 0 else None)
@@ -286,9 +286,10 @@ class _Builder:
         limits = rig.limits.copy()
         ours, theirs = Skeleton(rig), Skeleton(base)
         for j, name in enumerate(rig.names):
-            if name not in self.map or rig.parent[j] < 0:
+            c = base.index(name) if name in self.map else -1
+            # Only where the joint joins the same segment as in the canonical rig.
+            if c < 0 or rig.parent[j] < 0 or rig.names[rig.parent[j]] != base.names[base.parent[c]]:
                 continue
-            c = base.index(name)
             bend = _rest_bend(ours, j) - _rest_bend(theirs, c)
             if ours.rest[rig.parent[j], :3, 1] @ theirs.rest[base.parent[c], :3, 1] < 0:
                 bend += np.pi                       # the parent bones point opposite ways
