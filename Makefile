@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 # Blender 4.2 LTS for the add-on's tests on the oldest Blender it supports.
 VENV42 := .venv-bpy42
 PY42 := $(VENV42)/bin/python
-BLENDER_TESTS := tests/test_blender_addon.py tests/test_blender_live.py tests/test_blender_retarget.py
+BLENDER_TESTS := tests/test_blender_addon.py tests/test_blender_live.py
 BPY_SCRIPTS = $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts
 BLENDER_EXT = $(BPY_SCRIPTS)/addons_core/bl_pkg/cli/blender_ext.py
 # A real Blender, when given (BLENDER=/path/to/blender) or found on PATH; else the .venv module.
@@ -51,6 +51,7 @@ $(WHEELS_STAMP): | setup
 test: setup setup42 wheels
 	$(PY) -m pytest
 	$(PY42) -m pytest $(BLENDER_TESTS)
+	$(PY42) -m pytest tests/test_blender_retarget.py
 
 # The demo: a trot over three hurdles rendered headless with Workbench into out/demo/. With a
 # real Blender (BLENDER=... or `blender` on PATH) it runs inside it; else in the .venv's bpy.

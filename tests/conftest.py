@@ -54,3 +54,33 @@ def empty_scene(blender):
 def dog(empty_scene, blender):
     assert blender.ops.dog_gait.add_dog() == {"FINISHED"}
     return blender.context.active_object
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config.stash[_STATUS] = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """The bpy 4.2 module crashes at exit once Rigify has been enabled, even disabled again, after
+    every test has run: end such a run with its own status instead of Blender's crash."""
+    bpy = sys.modules.get("bpy")
+    if bpy is not None and bpy.app.version < (4, 3, 0) and _RIGIFY_USED[0] and _STATUS in config.stash:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(config.stash[_STATUS])
+
+
+_STATUS = pytest.StashKey[int]()
+_RIGIFY_USED = [False]
+
+
+@pytest.fixture
+def rigify(blender):
+    """Rigify enabled for one test (remembered, for the exit above)."""
+    import addon_utils
+
+    _RIGIFY_USED[0] = True
+    addon_utils.enable("rigify", default_set=True)
+    yield
+    blender.ops.wm.read_homefile(use_empty=True)
+    addon_utils.disable("rigify", default_set=True)

@@ -17,10 +17,7 @@ def live_module():
 
 
 @pytest.fixture
-def wolf(blender, empty_scene):
-    import addon_utils
-
-    addon_utils.enable("rigify", default_set=True)
+def wolf(blender, empty_scene, rigify):
     assert blender.ops.object.armature_wolf_metarig_add() == {"FINISHED"}
     return blender.context.active_object
 
