@@ -513,8 +513,8 @@ class LegIK:
                         frame = world[:, bone, :3, :3] @ np.swapaxes(local[:, bone], -1, -2)
                         twist_z = local[:, bone] @ np.swapaxes(euler_xyz_matrix(sub_angles[:, bone]), -1, -2)
                         direction = np.einsum("fab,fb->fa", frame, twist_z[:, :, 2])
-                    moved = np.cross(direction, paws[:, k] - world[:, bone, :3, 3])
-                    turned = np.cross(direction, digits[:, k])[:, 2:] * self.digits_length[k]
+                    moved = _cross(direction, paws[:, k] - world[:, bone, :3, 3])
+                    turned = _cross(direction, digits[:, k])[:, 2:] * self.digits_length[k]
                     columns.append(np.concatenate([moved, turned], axis=1))
                 jac = np.stack(columns, axis=-1)                             # (F, 4, n)
                 current = np.stack([sub_angles[:, bone, axis] for bone, axis in joints], axis=-1)
@@ -541,3 +541,12 @@ class LegIK:
         weighted = jac * weights[:, None, :]
         jj = weighted @ np.swapaxes(jac, -1, -2) + IK_DAMPING ** 2 * np.eye(jac.shape[1])
         return np.einsum("fan,fa->fn", weighted, np.linalg.solve(jj, error[..., None])[..., 0])
+
+
+def _cross(a, b):
+    """Cross products of (N, 3) rows: np.cross's axis handling costs more than the product here."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out

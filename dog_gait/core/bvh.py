@@ -1,0 +1,229 @@
+"""BVH motion files (no bpy): a small reader for the command line and a writer for the engine's
+motion.
+
+A BVH skeleton's rest pose has every joint's frame aligned with the file's axes; a joint's
+rotation channels turn it relative to its parent, in the order its CHANNELS line lists them. The
+reader returns each joint's position and its rotation away from rest in the world, Z up and in
+metres (the file's up axis and units detected, or given).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .skeleton import axis_angle_matrix
+
+_AXES = {"X": 0, "Y": 1, "Z": 2}
+# From the file's axes to Z up: Y up (the usual BVH) turns +Y to +Z and +Z to -Y.
+_TO_Z_UP = {"y": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]), "z": np.eye(3)}
+_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
+class BvhError(ValueError):
+    """A BVH file that cannot be read; the message names the file and the line."""
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A BVH clip in Z up and metres: joints (End Sites as ``<joint>.end``) in file order."""
+
+    path: Path
+    fps: float
+    names: tuple[str, ...]
+    parent: np.ndarray       # (J,)
+    offset: np.ndarray       # (J, 3) rest offset from the parent (from the origin for the root)
+    positions: np.ndarray    # (F, J, 3)
+    rotations: np.ndarray    # (F, J, 3, 3) each joint's rotation away from rest, world axes
+    up: str                  # the file's up axis, "y" or "z"
+    units: str               # the file's units, "m", "cm" or "mm"
+
+
+def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BvhError(f"{path}: cannot read BVH file ({exc})") from None
+    tokens = [(n + 1, word) for n, line in enumerate(text.splitlines()) for word in line.split()]
+    names, parent, offset, channels = [], [], [], []
+    stack, at, current = [], 0, -1
+
+    def fail(problem):
+        line = tokens[min(at, len(tokens) - 1)][0] if tokens else 1
+        raise BvhError(f"{path}: line {line}: {problem}")
+
+    def take():
+        nonlocal at
+        if at >= len(tokens):
+            fail("unexpected end of file")
+        at += 1
+        return tokens[at - 1][1]
+
+    if not tokens or take() != "HIERARCHY":
+        fail("not a BVH file (it must begin with HIERARCHY)")
+    while True:
+        word = take()
+        if word in ("ROOT", "JOINT"):
+            name = take()
+            if word == "ROOT" and names:
+                fail("a second ROOT (one skeleton per file)")
+            names.append(name)
+            parent.append(current)
+            channels.append([])
+            offset.append(None)
+            current = len(names) - 1
+        elif word == "End":
+            take()                                         # "Site"
+            names.append(f"{names[current]}.end")
+            parent.append(current)
+            channels.append([])
+            offset.append(None)
+            current = len(names) - 1
+        elif word == "{":
+            stack.append(current)
+        elif word == "}":
+            stack.pop()
+            current = parent[current] if current >= 0 else -1
+            if not stack:
+                break
+        elif word == "OFFSET":
+            try:
+                offset[current] = [float(take()) for _ in range(3)]
+            except ValueError:
+                fail("OFFSET needs three numbers")
+        elif word == "CHANNELS":
+            try:
+                count = int(take())
+            except ValueError:
+                fail("CHANNELS needs a count")
+            channels[current] = [take() for _ in range(count)]
+            for channel in channels[current]:
+                if not re.fullmatch(r"[XYZ](position|rotation)", channel):
+                    fail(f"unknown channel '{channel}' (allowed: Xposition ... Zrotation)")
+        else:
+            fail(f"unexpected '{word}' in the HIERARCHY")
+    if take() != "MOTION" or take() != "Frames:":
+        fail("MOTION and 'Frames:' must follow the HIERARCHY")
+    frames = int(take())
+    if take() != "Frame" or take() != "Time:":
+        fail("'Frame Time:' must follow 'Frames:'")
+    frame_time = float(take())
+    if not frame_time > 0:
+        fail("'Frame Time' must be positive")
+    width = sum(len(c) for c in channels)
+    values = np.array([float(word) for _, word in tokens[at:]], dtype=float)
+    if values.size != frames * width:
+        fail(f"{frames} frames of {width} channels need {frames * width} numbers, the file has {values.size}")
+    values = values.reshape(frames, width)
+
+    offset = np.array(offset, dtype=float)
+    parent = np.array(parent, dtype=np.int64)
+    up = _up_axis(offset, parent) if up == "auto" else up
+    units = _units(offset, parent, up) if units == "auto" else units
+    if up not in _TO_Z_UP or units not in _UNITS:
+        raise BvhError(f"{path}: up must be y or z and units m, cm or mm (got {up}, {units})")
+    turn, scale = _TO_Z_UP[up], _UNITS[units]
+    positions, rotations = _forward(values, channels, offset, parent)
+    positions = positions @ turn.T * scale
+    rotations = turn[None, None] @ rotations @ turn.T[None, None]
+    return Motion(path=path, fps=1.0 / frame_time, names=tuple(names), parent=parent, offset=offset @ turn.T * scale,
+                  positions=positions, rotations=rotations, up=up, units=units)
+
+
+def _forward(values, channels, offset, parent):
+    F, J = len(values), len(offset)
+    positions, rotations = np.empty((F, J, 3)), np.empty((F, J, 3, 3))
+    column = 0
+    for j in range(J):     # parents come first in a BVH
+        local_r = np.broadcast_to(np.eye(3), (F, 3, 3)).copy()
+        local_t = np.broadcast_to(offset[j], (F, 3)).copy()
+        for channel in channels[j]:
+            axis, kind = _AXES[channel[0]], channel[1:]
+            if kind == "position":
+                local_t[:, axis] = values[:, column]
+            else:
+                unit = np.zeros(3)
+                unit[axis] = 1.0
+                local_r = local_r @ axis_angle_matrix(unit, np.radians(values[:, column]))
+            column += 1
+        p = parent[j]
+        if p < 0:
+            positions[:, j], rotations[:, j] = local_t, local_r
+        else:
+            positions[:, j] = positions[:, p] + np.einsum("fab,fb->fa", rotations[:, p], local_t)
+            rotations[:, j] = rotations[:, p] @ local_r
+    return positions, rotations
+
+
+def _up_axis(offset, parent) -> str:
+    """The axis along which the skeleton's ends lie furthest below its root: its legs."""
+    rest = np.zeros_like(offset)
+    for j in range(len(offset)):
+        rest[j] = offset[j] + (rest[parent[j]] if parent[j] >= 0 else 0.0)
+    ends = rest[[j for j in range(len(offset)) if j not in parent]] - rest[0]
+    below = [-(ends[:, axis]).min() * (ends[:, axis] < 0).mean() for axis in range(3)]
+    return "z" if int(np.argmax(below)) == 2 else "y"
+
+
+def _units(offset, parent, up) -> str:
+    """Centimetres if the skeleton stands taller than 10 units (no dog is 10 m tall)."""
+    rest = np.zeros_like(offset)
+    for j in range(len(offset)):
+        rest[j] = offset[j] + (rest[parent[j]] if parent[j] >= 0 else 0.0)
+    height = np.ptp(rest[:, 1 if up == "y" else 2])
+    return "cm" if height > 10.0 else "m"
+
+
+def write_bvh(path, names, parent, rest, positions, rotations, fps: float, units: str = "cm") -> None:
+    """Write joints ``names`` (parents first; a name ending ``.end`` is an End Site) standing at
+    ``rest`` positions (J, 3, Z up, metres), moving through ``positions`` of the root (F, 3)
+    and ``rotations`` away from rest in world axes (F, J, 3, 3), Y up in ``units``."""
+    to_y = _TO_Z_UP["y"].T
+    scale = 1.0 / _UNITS[units]
+    rest = rest @ to_y.T * scale
+    world = to_y[None, None] @ rotations @ to_y.T[None, None]
+    lines, children = ["HIERARCHY"], {j: [c for c in range(len(names)) if parent[c] == j] for j in range(len(names))}
+    joints = []    # in the file's order, which its channels follow
+
+    def joint(j, depth):
+        pad = "  " * depth
+        offset = rest[j] - (rest[parent[j]] if parent[j] >= 0 else 0.0)
+        if names[j].endswith(".end"):
+            lines.extend([f"{pad}End Site", f"{pad}{{", f"{pad}  OFFSET {_numbers(offset)}", f"{pad}}}"])
+            return
+        joints.append(j)
+        lines.append(f"{pad}{'ROOT' if parent[j] < 0 else 'JOINT'} {names[j]}")
+        lines.append(f"{pad}{{")
+        lines.append(f"{pad}  OFFSET {_numbers(offset)}")
+        position = "Xposition Yposition Zposition " if parent[j] < 0 else ""
+        lines.append(f"{pad}  CHANNELS {6 if parent[j] < 0 else 3} {position}Zrotation Xrotation Yrotation")
+        for child in children[j]:
+            joint(child, depth + 1)
+        lines.append(f"{pad}}}")
+
+    joint(0, 0)
+    local = np.empty((len(world), len(joints), 3))
+    for n, j in enumerate(joints):
+        relative = world[:, j] if parent[j] < 0 else np.swapaxes(world[:, parent[j]], -1, -2) @ world[:, j]
+        local[:, n] = np.degrees(_zxy_angles(relative))
+    root = positions @ to_y.T * scale
+    lines += ["MOTION", f"Frames: {len(world)}", f"Frame Time: {1.0 / fps:.8f}"]
+    lines += [" ".join([_numbers(root[f])] + [_numbers(local[f, n]) for n in range(len(joints))])
+              for f in range(len(world))]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def _zxy_angles(m):
+    """(F, 3) angles (z, x, y) with m = Rz @ Rx @ Ry."""
+    x = np.arcsin(np.clip(m[:, 2, 1], -1.0, 1.0))
+    z = np.arctan2(-m[:, 0, 1], m[:, 1, 1])
+    y = np.arctan2(-m[:, 2, 0], m[:, 2, 2])
+    return np.stack([z, x, y], axis=1)
+
+
+def _numbers(values) -> str:
+    return " ".join(f"{v:.6f}" for v in values)
