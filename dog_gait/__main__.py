@@ -1,7 +1,8 @@
-"""Command line: ``python -m dog_gait simulate COURSE.json -o MOTION.npz``,
-``python -m dog_gait metrics MOTION.npz [--json]`` and ``python -m dog_gait render COURSE.json
---out DIR`` (needs bpy: the bpy module, or Blender itself with ``blender -b --python-expr``). Bad
-input exits with code 2 and one line."""
+"""Command line: ``python -m dog_gait simulate COURSE.json -o MOTION.npz`` (or ``-o CLIP.bvh``),
+``python -m dog_gait metrics MOTION.npz [--json]``, ``python -m dog_gait extract CLIP.bvh --map
+MAP.toml --gait NAME -o GAIT.toml`` and ``python -m dog_gait render COURSE.json --out DIR``
+(needs bpy: the bpy module, or Blender itself with ``blender -b --python-expr``). Bad input exits
+with code 2 and one line."""
 
 from __future__ import annotations
 
@@ -9,7 +10,10 @@ import argparse
 import json
 import sys
 
+from .core.bvh import BvhError, read_bvh, write_simulation
 from .core.course import CourseError, load_course
+from .core.extract import ExtractError, clip_from_bvh, extract, read_map
+from .core.rigspec import RigError, load_rig
 from .core.metrics import format_metrics, load_motion, metrics, save_motion
 from .core.simulation import Simulation
 
@@ -23,6 +27,10 @@ def _simulate(args) -> int:
         if done == total or done % (32 * 64) == 0:
             print(f"simulate: frame {done}/{total}", file=sys.stderr, flush=True)
 
+    if args.output.lower().endswith(".bvh"):
+        write_simulation(args.output, simulation)
+        print(f"wrote {args.output}: {simulation.frame_count} frames at {course.fps:g} fps")
+        return 0
     motion = simulation.run(progress if simulation.frame_count > _PROGRESS_FRAMES else None)
     save_motion(args.output, motion)
     print(f"wrote {args.output}: {simulation.frame_count} frames at {course.fps:g} fps")
@@ -36,6 +44,17 @@ def _metrics(args) -> int:
         raise CourseError(f"{args.motion}: cannot read motion file ({exc})") from None
     figures = metrics(motion)
     print(json.dumps(figures, indent=2) if args.json else format_metrics(figures))
+    return 0
+
+
+def _extract(args) -> int:
+    rig = load_rig(args.rig)
+    clip = clip_from_bvh(read_bvh(args.clip, units=args.units, up=args.up))
+    result = extract(clip, rig, read_map(args.map), args.gait, samples=args.samples)
+    with open(args.output, "w") as out:
+        out.write(result.text)
+    print(result.report)
+    print(f"wrote {args.output}")
     return 0
 
 
@@ -85,6 +104,16 @@ def main(argv=None) -> int:
     figures.add_argument("motion")
     figures.add_argument("--json", action="store_true")
     figures.set_defaults(run=_metrics)
+    clip = commands.add_parser("extract", help="make a gait file from a motion capture clip (BVH)")
+    clip.add_argument("clip")
+    clip.add_argument("--map", required=True, help="TOML: [map] joint = \"clip joint\" for the rig's joints")
+    clip.add_argument("--gait", required=True, help="the new gait's name")
+    clip.add_argument("-o", "--output", required=True, help="the gait file to write (.toml)")
+    clip.add_argument("--rig", default="labrador", help="the rig whose joints and convention it is in")
+    clip.add_argument("--units", choices=("auto", "m", "cm", "mm"), default="auto")
+    clip.add_argument("--up", choices=("auto", "y", "z"), default="auto", help="the clip's up axis")
+    clip.add_argument("--samples", type=int, default=24, help="points per stride (default 24)")
+    clip.set_defaults(run=_extract)
     render = commands.add_parser("render", help="build a scene from a course file and render it (needs bpy)")
     render.add_argument("course")
     render.add_argument("--out", required=True, help="output directory")
@@ -96,7 +125,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except CourseError as exc:
+    except (CourseError, BvhError, ExtractError, RigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

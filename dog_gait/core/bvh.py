@@ -211,7 +211,7 @@ def write_bvh(path, names, parent, rest, positions, rotations, fps: float, units
         relative = world[:, j] if parent[j] < 0 else np.swapaxes(world[:, parent[j]], -1, -2) @ world[:, j]
         local[:, n] = np.degrees(_zxy_angles(relative))
     root = positions @ to_y.T * scale
-    lines += ["MOTION", f"Frames: {len(world)}", f"Frame Time: {1.0 / fps:.8f}"]
+    lines += ["MOTION", f"Frames: {len(world)}", f"Frame Time: {1.0 / fps:.12f}"]
     lines += [" ".join([_numbers(root[f])] + [_numbers(local[f, n]) for n in range(len(joints))])
               for f in range(len(world))]
     Path(path).write_text("\n".join(lines) + "\n")
@@ -227,3 +227,22 @@ def _zxy_angles(m):
 
 def _numbers(values) -> str:
     return " ".join(f"{v:.6f}" for v in values)
+
+
+def write_simulation(path, simulation, units: str = "cm") -> None:
+    """The simulation's motion as BVH: one joint per bone at its head, an End Site at each leaf's
+    tip (a paw's at its contact point), rotations as the bones turn from rest."""
+    rig, skeleton = simulation.rig, simulation.skeleton
+    leaves = [j for j in range(rig.bone_count) if j not in rig.parent]
+    names = list(rig.names) + [f"{rig.names[j]}.end" for j in leaves]
+    parent = np.r_[rig.parent, leaves]
+    ends = rig.tail[leaves].copy()
+    for k, bone in enumerate(rig.paw_bone):
+        if bone in leaves:
+            ends[leaves.index(bone)] += rig.paw_offset[k]
+    rest = np.r_[rig.head, ends]
+    frames = np.arange(simulation.frame_count)
+    world = skeleton.forward(simulation.compose(simulation.angles, simulation.joints.yaw), simulation.root)
+    turned = world[..., :3, :3] @ np.swapaxes(skeleton.rest[:, :3, :3], -1, -2)[None]
+    rotations = np.concatenate([turned, turned[:, leaves]], axis=1)
+    write_bvh(path, names, parent, rest, world[frames, 0, :3, 3], rotations, simulation.fps, units=units)

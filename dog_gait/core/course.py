@@ -8,7 +8,9 @@ A course is JSON::
      "keys": [{"time": 4.0, "turn": 15.0}, {"time": 8.0, "gait": "walk"}]}
 
 ``"target": {"stride": m, "speed": m/s}`` (either or both) sets the starting alpha and period
-through the gait's lookup table instead (see :mod:`dog_gait.core.tables`).
+through the gait's lookup table instead (see :mod:`dog_gait.core.tables`). ``"gaits": [path, ...]``
+adds gait files (``python -m dog_gait extract`` makes them from motion capture) to the rig's own,
+replacing a gait of the same name; relative paths are from the course file.
 
 Heading 0 faces -Y; positive headings and turns are counter-clockwise seen from above. A key
 changes the listed controls from its time on; a key that changes the gait without a period
@@ -25,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .gait import Gait, GaitError, load_gaits
+from .gait import Gait, GaitError, load_gait, load_gaits
 from .rigspec import Rig, RigError, load_rig
 
 ALPHA_RANGE = (0.5, 1.5)
@@ -36,7 +38,7 @@ FPS_RANGE = (1.0, 240.0)
 DURATION_RANGE = (0.1, 3600.0)   # s
 START_RANGE = 1.0e4              # m, either way along x and y
 
-_FIELDS = {"rig", "fps", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles", "target"}
+_FIELDS = {"rig", "fps", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles", "target", "gaits"}
 _KEY_FIELDS = {"time", "gait", "alpha", "period", "turn", "jump"}
 _JUMP_FIELDS = {"flight", "length", "height", "alpha", "speed"}
 JUMP_SPEED_RANGE = (0.5, 6.0)   # m/s over the ground in the air
@@ -181,6 +183,16 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
         gaits = load_gaits(rig)
     except (RigError, GaitError) as exc:
         fail("rig", f"cannot load '{data.get('rig', 'labrador')}': {exc}")
+    extra = data.get("gaits", [])
+    if not isinstance(extra, list) or not all(isinstance(path, str) for path in extra):
+        fail("gaits", "must be a list of gait file paths")
+    for n, gait_path in enumerate(extra):
+        gait_path = Path(gait_path) if base is None or Path(gait_path).is_absolute() else base / gait_path
+        try:
+            own = load_gait(gait_path, rig)
+        except GaitError as exc:
+            fail(f"gaits[{n}]", str(exc))
+        gaits = {**gaits, own.name: own}
     cyclic = sorted(name for name, g in gaits.items() if g.kind == "cyclic")
 
     def gait_name(where, value):
