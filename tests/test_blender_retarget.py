@@ -172,3 +172,53 @@ def test_the_bone_map_panel_lists_every_joint_with_a_bone_search(blender, wolf):
     ui_list = blender.types.DOGGAIT_UL_bone_map
     ui_list.draw_item(None, blender.context, RecordingLayout(row), wolf.data.dog_gait_map, joints[0], 0, None, "", 0)
     assert ("label", "pelvis *") in row and ("prop_search", "bone", "bones") in row
+
+
+def test_a_gait_extracted_from_an_action_runs_like_the_gait_it_came_from(blender, dog, tmp_path):
+    from dog_gait.core.course import parse_course
+    from dog_gait.core.gait import load_gait, load_gaits
+    from dog_gait.core.rigspec import PAW_ORDER, load_rig
+
+    scene = blender.context.scene
+    scene.render.fps, scene.frame_start, scene.frame_end = 120, 1, 960
+    dog.dog_gait.period = 0.515                 # strides of no whole number of frames
+    dog.dog_gait.live = True
+    assert blender.ops.dog_gait.bake() == {"FINISHED"}
+    path = tmp_path / "trot2.toml"
+    assert blender.ops.dog_gait.extract_gait(filepath=str(path), gait="trot2") == {"FINISHED"}
+    rig = load_rig("labrador")
+    extracted, trot = load_gait(path, rig), load_gaits(rig)["trot"]
+    for k, paw in enumerate(PAW_ORDER):
+        assert abs((extracted.offsets[k] - trot.offsets[k] + 0.5) % 1.0 - 0.5) <= 0.03, paw
+        assert abs(extracted.duty[k] - trot.duty[k]) <= 0.03, paw
+    assert extracted.period == pytest.approx(0.515, rel=0.02)
+    course = parse_course({"gait": "trot2", "duration": 4, "gaits": [str(path)]})
+    assert course.gaits["trot2"].path == path
+    # Live on, the dog's Action cannot be measured.
+    dog.dog_gait.live = True
+    with pytest.raises(RuntimeError, match="turn Live off first"):
+        blender.ops.dog_gait.extract_gait(filepath=str(path), gait="again")
+
+
+def test_a_bvh_through_blenders_own_importer_gives_back_its_gait(blender, empty_scene, tmp_path):
+    from dog_gait.core.bvh import write_simulation
+    from dog_gait.core.course import parse_course
+    from dog_gait.core.gait import load_gait, load_gaits
+    from dog_gait.core.rigspec import PAW_ORDER, load_rig
+    from dog_gait.core.simulation import Simulation
+
+    clip = tmp_path / "pace.bvh"
+    write_simulation(clip, Simulation(parse_course({"gait": "pace", "duration": 6, "fps": 120, "period": 0.515})))
+    assert blender.ops.import_anim.bvh(filepath=str(clip), global_scale=0.01, update_scene_fps=True,
+                                       update_scene_duration=True) == {"FINISHED"}
+    imported = blender.context.active_object
+    assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
+    assert live_module().bone_map_of(imported)["pelvis"] == "pelvis"
+    path = tmp_path / "pace2.toml"
+    assert blender.ops.dog_gait.extract_gait(filepath=str(path), gait="pace2") == {"FINISHED"}
+    rig = load_rig("labrador")
+    extracted, pace = load_gait(path, rig), load_gaits(rig)["pace"]
+    for k, paw in enumerate(PAW_ORDER):
+        assert abs((extracted.offsets[k] - pace.offsets[k] + 0.5) % 1.0 - 0.5) <= 0.03, paw
+        assert abs(extracted.duty[k] - pace.duty[k]) <= 0.03, paw
+    assert extracted.period == pytest.approx(0.515, rel=0.02)

@@ -86,6 +86,33 @@ def retarget_of(obj) -> Retarget | None:
     return _retargets[digest]
 
 
+def action_clip(obj, scene):
+    """The armature's Action played over its frame range, as a clip to measure: every bone's
+    head, tail and rotation from rest, in armature space, frame by frame."""
+    from ..core.extract import Clip
+
+    action = obj.animation_data.action
+    first, last = (int(round(v)) for v in action.frame_range)
+    bones, pose = obj.data.bones, obj.pose.bones
+    rest = np.empty(len(bones) * 16, dtype=np.float32)
+    bones.foreach_get("matrix_local", rest)
+    rest = np.swapaxes(rest.reshape(-1, 4, 4), 1, 2).astype(float)
+    lengths = np.array([bone.length for bone in bones])
+    frames = range(first, last + 1)
+    matrices = np.empty((len(frames), len(pose) * 16), dtype=np.float32)
+    current = scene.frame_current
+    for n, frame in enumerate(frames):
+        scene.frame_set(frame)
+        pose.foreach_get("matrix", matrices[n])
+    scene.frame_set(current)
+    world = np.swapaxes(matrices.reshape(len(frames), -1, 4, 4), 2, 3).astype(float)
+    heads = world[..., :3, 3]
+    return Clip(source=f"Action '{action.name}' of {obj.name}", fps=scene.render.fps / scene.render.fps_base,
+                names=tuple(bone.name for bone in bones), rest=rest[:, :3, 3], positions=heads,
+                tips=heads + world[..., :3, 1] * lengths[None, :, None],
+                rotations=world[..., :3, :3] @ np.swapaxes(rest[:, :3, :3], -1, -2)[None], first_frame=first)
+
+
 def rig_of(obj):
     """The rig the core runs for the dog: made of the armature's bones when it has a bone map."""
     mapped = retarget_of(obj)

@@ -3,6 +3,7 @@
 import bpy
 
 from ..core.automap import auto_map
+from ..core.extract import ExtractError, extract
 from ..core.retarget import MapError, leg_length, missing
 from ..core.rigspec import RIGS_DIR, RigError, load_rig
 from . import live
@@ -212,11 +213,63 @@ class DOGGAIT_OT_auto_map(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class DOGGAIT_OT_extract_gait(bpy.types.Operator):
+    """Measure a gait from the armature's Action, as the paper measured a real dog: its strides
+    found from the paw contacts, averaged, and written as a gait file"""
+
+    bl_idname = "dog_gait.extract_gait"
+    bl_label = "Extract Gait"
+    bl_options = {"REGISTER"}
+
+    filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", description="The gait file to write (.toml)")
+    filter_glob: bpy.props.StringProperty(default="*.toml", options={"HIDDEN"})
+    gait: bpy.props.StringProperty(name="Gait Name", default="custom", description="The new gait's name")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return (obj is not None and obj.type == "ARMATURE" and context.mode == "OBJECT"
+                and obj.animation_data is not None and obj.animation_data.action is not None)
+
+    def invoke(self, context, event):
+        if not self.filepath:
+            self.filepath = bpy.path.ensure_ext(bpy.path.abspath("//") + self.gait, ".toml")
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        obj = context.active_object
+        if obj.dog_gait.live:
+            self.report({"ERROR"}, f"{obj.name}: turn Live off first, so that its Action poses it")
+            return {"CANCELLED"}
+        if not self.filepath:
+            self.report({"ERROR"}, "Extract Gait: give the gait file to write (filepath)")
+            return {"CANCELLED"}
+        try:
+            base = live.base_rig(obj)
+            bone_map = live.bone_map_of(obj) or {joint: joint for joint in base.names if joint in obj.data.bones}
+            result = extract(live.action_clip(obj, context.scene), base, bone_map, self.gait)
+        except (RigError, ExtractError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        path = bpy.path.abspath(self.filepath)
+        try:
+            with open(path, "w") as out:
+                out.write(result.text)
+        except OSError as exc:
+            self.report({"ERROR"}, f"{path}: cannot write the gait file ({exc.strerror})")
+            return {"CANCELLED"}
+        print(result.report)
+        self.report({"INFO"}, f"{result.report.splitlines()[0]}; wrote {path}")
+        return {"FINISHED"}
+
+
 def _draw_add_menu(self, context):
     self.layout.operator(DOGGAIT_OT_add_dog.bl_idname, text="Dog", icon="OUTLINER_OB_ARMATURE")
 
 
-classes = (DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_preset, DOGGAIT_OT_bake, DOGGAIT_OT_auto_map)
+classes = (DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_preset, DOGGAIT_OT_bake, DOGGAIT_OT_auto_map,
+           DOGGAIT_OT_extract_gait)
 
 
 def register():

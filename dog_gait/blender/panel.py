@@ -6,8 +6,8 @@ import numpy as np
 from ..core.retarget import REQUIRED
 from . import live
 from .operators import (
-    PRESETS, DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_auto_map, DOGGAIT_OT_bake, DOGGAIT_OT_preset,
-    dog_problem)
+    PRESETS, DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_auto_map, DOGGAIT_OT_bake, DOGGAIT_OT_extract_gait,
+    DOGGAIT_OT_preset, dog_problem)
 
 
 def readouts(obj, scene) -> dict:
@@ -154,6 +154,8 @@ class DOGGAIT_PT_bone_map(_DogTab, bpy.types.Panel):
         layout.operator(DOGGAIT_OT_auto_map.bl_idname, icon="BONE_DATA")
         if bone_map.joints:
             layout.template_list("DOGGAIT_UL_bone_map", "", bone_map, "joints", bone_map, "active", rows=8)
+        # The armature's own Action, measured into a gait file through this map.
+        layout.operator(DOGGAIT_OT_extract_gait.bl_idname, icon="ACTION")
 
 
 classes = (DOGGAIT_PT_main, DOGGAIT_UL_bone_map, DOGGAIT_PT_bone_map, DOGGAIT_PT_hurdle)
