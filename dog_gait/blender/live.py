@@ -67,6 +67,10 @@ _retargets: dict[bytes, Retarget] = {}
 
 
 def _map_digest(obj) -> bytes:
+    """What the dog's rig depends on besides its rig file: its bone map and its armature's rest
+    pose (nothing without a map)."""
+    if not bone_map_of(obj):
+        return b""
     bones = obj.data.bones
     matrices = np.empty(len(bones) * 16, dtype=np.float32)
     bones.foreach_get("matrix_local", matrices)
