@@ -174,10 +174,21 @@ def test_the_bone_map_panel_lists_every_joint_with_a_bone_search(blender, wolf):
     assert ("label", "pelvis *") in row and ("prop_search", "bone", "bones") in row
 
 
-def test_a_gait_extracted_from_an_action_runs_like_the_gait_it_came_from(blender, dog, tmp_path):
-    from dog_gait.core.course import parse_course
+def assert_same_footfall(path, gait, period):
+    """The gait file at ``path`` has the built-in ``gait``'s phases and duty factors, to 0.03."""
     from dog_gait.core.gait import load_gait, load_gaits
     from dog_gait.core.rigspec import PAW_ORDER, load_rig
+
+    rig = load_rig("labrador")
+    extracted, original = load_gait(path, rig), load_gaits(rig)[gait]
+    for k, paw in enumerate(PAW_ORDER):
+        assert abs((extracted.offsets[k] - original.offsets[k] + 0.5) % 1.0 - 0.5) <= 0.03, paw
+        assert abs(extracted.duty[k] - original.duty[k]) <= 0.03, paw
+    assert extracted.period == pytest.approx(period, rel=0.02)
+
+
+def test_a_gait_extracted_from_an_action_runs_like_the_gait_it_came_from(blender, dog, tmp_path):
+    from dog_gait.core.course import parse_course
 
     scene = blender.context.scene
     scene.render.fps, scene.frame_start, scene.frame_end = 120, 1, 960
@@ -186,12 +197,7 @@ def test_a_gait_extracted_from_an_action_runs_like_the_gait_it_came_from(blender
     assert blender.ops.dog_gait.bake() == {"FINISHED"}
     path = tmp_path / "trot2.toml"
     assert blender.ops.dog_gait.extract_gait(filepath=str(path), gait="trot2") == {"FINISHED"}
-    rig = load_rig("labrador")
-    extracted, trot = load_gait(path, rig), load_gaits(rig)["trot"]
-    for k, paw in enumerate(PAW_ORDER):
-        assert abs((extracted.offsets[k] - trot.offsets[k] + 0.5) % 1.0 - 0.5) <= 0.03, paw
-        assert abs(extracted.duty[k] - trot.duty[k]) <= 0.03, paw
-    assert extracted.period == pytest.approx(0.515, rel=0.02)
+    assert_same_footfall(path, "trot", period=0.515)
     course = parse_course({"gait": "trot2", "duration": 4, "gaits": [str(path)]})
     assert course.gaits["trot2"].path == path
     # Live on, the dog's Action cannot be measured.
@@ -203,8 +209,6 @@ def test_a_gait_extracted_from_an_action_runs_like_the_gait_it_came_from(blender
 def test_a_bvh_through_blenders_own_importer_gives_back_its_gait(blender, empty_scene, tmp_path):
     from dog_gait.core.bvh import write_simulation
     from dog_gait.core.course import parse_course
-    from dog_gait.core.gait import load_gait, load_gaits
-    from dog_gait.core.rigspec import PAW_ORDER, load_rig
     from dog_gait.core.simulation import Simulation
 
     clip = tmp_path / "pace.bvh"
@@ -216,9 +220,4 @@ def test_a_bvh_through_blenders_own_importer_gives_back_its_gait(blender, empty_
     assert live_module().bone_map_of(imported)["pelvis"] == "pelvis"
     path = tmp_path / "pace2.toml"
     assert blender.ops.dog_gait.extract_gait(filepath=str(path), gait="pace2") == {"FINISHED"}
-    rig = load_rig("labrador")
-    extracted, pace = load_gait(path, rig), load_gaits(rig)["pace"]
-    for k, paw in enumerate(PAW_ORDER):
-        assert abs((extracted.offsets[k] - pace.offsets[k] + 0.5) % 1.0 - 0.5) <= 0.03, paw
-        assert abs(extracted.duty[k] - pace.duty[k]) <= 0.03, paw
-    assert extracted.period == pytest.approx(0.515, rel=0.02)
+    assert_same_footfall(path, "pace", period=0.515)
