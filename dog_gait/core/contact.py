@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .gait import G
-from .skeleton import Skeleton, euler_xyz_matrix
+from .skeleton import Skeleton
 
 WEIGHT_RAMP = 0.2          # fraction of a stance over which a paw's weight eases in and out
 LANDING_TIME = 0.03        # s; a landing is absorbed within ten of these, or before the next take-off
@@ -438,6 +438,19 @@ class LegIK:
         self.low = rig.limits[..., 0]
         self.high = rig.limits[..., 1]
         self.roots = np.array([joints[0][0] for joints in self.joints])
+        # All four legs' joints at once, padded to one count per leg (a pad has weight 0, so it
+        # never moves): (4, n). Each leg's first joint turns its root about the Euler z axis.
+        count = max(len(joints) for joints in self.joints)
+        if any(joints[0][1] != 2 or any(axis != 0 for _, axis in joints[1:]) for joints in self.joints):
+            raise ValueError("each leg's IK joints must be its root's z axis, then x axes")
+        padded = [joints + [joints[-1]] * (count - len(joints)) for joints in self.joints]
+        self.pair_bone = np.array([[bone for bone, _ in joints] for joints in padded])
+        self.pair_axis = np.array([[axis for _, axis in joints] for joints in padded])
+        self.pair_weight = np.array([np.r_[w, np.zeros(count - len(w))] for w in self.weights])
+        self.pair_low = self.low[self.pair_bone, self.pair_axis]
+        self.pair_high = self.high[self.pair_bone, self.pair_axis]
+        leg, pair = np.nonzero(np.arange(count)[None, :] < np.array([len(j) for j in self.joints])[:, None])
+        self.pair_real = (leg, pair)
         self.digits_length = rig.length[rig.paw_bone]
         self.digits_rest_z = skeleton.rest[rig.paw_bone, 2, 1]
         # Every bone from each root down to its paw, padded to one length per leg: (4 * n,).
@@ -457,6 +470,8 @@ class LegIK:
         longest = max(len(limb) for limb in limbs)
         self.limb_bones = np.array([sorted(limb) + [min(limb)] * (longest - len(limb)) for limb in limbs]).ravel()
         self.leg_bones = np.array(sorted(set().union(*limbs)))
+        # The body bones the legs hang from: the IK poses the legs from these alone.
+        self.anchor_bones = np.array(sorted(set(rig.parent[self.leg_bones]) - set(self.leg_bones)))
         # How far each leg reaches from its root: its bones and the pad, short of straight.
         self.reach = np.empty(4)
         for k, bone in enumerate(rig.paw_bone):
@@ -468,27 +483,30 @@ class LegIK:
                 bone = rig.parent[bone]
             self.reach[k] = REACH * length
 
-    def solve(self, angles, yaw, root, targets, pinned, flat=None):
+    def solve(self, angles, yaw, anchors, targets, pinned, flat=None):
         """Angles (F, J, 3) with each pinned paw coordinate moved onto its target, and their
-        world matrices (F, J, 4, 4). Where ``flat`` (F, 4) holds, the leg's digits may roll onto
-        their toes (heel-off) but not tip back past lying flat, which would put the joint behind
-        them below the ground."""
+        world matrices (F, J, 4, 4), of the legs and the anchors only (the rest is NaN: the IK
+        never moves it). ``anchors`` (F, A, 4, 4) are the world matrices of
+        :attr:`anchor_bones`. Where ``flat`` (F, 4) holds, the leg's digits may roll onto their
+        toes (heel-off) but not tip back past lying flat, which would put the joint behind them
+        below the ground."""
         angles = angles.copy()
         flat = np.zeros(pinned.shape[:2], dtype=bool) if flat is None else flat
-        local = self.compose(angles, yaw)
-        posed = self.skeleton.forward(local, root)
-        rows = np.flatnonzero(pinned.any(axis=(1, 2)))
-        local, world = local[rows], posed[rows]
         legs = self.leg_bones
+        posed = np.full(angles.shape[:2] + (4, 4), np.nan)
+        posed[:, self.anchor_bones] = anchors
+        posed[:, legs, 3] = (0.0, 0.0, 0.0, 1.0)
+        self.skeleton.refresh(posed, self.compose(angles, yaw, legs), legs)
+        rows = np.flatnonzero(pinned.any(axis=(1, 2)))
+        world = posed[rows]
         for iteration in range(IK_ITERATIONS + 1):
             if not rows.size:
                 break
             # Rows already on target drop out, so the hard ones can take more iterations cheaply.
             sub_angles = angles[rows]
             sub_targets, sub_pinned, sub_flat = targets[rows], pinned[rows], flat[rows]
-            if iteration:   # only the legs moved: the rest of the body is as it was
-                local[:, legs] = self.compose(sub_angles, yaw[rows], legs)
-                self.skeleton.refresh(world, local[:, legs], legs)
+            if iteration:
+                self.skeleton.refresh(world, self.compose(sub_angles, yaw[rows], legs), legs)
             if iteration == IK_ITERATIONS:
                 posed[rows] = world
                 break
@@ -499,54 +517,48 @@ class LegIK:
                                     (-tipped * self.digits_length)[..., None]], axis=2)   # (F, 4, 4)
             live = np.abs(error).max(axis=(1, 2)) >= IK_TOLERANCE
             posed[rows[~live]] = world[~live]
-            rows, sub_angles, local, world, paws, digits, error = (
-                rows[live], sub_angles[live], local[live], world[live], paws[live], digits[live], error[live])
-            for k, joints in enumerate(self.joints):
-                active = np.abs(error[:, k]).max(axis=1) >= IK_TOLERANCE
-                if not active.any():
-                    continue
-                columns = []
-                for bone, axis in joints:
-                    if axis == 0:
-                        direction = world[:, bone, :3, 0]
-                    else:   # the Euler z axis sits outside any twist: parent @ rest @ twist @ e_z
-                        frame = world[:, bone, :3, :3] @ np.swapaxes(local[:, bone], -1, -2)
-                        twist_z = local[:, bone] @ np.swapaxes(euler_xyz_matrix(sub_angles[:, bone]), -1, -2)
-                        direction = np.einsum("fab,fb->fa", frame, twist_z[:, :, 2])
-                    moved = _cross(direction, paws[:, k] - world[:, bone, :3, 3])
-                    turned = _cross(direction, digits[:, k])[:, 2:] * self.digits_length[k]
-                    columns.append(np.concatenate([moved, turned], axis=1))
-                jac = np.stack(columns, axis=-1)                             # (F, 4, n)
-                current = np.stack([sub_angles[:, bone, axis] for bone, axis in joints], axis=-1)
-                low = np.array([self.low[bone, axis] for bone, axis in joints])
-                high = np.array([self.high[bone, axis] for bone, axis in joints])
-                weights = np.broadcast_to(self.weights[k], current.shape).copy()
-                for _ in range(2):
-                    # A joint held at its limit that the step would push further sits this step out.
-                    delta = self._step(jac, weights, error[:, k])
-                    stuck = ((current >= high - 1e-12) & (delta > 0)) | ((current <= low + 1e-12) & (delta < 0))
-                    if not stuck.any():
-                        break
-                    weights[stuck] = 0.0
-                delta[~active] = 0.0
-                for n, (bone, axis) in enumerate(joints):
-                    sub_angles[:, bone, axis] = np.clip(sub_angles[:, bone, axis] + delta[:, n],
-                                                        self.low[bone, axis], self.high[bone, axis])
+            rows, sub_angles, world, paws, digits, error = (
+                rows[live], sub_angles[live], world[live], paws[live], digits[live], error[live])
+            active = np.abs(error).max(axis=2) >= IK_TOLERANCE                      # (F, 4)
+            bones = self.pair_bone
+            # A root's Euler z axis sits outside its x and y turns: world @ R^T @ e_z, R's last row.
+            x, y = sub_angles[:, self.roots, 0], sub_angles[:, self.roots, 1]
+            last_row = np.stack([-np.sin(y), np.sin(x) * np.cos(y), np.cos(x) * np.cos(y)], axis=-1)
+            direction = world[..., :3, 0][:, bones]                                  # (F, 4, n, 3)
+            direction[:, :, 0] = np.einsum("fkab,fkb->fka", world[:, self.roots, :3, :3], last_row)
+            moved = _cross(direction, paws[:, :, None] - world[..., :3, 3][:, bones])
+            turned = _cross(direction, np.broadcast_to(digits[:, :, None], direction.shape))[..., 2]
+            jac = np.concatenate([np.swapaxes(moved, -1, -2),
+                                  (turned * self.digits_length[:, None])[:, :, None]], axis=2)   # (F, 4, 4, n)
+            current = sub_angles[:, bones, self.pair_axis]                           # (F, 4, n)
+            low, high = self.pair_low, self.pair_high
+            weights = np.broadcast_to(self.pair_weight, current.shape).copy()
+            for _ in range(2):
+                # A joint held at its limit that the step would push further sits this step out.
+                delta = self._step(jac, weights, error)
+                stuck = ((current >= high - 1e-12) & (delta > 0)) | ((current <= low + 1e-12) & (delta < 0))
+                if not stuck.any():
+                    break
+                weights[stuck] = 0.0
+            delta[~active] = 0.0
+            leg, pair = self.pair_real
+            sub_angles[:, bones[leg, pair], self.pair_axis[leg, pair]] = np.clip(
+                current[:, leg, pair] + delta[:, leg, pair], low[leg, pair], high[leg, pair])
             angles[rows] = sub_angles
         return angles, posed
 
     @staticmethod
     def _step(jac, weights, error):
-        """Damped least-squares joint step (F, n) for an error (F, m), joints weighted."""
-        weighted = jac * weights[:, None, :]
-        jj = weighted @ np.swapaxes(jac, -1, -2) + IK_DAMPING ** 2 * np.eye(jac.shape[1])
-        return np.einsum("fan,fa->fn", weighted, np.linalg.solve(jj, error[..., None])[..., 0])
+        """Damped least-squares joint steps (..., n) for errors (..., m), joints weighted."""
+        weighted = jac * weights[..., None, :]
+        jj = weighted @ np.swapaxes(jac, -1, -2) + IK_DAMPING ** 2 * np.eye(jac.shape[-2])
+        return np.einsum("...an,...a->...n", weighted, np.linalg.solve(jj, error[..., None])[..., 0])
 
 
 def _cross(a, b):
-    """Cross products of (N, 3) rows: np.cross's axis handling costs more than the product here."""
+    """Cross products of (..., 3) rows: np.cross's axis handling costs more than the product here."""
     out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     return out

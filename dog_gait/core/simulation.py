@@ -88,6 +88,8 @@ class Simulation:
         placement = self.placement.matrix()
         self.root = placement @ self.body_root
         self.angles = self.base_angles
+        # The IK never moves the body above the legs: it is kept relative to the root.
+        self._anchors, self._trunk = posed["anchors"], posed["trunk"]
         if legs:
             self.angles, com = self._solve_frames(np.arange(self.frame_count), self.base_angles)
             flights = self._flight_frames()
@@ -128,13 +130,20 @@ class Simulation:
     def _body_frame(self, angles, *yaws):
         """Paws, centre of mass, the legs' roots and how far the spine turns each leg's girdle, in
         the body frame, for each of ``yaws``: the legs' twists only move the legs, so the body is
-        posed once and the legs again for each further twist."""
+        posed once and the legs again for each further twist. With them, relative to the root:
+        the legs' anchors (F, A, 4, 4) and the mass-weighted sum of the trunk's segment
+        midpoints (F, 3), everything but the legs."""
         F = self.frame_count
+        anchors = self.ik.anchor_bones
         outs = [dict(paws=np.empty((F, 4, 3)), com=np.empty((F, 3)), hips=np.empty((F, 4, 3)),
-                     girdle_turn=np.empty((F, 4))) for _ in yaws]
+                     girdle_turn=np.empty((F, 4)), anchors=np.empty((F, len(anchors), 4, 4)),
+                     trunk=np.empty((F, 3))) for _ in yaws]
         parents = self.rig.parent[self.ik.roots]
         rest = self.skeleton.rest[parents, :3, :3]
         legs = self.ik.leg_bones
+        trunk_mass = self.rig.mass.copy()
+        trunk_mass[legs] = 0.0
+        unroot = np.linalg.inv(self.body_root)
         for start in range(0, F, _BODY_CHUNK):
             frames = slice(start, min(F, start + _BODY_CHUNK))
             n = frames.stop - start
@@ -148,7 +157,26 @@ class Simulation:
                 out["hips"][frames] = world[:, self.ik.roots][..., :3, 3]
                 turned = world[:, parents][..., :3, :3] @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(turned[..., 1, 0], turned[..., 0, 0])
+                out["anchors"][frames] = unroot @ world[:, anchors]
+                mid = 0.5 * (self.skeleton.heads(world) + self.skeleton.tails(world))
+                out["trunk"][frames] = np.einsum("fja,j->fa", mid @ unroot[:3, :3].T + unroot[:3, 3], trunk_mass)
         return outs
+
+    def _anchored(self, frames):
+        """The world matrices of the legs' anchors at ``frames``: (F, A, 4, 4)."""
+        return self.root[frames, None] @ self._anchors[frames]
+
+    def _centre_of_mass(self, frames, world):
+        """(F, 3) the centre of mass at ``frames`` from the legs in ``world`` (as the IK left it)
+        and the trunk, which moves with the root."""
+        legs = self.ik.leg_bones
+        bones = world[:, legs]
+        mid = bones[..., :3, 3] + bones[..., :3, 1] * (0.5 * self.rig.length[legs])[:, None]
+        root = self.root[frames]
+        moment = (np.einsum("fja,j->fa", mid, self.rig.mass[legs])
+                  + np.einsum("fab,fb->fa", root[:, :3, :3], self._trunk[frames])
+                  + root[:, :3, 3] * (self.rig.mass.sum() - self.rig.mass[legs].sum()))
+        return moment / self.rig.mass.sum()
 
     def _solve_frames(self, frames, angles):
         """:meth:`_solve` in chunks (numpy is fastest on arrays that stay in the cache): the
@@ -163,8 +191,8 @@ class Simulation:
         """Leg IK onto the placement's targets, planted digits kept from tipping back; then a
         swinging leg that the IK left with its paw or any joint below the ground is lifted by
         that much, its path given up. The angles and the centre of mass they give."""
-        p, yaw, root = self.placement, self.joints.yaw[frames], self.root[frames]
-        angles, world = self.ik.solve(angles, yaw, root, p.targets[frames], p.pinned[frames], p.contact[frames])
+        p, yaw, anchors = self.placement, self.joints.yaw[frames], self._anchored(frames)
+        angles, world = self.ik.solve(angles, yaw, anchors, p.targets[frames], p.pinned[frames], p.contact[frames])
         angles = self._warm_retry(frames, angles, world)
         swinging = ~p.contact[frames]
         for _ in range(_LIFT_PASSES):
@@ -181,8 +209,8 @@ class Simulation:
             lift[..., 2] = sunk[rows]
             targets = paws[rows].copy()
             targets[..., 2] -= np.where(sunk[rows], lowest[rows] - _LIFT_MARGIN, 0.0)
-            angles[rows], world[rows] = self.ik.solve(angles[rows], yaw[rows], root[rows], targets, lift)
-        return angles, self.skeleton.centre_of_mass(world)
+            angles[rows], world[rows] = self.ik.solve(angles[rows], yaw[rows], anchors[rows], targets, lift)
+        return angles, self._centre_of_mass(frames, world)
 
     def _flight_frames(self):
         """The frames each flight's correction moves: ``(frames, weights, sources)``. The two
@@ -228,7 +256,7 @@ class Simulation:
             start = angles[retry].copy()
             start[:, legs[0], legs[1]] = angles[retry - 1][:, legs[0], legs[1]]
             rows = frames[retry]
-            again, again_world = self.ik.solve(start, self.joints.yaw[rows], self.root[rows], p.targets[rows],
+            again, again_world = self.ik.solve(start, self.joints.yaw[rows], self._anchored(rows), p.targets[rows],
                                                p.pinned[rows], p.contact[rows])
             again_error = self._ik_error(rows, again_world)
             better = again_error < error[retry]
