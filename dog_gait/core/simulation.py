@@ -278,28 +278,38 @@ class Simulation:
         and flies the planned parabola to the planned touchdown. The IK after a shift moves the
         limbs again (a planted leg keeps part of its mass back), so this repeats, for all flights
         at once, each frame's shift scaled by how far the last one moved its centre of mass,
-        until the shift is negligible."""
+        until the shift is negligible. The frames that ease in and out take their share of
+        their flight's whole shift once, at the end: nothing is measured on them."""
         moved, weight, source = flights
         full = weight >= 1.0
+        core, planned, com = moved[full], planned[full], com[full]
+        total = np.zeros((len(core), 3))     # the body's shift so far at each of the core frames
         best, kept = np.inf, None
-        gain = np.ones((len(moved), 3))
+        gain = np.ones((len(core), 3))
         for n in range(_FLIGHT_PASSES + 1):
             shift = planned - com
-            off = np.abs(shift[full]).max()
+            off = np.abs(shift).max()
             if off < best:   # the legs' lifts can make the passes wander: keep the closest
-                best, kept = off, self._flight_state(moved)
+                best, kept = off, (self._flight_state(core), total.copy())
             if off < _FLIGHT_TOLERANCE or n == _FLIGHT_PASSES:
                 break
-            body = shift / gain
-            step = body[source] * weight[:, None]
+            step = shift / gain
             # Frames already where they belong need no new IK.
             needed = np.flatnonzero(np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE)
             before = com[needed]
-            com[needed] = self._shift(moved[needed], step[needed])
+            com[needed] = self._shift(core[needed], step[needed])
+            total[needed] += step[needed]
             measured = np.abs(step[needed]) > _FLIGHT_TOLERANCE
             response = np.divide(com[needed] - before, step[needed], out=np.ones_like(before), where=measured)
             gain[needed] = np.where(measured, np.clip(response, *_FLIGHT_GAIN), gain[needed])
-        self._flight_state(moved, kept)
+        state, total = kept
+        self._flight_state(core, state)
+        # Each easing frame's source is a core frame: its place among them.
+        eased = ~full
+        step = total[(np.cumsum(full) - 1)[source[eased]]] * weight[eased, None]
+        needed = np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE
+        if needed.any():
+            self._shift(moved[eased][needed], step[needed])
 
     def _flight_state(self, moved, state=None):
         """The body's and legs' state at frames ``moved``; with ``state``, put it back."""
