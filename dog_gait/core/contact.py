@@ -423,8 +423,8 @@ def _paw_targets(world, reached, stance, progress):
 
 
 class LegIK:
-    """Damped least-squares IK on each leg's sagittal joints and one abduction, vectorised over
-    frames, inside the rig's joint limits."""
+    """Damped least-squares IK on each leg's sagittal joints and one abduction, inside the rig's
+    joint limits: each leg on its own, vectorised over the frames where it has a target."""
 
     def __init__(self, skeleton: Skeleton, compose):
         self.skeleton = skeleton
@@ -435,24 +435,7 @@ class LegIK:
             side = "L" if paw[0] == "L" else "R"
             self.joints.append([(rig.index(f"{bone}.{side}"), axis) for bone, axis, _ in LEG_JOINTS[paw[1]]])
             self.weights.append(np.array([weight for _, _, weight in LEG_JOINTS[paw[1]]]))
-        self.low = rig.limits[..., 0]
-        self.high = rig.limits[..., 1]
         self.roots = np.array([joints[0][0] for joints in self.joints])
-        # All four legs' joints at once, padded to one count per leg (a pad has weight 0, so it
-        # never moves): (4, n). Each leg's first joint turns its root about the Euler z axis.
-        count = max(len(joints) for joints in self.joints)
-        if any(joints[0][1] != 2 or any(axis != 0 for _, axis in joints[1:]) for joints in self.joints):
-            raise ValueError("each leg's IK joints must be its root's z axis, then x axes")
-        padded = [joints + [joints[-1]] * (count - len(joints)) for joints in self.joints]
-        self.pair_bone = np.array([[bone for bone, _ in joints] for joints in padded])
-        self.pair_axis = np.array([[axis for _, axis in joints] for joints in padded])
-        self.pair_weight = np.array([np.r_[w, np.zeros(count - len(w))] for w in self.weights])
-        self.pair_low = self.low[self.pair_bone, self.pair_axis]
-        self.pair_high = self.high[self.pair_bone, self.pair_axis]
-        leg, pair = np.nonzero(np.arange(count)[None, :] < np.array([len(j) for j in self.joints])[:, None])
-        self.pair_real = (leg, pair)
-        self.digits_length = rig.length[rig.paw_bone]
-        self.digits_rest_z = skeleton.rest[rig.paw_bone, 2, 1]
         # Every bone from each root down to its paw, padded to one length per leg: (4 * n,).
         chains = []
         for k, bone in enumerate(rig.paw_bone):
@@ -470,6 +453,7 @@ class LegIK:
         longest = max(len(limb) for limb in limbs)
         self.limb_bones = np.array([sorted(limb) + [min(limb)] * (longest - len(limb)) for limb in limbs]).ravel()
         self.leg_bones = np.array(sorted(set().union(*limbs)))
+        self.legs = [_Leg(skeleton, k, self.joints[k], self.weights[k], sorted(limb)) for k, limb in enumerate(limbs)]
         # The body bones the legs hang from: the IK poses the legs from these alone.
         self.anchor_bones = np.array(sorted(set(rig.parent[self.leg_bones]) - set(self.leg_bones)))
         # How far each leg reaches from its root: its bones and the pad, short of straight.
@@ -497,55 +481,56 @@ class LegIK:
         posed[:, self.anchor_bones] = anchors
         posed[:, legs, 3] = (0.0, 0.0, 0.0, 1.0)
         self.skeleton.refresh(posed, self.compose(angles, yaw, legs), legs)
-        rows = np.flatnonzero(pinned.any(axis=(1, 2)))
-        world = posed[rows]
+        # The legs hang from a body that the IK does not move: each one is solved on its own,
+        # on the frames where anything is pinned, as if all four were solved at once.
+        anywhere = pinned.any(axis=(1, 2))
+        for k, leg in enumerate(self.legs):
+            rows = np.flatnonzero(pinned[:, k].any(axis=1) | (flat[:, k] & anywhere))
+            if rows.size:
+                self._solve_leg(leg, angles, yaw, posed, rows, targets[:, k], pinned[:, k], flat[:, k])
+        return angles, posed
+
+    def _solve_leg(self, leg, angles, yaw, posed, rows, targets, pinned, flat):
+        """One leg's IK at frames ``rows``: ``angles`` and ``posed`` updated in place."""
+        world = posed[rows[:, None], leg.chain.columns]                          # (F, 1 + n, 4, 4)
         for iteration in range(IK_ITERATIONS + 1):
             if not rows.size:
                 break
             # Rows already on target drop out, so the hard ones can take more iterations cheaply.
             sub_angles = angles[rows]
-            sub_targets, sub_pinned, sub_flat = targets[rows], pinned[rows], flat[rows]
             if iteration:
-                self.skeleton.refresh(world, self.compose(sub_angles, yaw[rows], legs), legs)
+                leg.chain.pose(world, self.compose(sub_angles, yaw[rows], leg.chain.bones))
             if iteration == IK_ITERATIONS:
-                posed[rows] = world
+                posed[rows[:, None], leg.chain.bones] = world[:, 1:]
                 break
-            paws = self.skeleton.paws(world)
-            digits = world[:, self.skeleton.rig.paw_bone][..., :3, 1]               # (F, 4, 3)
-            tipped = np.where(sub_flat, np.maximum(digits[..., 2] - self.digits_rest_z, 0.0), 0.0)
-            error = np.concatenate([np.where(sub_pinned, sub_targets - paws, 0.0),
-                                    (-tipped * self.digits_length)[..., None]], axis=2)   # (F, 4, 4)
-            live = np.abs(error).max(axis=(1, 2)) >= IK_TOLERANCE
-            posed[rows[~live]] = world[~live]
+            paw = world[:, leg.paw]
+            paws = paw[:, :3, :3] @ leg.paw_local + paw[:, :3, 3]
+            digits = paw[:, :3, 1]
+            tipped = np.where(flat[rows], np.maximum(digits[:, 2] - leg.digits_rest_z, 0.0), 0.0)
+            error = np.concatenate([np.where(pinned[rows], targets[rows] - paws, 0.0),
+                                    (-tipped * leg.digits_length)[:, None]], axis=1)      # (F, 4)
+            live = np.abs(error).max(axis=1) >= IK_TOLERANCE
+            posed[rows[~live, None], leg.chain.bones] = world[~live, 1:]
             rows, sub_angles, world, paws, digits, error = (
                 rows[live], sub_angles[live], world[live], paws[live], digits[live], error[live])
-            active = np.abs(error).max(axis=2) >= IK_TOLERANCE                      # (F, 4)
-            bones = self.pair_bone
-            # A root's Euler z axis sits outside its x and y turns: world @ R^T @ e_z, R's last row.
-            x, y = sub_angles[:, self.roots, 0], sub_angles[:, self.roots, 1]
+            # The root's Euler z axis sits outside its x and y turns: world @ R^T @ e_z, R's last row.
+            x, y = sub_angles[:, leg.root, 0], sub_angles[:, leg.root, 1]
             last_row = np.stack([-np.sin(y), np.sin(x) * np.cos(y), np.cos(x) * np.cos(y)], axis=-1)
-            direction = world[..., :3, 0][:, bones]                                  # (F, 4, n, 3)
-            direction[:, :, 0] = np.einsum("fkab,fkb->fka", world[:, self.roots, :3, :3], last_row)
-            moved = _cross(direction, paws[:, :, None] - world[..., :3, 3][:, bones])
-            turned = _cross(direction, np.broadcast_to(digits[:, :, None], direction.shape))[..., 2]
-            jac = np.concatenate([np.swapaxes(moved, -1, -2),
-                                  (turned * self.digits_length[:, None])[:, :, None]], axis=2)   # (F, 4, 4, n)
-            current = sub_angles[:, bones, self.pair_axis]                           # (F, 4, n)
-            low, high = self.pair_low, self.pair_high
-            weights = np.broadcast_to(self.pair_weight, current.shape).copy()
+            direction = world[..., :3, 0][:, leg.joint_entries]                      # (F, n, 3)
+            direction[:, 0] = np.einsum("fab,fb->fa", world[:, leg.joint_entries[0], :3, :3], last_row)
+            moved = _cross(direction, paws[:, None] - world[..., :3, 3][:, leg.joint_entries])
+            turned = _cross(direction, np.broadcast_to(digits[:, None], direction.shape))[..., 2]
+            jac = np.concatenate([np.swapaxes(moved, -1, -2), (turned * leg.digits_length)[:, None]], axis=1)
+            current = sub_angles[:, leg.joint_bones, leg.joint_axes]                 # (F, n)
+            weights = np.broadcast_to(leg.weights, current.shape).copy()
             for _ in range(2):
                 # A joint held at its limit that the step would push further sits this step out.
                 delta = self._step(jac, weights, error)
-                stuck = ((current >= high - 1e-12) & (delta > 0)) | ((current <= low + 1e-12) & (delta < 0))
+                stuck = ((current >= leg.high - 1e-12) & (delta > 0)) | ((current <= leg.low + 1e-12) & (delta < 0))
                 if not stuck.any():
                     break
                 weights[stuck] = 0.0
-            delta[~active] = 0.0
-            leg, pair = self.pair_real
-            sub_angles[:, bones[leg, pair], self.pair_axis[leg, pair]] = np.clip(
-                current[:, leg, pair] + delta[:, leg, pair], low[leg, pair], high[leg, pair])
-            angles[rows] = sub_angles
-        return angles, posed
+            angles[rows[:, None], leg.joint_bones, leg.joint_axes] = np.clip(current + delta, leg.low, leg.high)
 
     @staticmethod
     def _step(jac, weights, error):
@@ -553,6 +538,28 @@ class LegIK:
         weighted = jac * weights[..., None, :]
         jj = weighted @ np.swapaxes(jac, -1, -2) + IK_DAMPING ** 2 * np.eye(jac.shape[-2])
         return np.einsum("...an,...a->...n", weighted, np.linalg.solve(jj, error[..., None])[..., 0])
+
+
+class _Leg:
+    """One leg as the IK solves it: its bones as a chain below the body bone it hangs from, its
+    IK joints (the root's z axis, then x axes) and its paw."""
+
+    def __init__(self, skeleton: Skeleton, k: int, joints, weights, bones):
+        rig = skeleton.rig
+        if joints[0][1] != 2 or any(axis != 0 for _, axis in joints[1:]):
+            raise ValueError("a leg's IK joints must be its root's z axis, then x axes")
+        self.chain = skeleton.chain(bones)
+        self.root = joints[0][0]
+        self.joint_bones = np.array([bone for bone, _ in joints])
+        self.joint_axes = np.array([axis for _, axis in joints])
+        self.joint_entries = np.array([self.chain.entry[bone] for bone, _ in joints])
+        self.weights = weights
+        self.low = rig.limits[self.joint_bones, self.joint_axes, 0]
+        self.high = rig.limits[self.joint_bones, self.joint_axes, 1]
+        self.paw = self.chain.entry[int(rig.paw_bone[k])]
+        self.paw_local = skeleton.paw_local[k]
+        self.digits_length = rig.length[rig.paw_bone[k]]
+        self.digits_rest_z = skeleton.rest[rig.paw_bone[k], 2, 1]
 
 
 def _cross(a, b):

@@ -104,6 +104,22 @@ def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
     return np.where(q[..., :1] < 0, -q, q)
 
 
+def _place(world, relative, rotations, levels):
+    """Bones of ``world`` posed in place from their local rotations (F, n, 3, 3) and their
+    parent-relative rest transforms ``relative`` (n, 3, 4). ``levels``, parents first: groups of
+    the bones' entries in ``world``, their entries in ``rotations`` and their parents' in ``world``."""
+    # M[j] = M[parent] @ [R_rel @ R | t_rel]: one 3x3 @ 3x4 product per bone.
+    local = np.empty(rotations.shape[:2] + (3, 4))
+    np.matmul(relative[None, :, :, :3], rotations, out=local[..., :3])
+    local[..., 3] = relative[:, :, 3]
+    for entries, rows, parents in levels:
+        parent = world[:, parents]
+        placed = parent[..., :3, :3] @ local[:, rows]
+        placed[..., 3] += parent[..., :3, 3]
+        world[:, entries, :3] = placed
+    return world
+
+
 class Skeleton:
     """Rest frames and FK for one rig."""
 
@@ -165,28 +181,23 @@ class Skeleton:
         """``world`` with the matrices of ``bones`` recomputed in place from their local
         rotations (F, len(bones), 3, 3), each bone's parent either among ``bones`` or already
         right in ``world``: the IK re-poses the legs this way without the rest of the body."""
-        levels = self._levels_of(tuple(int(b) for b in bones))
-        relative = self.relative_rest[bones, :3, :]
-        # M[j] = M[parent] @ [R_rel @ R | t_rel]: one 3x3 @ 3x4 product per bone.
-        local = np.empty(rotations.shape[:2] + (3, 4))
-        np.matmul(relative[None, :, :, :3], rotations, out=local[..., :3])
-        local[..., 3] = relative[:, :, 3]
-        for level, columns in levels:
-            parent = world[:, self.rig.parent[level]]
-            placed = parent[..., :3, :3] @ local[:, columns]
-            placed[..., 3] += parent[..., :3, 3]
-            world[:, level, :3] = placed
-        return world
+        return _place(world, self.relative_rest[bones, :3, :], rotations,
+                      self._levels_of(tuple(int(b) for b in bones)))
 
-    def _levels_of(self, bones: tuple[int, ...]) -> list[tuple[np.ndarray, np.ndarray]]:
-        """``bones`` grouped by depth, parents first: each group's bone indices and their
-        positions in ``bones``."""
+    def _levels_of(self, bones: tuple[int, ...]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """``bones`` grouped by depth, parents first: each group's bone indices, their positions
+        in ``bones`` and their parents."""
         cache = self.__dict__.setdefault("_levels_cache", {})
         if bones not in cache:
             order = np.array(bones)
             depth = self.depth[order]
-            cache[bones] = [(order[depth == d], np.flatnonzero(depth == d)) for d in np.unique(depth)]
+            cache[bones] = [(order[depth == d], np.flatnonzero(depth == d), self.rig.parent[order[depth == d]])
+                            for d in np.unique(depth)]
         return cache[bones]
+
+    def chain(self, bones) -> "Chain":
+        """``bones`` (each one's parent among them but one, their anchor) to pose on their own."""
+        return Chain(self, bones)
 
     def heads(self, world: np.ndarray) -> np.ndarray:
         return world[..., :3, 3]
@@ -213,3 +224,27 @@ class Skeleton:
         """World matrices of the rest pose, repeated over ``frames``."""
         rotations = np.broadcast_to(np.eye(3), (frames, self.rig.bone_count, 3, 3))
         return self.forward(rotations, np.broadcast_to(self.rest_root(), (frames, 4, 4)))
+
+
+class Chain:
+    """Some bones of a skeleton hanging from one anchor bone, posed in a compact world array of
+    their own (F, 1 + n, 4, 4): the anchor's matrix in entry 0, then the bones in the order
+    given (parents first). The leg IK works on each leg this way."""
+
+    def __init__(self, skeleton: Skeleton, bones):
+        rig = skeleton.rig
+        self.bones = np.asarray(bones)
+        anchors = set(rig.parent[self.bones]) - set(self.bones.tolist())
+        if len(anchors) != 1:
+            raise ValueError(f"a chain hangs from one bone, not {sorted(anchors)}")
+        self.columns = np.r_[anchors.pop(), self.bones]
+        self.entry = {int(bone): n for n, bone in enumerate(self.columns)}
+        self.relative = skeleton.relative_rest[self.bones, :3, :]
+        depth = skeleton.depth[self.bones]
+        parents = np.array([self.entry[int(rig.parent[bone])] for bone in self.bones])
+        self.levels = [(rows + 1, rows, parents[rows]) for rows in (np.flatnonzero(depth == d) for d in np.unique(depth))]
+
+    def pose(self, world: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+        """``world`` (F, 1 + n, 4, 4) with the bones re-posed in place from their local rotations
+        (F, n, 3, 3) below the anchor it holds."""
+        return _place(world, self.relative, rotations, self.levels)
