@@ -9,7 +9,7 @@ is computed in order, in reverse or alone, and a cached one is a lookup.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
+from functools import cached_property, partial
 
 import numpy as np
 
@@ -77,11 +77,11 @@ class Simulation:
 
         untwisted = np.zeros_like(self.joints.yaw)
         dt = 1.0 / self.fps
-        unbent, = self._body_frame(self.joints.angles, untwisted)
-        self.curve = curvature(unbent["paws"], self.joints.stance, self.joints.yaw, self.period, dt)
+        (unbent,), _ = self._body_frame(self.joints.angles, untwisted, extras=False)
+        self.curve = curvature(unbent, self.joints.stance, self.joints.yaw, self.period, dt)
         self.base_angles = self._bend_spine(self.joints.angles, self.curve)
-        straight, posed = self._body_frame(self.base_angles, untwisted, self.joints.yaw)
-        self.placement = place_body(straight["paws"], posed["paws"], posed["com"], posed["hips"], self.ik.reach,
+        (straight, twisted), posed = self._body_frame(self.base_angles, untwisted, self.joints.yaw)
+        self.placement = place_body(straight, twisted, posed["com"], posed["hips"], self.ik.reach,
                                     self.joints.stance, self.joints.progress, self.joints.yaw, self.period,
                                     self.fps, course.start_position, np.radians(course.start_heading),
                                     self.curve, posed["girdle_turn"], self.joints.timings)
@@ -127,32 +127,36 @@ class Simulation:
         bent[:, spine, 2] = np.clip(bent[:, spine, 2] + share[:, None], SPINE_MARGIN * low, SPINE_MARGIN * high)
         return bent
 
-    def _body_frame(self, angles, *yaws):
-        """Paws, centre of mass, the legs' roots and how far the spine turns each leg's girdle, in
-        the body frame, for each of ``yaws``: the legs' twists only move the legs, so the body is
-        posed once and the legs again for each further twist. With them, relative to the root:
-        the legs' anchors (F, A, 4, 4) and the mass-weighted sum of the trunk's segment
-        midpoints (F, 3), everything but the legs."""
-        F = self.frame_count
+    def _body_frame(self, angles, *yaws, extras=True):
+        """The paws (F, 4, 3) in the body frame for each of ``yaws``: the legs' twists only move
+        the legs, so the body is posed once and the legs again for each further twist. With
+        ``extras``, for the last twist also the centre of mass, the legs' roots, how far the
+        spine turns each leg's girdle and, relative to the root, the legs' anchors (F, A, 4, 4)
+        and the mass-weighted sum of the trunk's segment midpoints (F, 3), everything but the
+        legs; without, only the bones between the root and the paws are posed."""
+        F, J = self.frame_count, self.rig.bone_count
+        paws = [np.empty((F, 4, 3)) for _ in yaws]
         anchors = self.ik.anchor_bones
-        outs = [dict(paws=np.empty((F, 4, 3)), com=np.empty((F, 3)), hips=np.empty((F, 4, 3)),
-                     girdle_turn=np.empty((F, 4)), anchors=np.empty((F, len(anchors), 4, 4)),
-                     trunk=np.empty((F, 3))) for _ in yaws]
+        out = dict(com=np.empty((F, 3)), hips=np.empty((F, 4, 3)), girdle_turn=np.empty((F, 4)),
+                   anchors=np.empty((F, len(anchors), 4, 4)), trunk=np.empty((F, 3))) if extras else {}
         parents = self.rig.parent[self.ik.roots]
         rest = self.skeleton.rest[parents, :3, :3]
         legs = self.ik.leg_bones
         trunk_mass = self.rig.mass.copy()
         trunk_mass[legs] = 0.0
         unroot = np.linalg.inv(self.body_root)
+        bones = np.arange(1, J) if extras else self._paw_path
         for start in range(0, F, _BODY_CHUNK):
             frames = slice(start, min(F, start + _BODY_CHUNK))
-            n = frames.stop - start
-            world = self.skeleton.forward(self.compose(angles[frames], yaws[0][frames]),
-                                          np.broadcast_to(self.body_root, (n, 4, 4)))
-            for yaw, out in zip(yaws, outs):
+            world = np.zeros((frames.stop - start, J, 4, 4))
+            world[..., 3, 3] = 1.0
+            world[:, 0] = self.body_root
+            self.skeleton.refresh(world, self.compose(angles[frames], yaws[0][frames], bones), bones)
+            for yaw, paw in zip(yaws, paws):
                 if yaw is not yaws[0]:
                     self.skeleton.refresh(world, self.compose(angles[frames], yaw[frames], legs), legs)
-                out["paws"][frames] = self.skeleton.paws(world)
+                paw[frames] = self.skeleton.paws(world)
+            if extras:
                 out["com"][frames] = self.skeleton.centre_of_mass(world)
                 out["hips"][frames] = world[:, self.ik.roots][..., :3, 3]
                 turned = world[:, parents][..., :3, :3] @ np.swapaxes(rest, -1, -2)[None]
@@ -160,7 +164,17 @@ class Simulation:
                 out["anchors"][frames] = unroot @ world[:, anchors]
                 mid = 0.5 * (self.skeleton.heads(world) + self.skeleton.tails(world))
                 out["trunk"][frames] = np.einsum("fja,j->fa", mid @ unroot[:3, :3].T + unroot[:3, 3], trunk_mass)
-        return outs
+        return paws, out
+
+    @cached_property
+    def _paw_path(self) -> np.ndarray:
+        """The bones between the root and the paws: the legs and the body bones they hang from."""
+        path = set(self.ik.leg_bones.tolist())
+        for bone in self.ik.roots:
+            while bone > 0:
+                bone = self.rig.parent[bone]
+                path.add(int(bone))
+        return np.array(sorted(path - {0}))
 
     def _anchored(self, frames):
         """The world matrices of the legs' anchors at ``frames``: (F, A, 4, 4)."""
