@@ -351,15 +351,21 @@ class Simulation:
         return com
 
     def _block(self, index: int) -> dict[str, np.ndarray]:
-        block = self._blocks.get(index)
-        if block is None:
-            frames = slice(index * BLOCK, min(self.frame_count, (index + 1) * BLOCK))
-            local = self.compose(self.angles[frames], self.joints.yaw[frames])
-            world = self.skeleton.forward(local, self.root[frames])
-            block = dict(rotations=matrix_to_quaternion(local), points=self.skeleton.points(world),
-                         paws=self.skeleton.paws(world), com=self.skeleton.centre_of_mass(world))
-            self._blocks[index] = block
-        return block
+        if index not in self._blocks:
+            self._pose_blocks(range(index, index + 1))
+        return self._blocks[index]
+
+    def _pose_blocks(self, indices: range) -> None:
+        """Pose consecutive blocks at once (numpy works best on the longer arrays) and cache
+        each."""
+        frames = slice(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
+        local = self.compose(self.angles[frames], self.joints.yaw[frames])
+        world = self.skeleton.forward(local, self.root[frames])
+        posed = dict(rotations=matrix_to_quaternion(local), points=self.skeleton.points(world),
+                     paws=self.skeleton.paws(world), com=self.skeleton.centre_of_mass(world))
+        for n in indices:
+            part = slice((n - indices[0]) * BLOCK, (n - indices[0] + 1) * BLOCK)
+            self._blocks[n] = {key: values[part] for key, values in posed.items()}
 
     def hurdles(self) -> np.ndarray:
         """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
@@ -389,10 +395,12 @@ class Simulation:
     def run(self, progress=None) -> dict[str, np.ndarray]:
         """Every frame, as the motion file's arrays."""
         blocks = range((self.frame_count + BLOCK - 1) // BLOCK)
-        for n in blocks:
-            self._block(n)
+        for first in range(0, len(blocks), _BODY_CHUNK // BLOCK):
+            span = blocks[first:first + _BODY_CHUNK // BLOCK]
+            if any(n not in self._blocks for n in span):
+                self._pose_blocks(span)
             if progress is not None:
-                progress(min(self.frame_count, (n + 1) * BLOCK), self.frame_count)
+                progress(min(self.frame_count, (span[-1] + 1) * BLOCK), self.frame_count)
         joined = {key: np.concatenate([self._blocks[n][key] for n in blocks]) for key in self._blocks[0]}
         return dict(
             fps=np.float64(self.fps), time=self.time,
