@@ -22,6 +22,10 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+# The core's figures are for one core: numpy's BLAS gets one thread (read when numpy loads), and
+# the core's benchmarks run pinned to one CPU.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
 import numpy as np  # noqa: E402
 
@@ -215,7 +219,8 @@ def machine() -> dict:
     import scipy
 
     return {"cpu": model, "cores": os.cpu_count(), "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__, "platform": platform.platform()}
+            "numpy": np.__version__, "scipy": scipy.__version__, "platform": platform.platform(),
+            "core_benchmarks": "pinned to one CPU, BLAS on one thread"}
 
 
 def table(results: dict) -> str:
@@ -244,7 +249,7 @@ def table(results: dict) -> str:
                      f"  {unit:4}  {note}")
     m = results["machine"]
     lines.append(f"machine: {m['cpu']} ({m['cores']} cores); Python {m['python']}, numpy {m['numpy']}, "
-                 f"Blender {blender['blender']}")
+                 f"Blender {blender['blender']}; core, seek and tables {m['core_benchmarks']}")
     return "\n".join(lines)
 
 
@@ -259,14 +264,17 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as folder:
         path = write_course(long_course(minutes), Path(folder))
         results = {"machine": machine(), "tiny": args.tiny}
-        print("bench: core simulation", flush=True)
+        cpus = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, {min(cpus)})
+        print("bench: core simulation (one core)", flush=True)
         results["core"] = bench_core(path, args.runs)
-        print("bench: seek", flush=True)
+        print("bench: seek (one core)", flush=True)
         results["seek"] = bench_seek(path, args.runs)
-        print("bench: lookup tables", flush=True)
+        print("bench: lookup tables (one core)", flush=True)
         results["tables"] = bench_tables(args.runs, gaits)
         print("bench: memory", flush=True)
         results["memory"] = bench_memory(path, args.runs)
+        os.sched_setaffinity(0, cpus)
         print("bench: Blender playback and bake", flush=True)
         results["blender"] = bench_blender(frames, bake_frames, args.runs)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
