@@ -98,6 +98,20 @@ def test_found_jumps_hold_their_paws_and_fly_ballistically(course):
     assert figures["flight_com_error_mm"] <= 1.0
 
 
+# Found by the wide search: a strong turn with a long flight lands, or takes off again, where the
+# forelegs cannot reach their planted paws (the scapulae at their abduction limit), and the paws
+# slid 0.8-3.6 mm. The body moves into reach; at a take-off the whole suspension moves with it.
+@pytest.mark.parametrize("course", [
+    {"gait": "trot", "duration": 8, "turn": 19, "keys": [{"time": 1, "jump": {"flight": 0.625, "alpha": 0.80078125}}]},
+    {"gait": "gallop", "duration": 8, "period": 0.400390625, "turn": 14, "keys": [{"time": 1, "jump": {"flight": 0.5}}]},
+    {"gait": "gallop", "duration": 8.0, "alpha": 0.609375, "period": 0.40625, "turn": 21.0,
+     "keys": [{"time": 1.0, "jump": {"flight": 0.75, "alpha": 0.8125}}]},
+], ids=["landing-out-of-reach", "take-off-out-of-reach", "take-off-out-of-reach-2"])
+def test_planted_paws_out_of_reach_bring_the_body_to_them(course):
+    figures = assert_planted_paws_hold(run(course))
+    assert figures["flight_com_error_mm"] <= 1.0
+
+
 def test_trot_suspension_is_a_ballistic_flight():
     motion = run({"gait": "trot", "duration": 6, "turn": 10, "keys": [{"time": 2.5, "period": 0.42}]})
     airborne = ~motion["contact"].any(axis=1)

@@ -30,6 +30,9 @@ _FLIGHT_TOLERANCE = 1e-5   # m
 _FLIGHT_GAIN = (0.5, 1.5)  # the range trusted of a body shift's effect on the centre of mass
 _WARM_PASSES = 4
 _WARM_TOLERANCE = 1e-4     # m off target that makes the IK try again from the frame before
+_REACH_PASSES = 3
+_REACH_TOLERANCE = 1e-5    # m a planted paw may be left short of where it touched down
+_REACH_EASE = 0.1          # s over which a body moved into a planted leg's reach eases in and out
 
 
 @dataclass
@@ -91,13 +94,19 @@ class Simulation:
         # The IK never moves the body above the legs: it is kept relative to the root.
         self._anchors, self._trunk = posed["anchors"], posed["trunk"]
         if legs:
-            self.angles, com = self._solve_frames(np.arange(self.frame_count), self.base_angles)
-            flights = self._flight_frames()
+            # As last solved: how far each planted paw is left short of where it touched down,
+            # and the centre of mass.
+            self._short = np.zeros((self.frame_count, 4, 3))
+            self._com = np.empty((self.frame_count, 3))
+            self.angles = self._solve_frames(np.arange(self.frame_count), self.base_angles)
+            flights, planned = self._flight_frames(), None
             if flights is not None:
                 moved = flights[0]
                 # Where the placement put the centre of mass, before the leg IK moved the limbs.
                 planned = np.einsum("fab,fb->fa", placement[moved, :3, :3], posed["com"][moved])
-                self._keep_flights_ballistic(flights, planned + placement[moved, :3, 3], com[moved])
+                planned += placement[moved, :3, 3]
+                self._keep_flights_ballistic(flights, planned)
+            self._keep_planted_paws_in_reach(flights, planned)
         self._blocks: dict[int, dict[str, np.ndarray]] = {}
 
     def _speed_at(self, joints, frame) -> float:
@@ -194,17 +203,18 @@ class Simulation:
 
     def _solve_frames(self, frames, angles):
         """:meth:`_solve` in chunks (numpy is fastest on arrays that stay in the cache): the
-        legs' angles at ``frames`` and the centre of mass they give."""
-        solved, com = np.empty_like(angles), np.empty((len(frames), 3))
+        legs' angles at ``frames``."""
+        solved = np.empty_like(angles)
         for start in range(0, len(frames), _BODY_CHUNK):
             chunk = slice(start, start + _BODY_CHUNK)
-            solved[chunk], com[chunk] = self._solve(frames[chunk], angles[chunk])
-        return solved, com
+            solved[chunk] = self._solve(frames[chunk], angles[chunk])
+        return solved
 
     def _solve(self, frames, angles):
         """Leg IK onto the placement's targets, planted digits kept from tipping back; then a
         swinging leg that the IK left with its paw or any joint below the ground is lifted by
-        that much, its path given up. The angles and the centre of mass they give."""
+        that much, its path given up. The angles; the centre of mass they give and the planted
+        paws' shortfalls are kept."""
         p, yaw, anchors = self.placement, self.joints.yaw[frames], self._anchored(frames)
         angles, world = self.ik.solve(angles, yaw, anchors, p.targets[frames], p.pinned[frames], p.contact[frames])
         angles = self._warm_retry(frames, angles, world)
@@ -224,7 +234,51 @@ class Simulation:
             targets = paws[rows].copy()
             targets[..., 2] -= np.where(sunk[rows], lowest[rows] - _LIFT_MARGIN, 0.0)
             angles[rows], world[rows] = self.ik.solve(angles[rows], yaw[rows], anchors[rows], targets, lift)
-        return angles, self._centre_of_mass(frames, world)
+        planted = p.contact[frames][..., None] & p.pinned[frames]
+        self._short[frames] = np.where(planted, p.targets[frames] - self.skeleton.paws(world), 0.0)
+        self._com[frames] = self._centre_of_mass(frames, world)
+        return angles
+
+    def _keep_planted_paws_in_reach(self, flights, planned):
+        """Where the placement puts the body out of a planted leg's reach (a joint at its limit),
+        the IK leaves the paw short of where it touched down, and it would slide: move the body
+        over the ground by the planted paws' shortfall there, eased in and out over the frames
+        around, and solve the legs again. A flight's take-off and time in the air move together,
+        and its planned parabola (``planned``, at ``flights``' frames) with them, kept to again."""
+        F = self.frame_count
+        ease = max(2, int(round(_REACH_EASE * self.fps)))
+        number = np.zeros(F, dtype=int)                  # each frame's flight, from 1
+        place = np.full(F, -1)                           # and its place in ``planned``
+        if flights is not None:
+            core = np.flatnonzero(flights[1] >= 1.0)
+            place[flights[0][core]] = core
+            for n, (start, end) in enumerate(runs(place >= 0)):
+                number[start:end] = n + 1
+        frames = np.arange(F)
+        for _ in range(_REACH_PASSES):
+            off = np.abs(self._short).max(axis=2) > _REACH_TOLERANCE             # (F, 4)
+            short = np.flatnonzero(off.any(axis=1))
+            if not short.size:
+                return
+            weight, step = np.zeros(F), np.zeros((F, 3))
+            for frame in short:
+                shortfall = self._short[frame][off[frame]].mean(axis=0) * (1.0, 1.0, 0.0)
+                span = np.flatnonzero(number == number[frame]) if number[frame] else np.array([frame])
+                distance = np.maximum(span[0] - frames, frames - span[-1]).clip(0)
+                eased = np.where((number > 0) & (number != number[frame]), 0.0,
+                                 1.0 - smoothstep(distance / (ease + 1)))
+                nearer = eased > weight
+                weight[nearer], step[nearer] = eased[nearer], eased[nearer, None] * shortfall
+            moved = np.flatnonzero(weight > 0.0)
+            self._shift(moved, step[moved])
+            carried = moved[place[moved] >= 0]
+            if carried.size:
+                planned[place[carried]] += step[carried]
+                # Those flights, with the frames that ease into and out of them, kept to again.
+                entries = np.isin(number[flights[0][flights[2]]], number[carried])
+                renumbered = np.cumsum(entries) - 1
+                self._keep_flights_ballistic(
+                    (flights[0][entries], flights[1][entries], renumbered[flights[2][entries]]), planned[entries])
 
     def _flight_frames(self):
         """The frames each flight's correction moves: ``(frames, weights, sources)``. The two
@@ -285,9 +339,9 @@ class Simulation:
         off = np.abs(self.skeleton.paws(world) - self.placement.targets[frames])
         return np.where(self.placement.pinned[frames], off, 0.0).max(axis=(1, 2))
 
-    def _keep_flights_ballistic(self, flights, planned, com):
+    def _keep_flights_ballistic(self, flights, planned):
         """The leg IK moves the limbs and so, a little, the centre of mass: shift the body so that
-        the centre of mass, measured after the IK (``com``), is where the placement put it at
+        the centre of mass, as last solved, is where the plan puts it (``planned``) at
         the two take-off frames and through the flight; so it leaves with the planned velocity
         and flies the planned parabola to the planned touchdown. The IK after a shift moves the
         limbs again (a planted leg keeps part of its mass back), so this repeats, for all flights
@@ -296,7 +350,8 @@ class Simulation:
         their flight's whole shift once, at the end: nothing is measured on them."""
         moved, weight, source = flights
         full = weight >= 1.0
-        core, planned, com = moved[full], planned[full], com[full]
+        core, planned = moved[full], planned[full]
+        com = self._com[core]
         total = np.zeros((len(core), 3))     # the body's shift so far at each of the core frames
         best, kept = np.inf, None
         gain = np.ones((len(core), 3))
@@ -328,7 +383,7 @@ class Simulation:
     def _flight_state(self, moved, state=None):
         """The body's and legs' state at frames ``moved``; with ``state``, put it back."""
         p = self.placement
-        arrays = (self.root, p.translation, p.targets, p.pinned, self.angles)
+        arrays = (self.root, p.translation, p.targets, p.pinned, self.angles, self._com, self._short)
         if state is None:
             return [array[moved].copy() for array in arrays]
         for array, values in zip(arrays, state):
@@ -347,8 +402,8 @@ class Simulation:
         targets[moved, :, 2] = np.where(below, 0.0, targets[moved, :, 2])
         pinned[moved, :, :2] &= ~below[..., None]
         pinned[moved, :, 2] |= below
-        self.angles[moved], com = self._solve_frames(moved, self.angles[moved])
-        return com
+        self.angles[moved] = self._solve_frames(moved, self.angles[moved])
+        return self._com[moved]
 
     def _block(self, index: int) -> dict[str, np.ndarray]:
         if index not in self._blocks:
