@@ -234,8 +234,9 @@ class Simulation:
             targets = paws[rows].copy()
             targets[..., 2] -= np.where(sunk[rows], lowest[rows] - _LIFT_MARGIN, 0.0)
             angles[rows], world[rows] = self.ik.solve(angles[rows], yaw[rows], anchors[rows], targets, lift)
+        # The lifts move swinging legs only: the planted paws are where ``paws`` has them.
         planted = p.contact[frames][..., None] & p.pinned[frames]
-        self._short[frames] = np.where(planted, p.targets[frames] - self.skeleton.paws(world), 0.0)
+        self._short[frames] = np.where(planted, p.targets[frames] - paws, 0.0)
         self._com[frames] = self._centre_of_mass(frames, world)
         return angles
 
