@@ -90,22 +90,30 @@ class Simulation:
                                     self.curve, posed["girdle_turn"], self.joints.timings)
         placement = self.placement.matrix()
         self.root = placement @ self.body_root
-        self.angles = self.base_angles
+        self.angles = self.base_angles.copy()
         # The IK never moves the body above the legs: it is kept relative to the root.
         self._anchors, self._trunk = posed["anchors"], posed["trunk"]
         if legs:
             # As last solved: how far each planted paw is left short of where it touched down,
-            # and the centre of mass.
+            # the centre of mass, and how far the IK ended off its targets (inf: not yet solved).
             self._short = np.zeros((self.frame_count, 4, 3))
             self._com = np.empty((self.frame_count, 3))
-            self.angles = self._solve_frames(np.arange(self.frame_count), self.base_angles)
+            self._error = np.full(self.frame_count, np.inf)
+            frames = np.arange(self.frame_count)
             flights, planned = self._flight_frames(), None
-            if flights is not None:
+            if flights is None:
+                self._solve_frames(frames)
+            else:
                 moved = flights[0]
+                core = moved[flights[1] >= 1.0]
+                # The flights first, so that the frames easing into and out of them have their
+                # share of the flights' shifts before they are solved at all.
+                self._solve_frames(core)
                 # Where the placement put the centre of mass, before the leg IK moved the limbs.
                 planned = np.einsum("fab,fb->fa", placement[moved, :3, :3], posed["com"][moved])
                 planned += placement[moved, :3, 3]
-                self._keep_flights_ballistic(flights, planned)
+                self._keep_flights_ballistic(flights, planned, solve_eased=False)
+                self._solve_frames(np.setdiff1d(frames, core))
             self._keep_planted_paws_in_reach(flights, planned)
         self._blocks: dict[int, dict[str, np.ndarray]] = {}
 
@@ -201,14 +209,12 @@ class Simulation:
                   + root[:, :3, 3] * (self.rig.mass.sum() - self.rig.mass[legs].sum()))
         return moment / self.rig.mass.sum()
 
-    def _solve_frames(self, frames, angles):
+    def _solve_frames(self, frames):
         """:meth:`_solve` in chunks (numpy is fastest on arrays that stay in the cache): the
-        legs' angles at ``frames``."""
-        solved = np.empty_like(angles)
+        legs' angles at ``frames`` solved again from where they are."""
         for start in range(0, len(frames), _BODY_CHUNK):
-            chunk = slice(start, start + _BODY_CHUNK)
-            solved[chunk] = self._solve(frames[chunk], angles[chunk])
-        return solved
+            chunk = frames[start:start + _BODY_CHUNK]
+            self.angles[chunk] = self._solve(chunk, self.angles[chunk])
 
     def _solve(self, frames, angles):
         """Leg IK onto the placement's targets, planted digits kept from tipping back; then a
@@ -312,18 +318,22 @@ class Simulation:
         """Where the IK, started from the data's posture, ends off target (far from the data a
         leg can fold the wrong way into its limits), solve that frame again from the legs of the
         frame before it, if that one is on target, and keep the better; repeated, so that a run
-        of such frames is recovered one by one. ``world``, the pose of ``angles``, is kept up to
-        date."""
+        of such frames is recovered one by one. The frame before may be among ``frames`` or
+        solved already. ``world``, the pose of ``angles``, is kept up to date."""
         p = self.placement
         legs = tuple(np.array(indices) for indices in zip(*[pair for joints in self.ik.joints for pair in joints]))
         error = self._ik_error(frames, world)
+        inside = np.r_[False, np.diff(frames) == 1]
+        before = np.maximum(frames - 1, 0)
         for _ in range(_WARM_PASSES):
-            follows = np.r_[False, np.diff(frames) == 1]
-            retry = np.flatnonzero(follows & (error > _WARM_TOLERANCE) & (np.r_[np.inf, error[:-1]] <= _WARM_TOLERANCE))
+            # The frame before's error: from this call, or as solved before (inf before frame 0).
+            previous = np.where(inside, np.r_[np.inf, error[:-1]], np.where(frames > 0, self._error[before], np.inf))
+            retry = np.flatnonzero((error > _WARM_TOLERANCE) & (previous <= _WARM_TOLERANCE))
             if not retry.size:
                 break
             start = angles[retry].copy()
-            start[:, legs[0], legs[1]] = angles[retry - 1][:, legs[0], legs[1]]
+            previous_angles = np.where(inside[retry, None, None], angles[retry - 1], self.angles[before[retry]])
+            start[:, legs[0], legs[1]] = previous_angles[:, legs[0], legs[1]]
             rows = frames[retry]
             again, again_world = self.ik.solve(start, self.joints.yaw[rows], self._anchored(rows), p.targets[rows],
                                                p.pinned[rows], p.contact[rows])
@@ -333,6 +343,7 @@ class Simulation:
             angles[kept], world[kept], error[kept] = again[better], again_world[better], again_error[better]
             if not better.any():
                 break
+        self._error[frames] = error
         return angles
 
     def _ik_error(self, frames, world):
@@ -340,7 +351,7 @@ class Simulation:
         off = np.abs(self.skeleton.paws(world) - self.placement.targets[frames])
         return np.where(self.placement.pinned[frames], off, 0.0).max(axis=(1, 2))
 
-    def _keep_flights_ballistic(self, flights, planned):
+    def _keep_flights_ballistic(self, flights, planned, solve_eased=True):
         """The leg IK moves the limbs and so, a little, the centre of mass: shift the body so that
         the centre of mass, as last solved, is where the plan puts it (``planned``) at
         the two take-off frames and through the flight; so it leaves with the planned velocity
@@ -348,7 +359,8 @@ class Simulation:
         limbs again (a planted leg keeps part of its mass back), so this repeats, for all flights
         at once, each frame's shift scaled by how far the last one moved its centre of mass,
         until the shift is negligible. The frames that ease in and out take their share of
-        their flight's whole shift once, at the end: nothing is measured on them."""
+        their flight's whole shift once, at the end: nothing is measured on them (and without
+        ``solve_eased`` they are only moved, to be solved later)."""
         moved, weight, source = flights
         full = weight >= 1.0
         core, planned = moved[full], planned[full]
@@ -379,21 +391,21 @@ class Simulation:
         step = total[(np.cumsum(full) - 1)[source[eased]]] * weight[eased, None]
         needed = np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE
         if needed.any():
-            self._shift(moved[eased][needed], step[needed])
+            self._shift(moved[eased][needed], step[needed], solve=solve_eased)
 
     def _flight_state(self, moved, state=None):
         """The body's and legs' state at frames ``moved``; with ``state``, put it back."""
         p = self.placement
-        arrays = (self.root, p.translation, p.targets, p.pinned, self.angles, self._com, self._short)
+        arrays = (self.root, p.translation, p.targets, p.pinned, self.angles, self._com, self._short, self._error)
         if state is None:
             return [array[moved].copy() for array in arrays]
         for array, values in zip(arrays, state):
             array[moved] = values
 
-    def _shift(self, moved, shift):
-        """Move the body at frames ``moved`` by ``shift`` and solve the legs again: planted paws
-        stay pinned where they touched down; swinging paws move with the body and stay above the
-        ground. The centre of mass at ``moved`` after it."""
+    def _shift(self, moved, shift, solve=True):
+        """Move the body at frames ``moved`` by ``shift`` and (with ``solve``) solve the legs
+        again: planted paws stay pinned where they touched down; swinging paws move with the body
+        and stay above the ground. The centre of mass at ``moved`` after it."""
         self.root[moved, :3, 3] += shift
         self.placement.translation[moved] += shift
         targets, pinned = self.placement.targets, self.placement.pinned
@@ -403,8 +415,9 @@ class Simulation:
         targets[moved, :, 2] = np.where(below, 0.0, targets[moved, :, 2])
         pinned[moved, :, :2] &= ~below[..., None]
         pinned[moved, :, 2] |= below
-        self.angles[moved] = self._solve_frames(moved, self.angles[moved])
-        return self._com[moved]
+        if solve:
+            self._solve_frames(moved)
+            return self._com[moved]
 
     def _block(self, index: int) -> dict[str, np.ndarray]:
         if index not in self._blocks:
