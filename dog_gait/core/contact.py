@@ -430,13 +430,13 @@ class LegIK:
         self.skeleton = skeleton
         self.compose = compose       # (angles, yaw) -> local rotations
         rig = skeleton.rig
-        self.joints, self.weights = [], []
+        self.joints, weights = [], []
         for k, paw in enumerate(("LF", "RF", "LH", "RH")):
             side = "L" if paw[0] == "L" else "R"
             self.joints.append([(rig.index(f"{bone}.{side}"), axis) for bone, axis, _ in LEG_JOINTS[paw[1]]])
-            self.weights.append(np.array([weight for _, _, weight in LEG_JOINTS[paw[1]]]))
+            weights.append(np.array([weight for _, _, weight in LEG_JOINTS[paw[1]]]))
         self.roots = np.array([joints[0][0] for joints in self.joints])
-        # Every bone from each root down to its paw, padded to one length per leg: (4 * n,).
+        # Every bone from each root down to its paw.
         chains = []
         for k, bone in enumerate(rig.paw_bone):
             chain = [bone]
@@ -453,7 +453,7 @@ class LegIK:
         longest = max(len(limb) for limb in limbs)
         self.limb_bones = np.array([sorted(limb) + [min(limb)] * (longest - len(limb)) for limb in limbs]).ravel()
         self.leg_bones = np.array(sorted(set().union(*limbs)))
-        self.legs = [_Leg(skeleton, k, self.joints[k], self.weights[k], sorted(limb)) for k, limb in enumerate(limbs)]
+        self.legs = [_Leg(skeleton, k, self.joints[k], weights[k], sorted(limb)) for k, limb in enumerate(limbs)]
         # The body bones the legs hang from: the IK poses the legs from these alone.
         self.anchor_bones = np.array(sorted(set(rig.parent[self.leg_bones]) - set(self.leg_bones)))
         # How far each leg reaches from its root: its bones and the pad, short of straight.
