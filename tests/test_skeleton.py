@@ -165,3 +165,23 @@ def test_skin_weights_follow_the_nearest_bones():
     assert weights[weights > 0].min() >= 0.01
     assert weights[0].argmax() == femur and weights[0, femur] > 0.9
     assert weights[1, femur] > 0.2 and weights[1, tibia] > 0.2  # a joint is shared
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-np.pi, np.pi), min_size=3, max_size=3),
+       st.lists(st.floats(-np.pi, np.pi), min_size=4, max_size=4))
+def test_the_poses_quaternions_are_its_rotation_matrices(angles, yaw):
+    from dog_gait.core.gait import load_gaits
+    from dog_gait.core.motion import JointTrack
+
+    rig = load_rig("labrador")
+    skeleton, track = Skeleton(rig), JointTrack(rig, load_gaits(rig))
+    # Every bone turned, each by the drawn angles scaled differently; the legs twisted by yaw.
+    per_bone = np.array(angles)[None, None, :] * np.linspace(-1.0, 1.0, rig.bone_count)[None, :, None]
+    twist = np.array(yaw)[None, :]
+    expected = matrix_to_quaternion(track.compose(skeleton, per_bone, twist))
+    found = track.compose_quaternions(skeleton, per_bone, twist)
+    # q and -q are one rotation: only w = 0 leaves the sign open, and w >= 0 fixes it elsewhere.
+    off = np.minimum(np.abs(found - expected).max(axis=-1), np.abs(found + expected).max(axis=-1))
+    assert off.max() <= 1e-12
+    assert found[..., 0].min() >= 0.0

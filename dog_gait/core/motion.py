@@ -17,7 +17,7 @@ from .gait import (
     LEG_TWIST_BONES, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule,
     twist_amplitude)
 from .rigspec import PAW_ORDER, Rig
-from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix
+from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
 
 _STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
 _ALIGNMENT_STEPS = 200
@@ -396,3 +396,13 @@ class JointTrack:
         twist = axis_angle_matrix(up_local[None, :, :], yaw[:, legs])
         rotations[:, twisted] = twist @ rotations[:, twisted]
         return rotations
+
+    def compose_quaternions(self, skeleton, angles: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """:meth:`compose` as unit quaternions (F, J, 4), (w, x, y, z) with w >= 0: the same
+        rotations without the matrices."""
+        quaternions = euler_xyz_quaternion(angles)
+        up_local = skeleton.rest[self.twist_bones, 2, :3]
+        half = 0.5 * yaw[..., None]
+        twist = np.concatenate([np.cos(half), np.sin(half) * up_local], axis=-1)       # (F, 4, 4)
+        quaternions[:, self.twist_bones] = quaternion_product(twist, quaternions[:, self.twist_bones])
+        return np.where(quaternions[..., :1] < 0.0, -quaternions, quaternions)

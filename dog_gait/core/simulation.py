@@ -17,7 +17,7 @@ from .contact import LANDING_TIME, LegIK, curvature, paw_speed, place_body, runs
 from .course import Course
 from .planner import plan, size_jumps
 from .motion import JointTrack
-from .skeleton import Skeleton, matrix_to_quaternion
+from .skeleton import Skeleton
 
 BLOCK = 32           # frames per cached block of world poses
 _BODY_CHUNK = 1024   # frames per FK and IK chunk, to bound memory
@@ -227,9 +227,9 @@ class Simulation:
         swinging = ~p.contact[frames]
         for _ in range(_LIFT_PASSES):
             paws = self.skeleton.paws(world)
-            limb = world[:, self.ik.limb_bones]
-            heads = limb[..., 2, 3]
-            tails = heads + limb[..., 2, 1] * self.rig.length[self.ik.limb_bones]
+            limbs = self.ik.limb_bones
+            heads = world[:, limbs, 2, 3]
+            tails = heads + world[:, limbs, 2, 1] * self.rig.length[limbs]
             lowest = np.minimum(paws[..., 2], np.minimum(heads, tails).reshape(len(paws), 4, -1).min(axis=2))
             sunk = swinging & (lowest < 0.0)
             if not sunk.any():
@@ -428,9 +428,10 @@ class Simulation:
         """Pose consecutive blocks at once (numpy works best on the longer arrays) and cache
         each."""
         frames = slice(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
-        local = self.compose(self.angles[frames], self.joints.yaw[frames])
-        world = self.skeleton.forward(local, self.root[frames])
-        posed = dict(rotations=matrix_to_quaternion(local), points=self.skeleton.points(world),
+        angles, yaw = self.angles[frames], self.joints.yaw[frames]
+        world = self.skeleton.forward(self.compose(angles, yaw), self.root[frames])
+        posed = dict(rotations=self.track.compose_quaternions(self.skeleton, angles, yaw),
+                     points=self.skeleton.points(world),
                      paws=self.skeleton.paws(world), com=self.skeleton.centre_of_mass(world))
         for n in indices:
             part = slice((n - indices[0]) * BLOCK, (n - indices[0] + 1) * BLOCK)

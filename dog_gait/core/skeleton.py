@@ -86,6 +86,31 @@ def euler_xyz_matrix(angles: np.ndarray) -> np.ndarray:
     return out
 
 
+def euler_xyz_quaternion(angles: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) as (w, x, y, z) of :func:`euler_xyz_matrix` (qz qy qx), sign
+    not canonical."""
+    half = 0.5 * np.asarray(angles, dtype=float)
+    cx, cy, cz = np.moveaxis(np.cos(half), -1, 0)
+    sx, sy, sz = np.moveaxis(np.sin(half), -1, 0)
+    cz_cy, sz_sy, cz_sy, sz_cy = cz * cy, sz * sy, cz * sy, sz * cy
+    out = np.empty(half.shape[:-1] + (4,))
+    out[..., 0] = cz_cy * cx + sz_sy * sx
+    out[..., 1] = cz_cy * sx - sz_sy * cx
+    out[..., 2] = cz_sy * cx + sz_cy * sx
+    out[..., 3] = sz_cy * cx - cz_sy * sx
+    return out
+
+
+def quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products a b of quaternions (..., 4) as (w, x, y, z): the rotation b, then a."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+
 def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
     """Unit quaternions (..., 4) as (w, x, y, z), w >= 0, from rotation matrices (..., 3, 3)."""
     m = np.asarray(m, dtype=float)
