@@ -201,8 +201,7 @@ class Simulation:
         """(F, 3) the centre of mass at ``frames`` from the legs in ``world`` (as the IK left it)
         and the trunk, which moves with the root."""
         legs = self.ik.leg_bones
-        bones = world[:, legs]
-        mid = bones[..., :3, 3] + bones[..., :3, 1] * (0.5 * self.rig.length[legs])[:, None]
+        mid = world[..., :3, 3][:, legs] + world[..., :3, 1][:, legs] * (0.5 * self.rig.length[legs])[:, None]
         root = self.root[frames]
         moment = (np.einsum("fja,j->fa", mid, self.rig.mass[legs])
                   + np.einsum("fab,fb->fa", root[:, :3, :3], self._trunk[frames])
@@ -294,25 +293,23 @@ class Simulation:
         independent), each by the shift of the nearest full frame, its source. None without
         flights."""
         fade = max(2, int(np.ceil(10 * LANDING_TIME * self.fps)))
-        flights = [(start, end) for start, end in runs(self.placement.flight) if start >= 3]
-        if not flights:
+        flights = np.array([(start, end) for start, end in runs(self.placement.flight) if start >= 3])
+        if not flights.size:
             return None
-        frames, weights, sources = [], [], []
-        previous_end, count = 0, 0
-        for n, (start, end) in enumerate(flights):
-            next_takeoff = flights[n + 1][0] - 2 if n + 1 < len(flights) else self.frame_count
-            lead = np.arange(max(previous_end, start - 2 - fade), start - 2)
-            core = np.arange(start - 2, end)
-            landing = np.arange(end, max(end, min(end + fade, next_takeoff)))
-            frames += [lead, core, landing]
-            weights += [smoothstep((lead - lead[0] + 1) / (len(lead) + 1)) if lead.size else np.zeros(0),
-                        np.ones(len(core)), 1.0 - smoothstep((landing - end + 1) / fade)]
-            first = count + len(lead)
-            sources += [np.full(len(lead), first, dtype=int), np.arange(first, first + len(core)),
-                        np.full(len(landing), first + len(core) - 1, dtype=int)]
-            count += len(lead) + len(core) + len(landing)
-            previous_end = end + len(landing)
-        return np.concatenate(frames), np.concatenate(weights), np.concatenate(sources)
+        takeoff, end = flights[:, 0] - 2, flights[:, 1]
+        landing = np.clip(np.r_[takeoff[1:], self.frame_count] - end, 0, fade)     # frames after each
+        lead = np.minimum(np.maximum(np.r_[0, end[:-1] + landing[:-1]], takeoff - fade), takeoff)
+        # Each flight's frames run from its lead's first to its landing's last.
+        length = end + landing - lead
+        first = np.r_[0, np.cumsum(length)[:-1]]                  # each flight's place in the lists
+        flight = np.repeat(np.arange(len(flights)), length)
+        frames = lead[flight] + np.arange(length.sum()) - first[flight]
+        before, after = frames < takeoff[flight], frames >= end[flight]
+        weights = np.where(before, smoothstep((frames - lead[flight] + 1) / (takeoff - lead + 1)[flight]), 1.0)
+        weights = np.where(after, 1.0 - smoothstep((frames - end[flight] + 1) / fade), weights)
+        sources = np.where(before, (first + takeoff - lead)[flight],
+                           np.where(after, (first + end - 1 - lead)[flight], np.arange(len(frames))))
+        return frames, weights, sources
 
     def _warm_retry(self, frames, angles, world):
         """Where the IK, started from the data's posture, ends off target (far from the data a
