@@ -390,7 +390,11 @@ class JointTrack:
         """(F, J, 3, 3) local rotations: Euler XYZ angles, then each leg's yaw about the body's
         vertical axis at its shoulder or hip. With ``bones``, only theirs: (F, len(bones), 3, 3)."""
         bones = np.arange(angles.shape[1]) if bones is None else bones
-        rotations = euler_xyz_matrix(angles[:, bones])
+        return self.compose_bones(skeleton, angles[:, bones], yaw, bones)
+
+    def compose_bones(self, skeleton, angles: np.ndarray, yaw: np.ndarray, bones: np.ndarray) -> np.ndarray:
+        """:meth:`compose` of ``bones`` from their own angles (F, len(bones), 3)."""
+        rotations = euler_xyz_matrix(angles)
         twisted, legs = np.nonzero(bones[:, None] == self.twist_bones[None, :])
         up_local = skeleton.rest[bones[twisted], 2, :3]    # the world's up in each bone's rest frame
         twist = axis_angle_matrix(up_local[None, :, :], yaw[:, legs])

@@ -60,11 +60,12 @@ class Simulation:
         self.skeleton = Skeleton(self.rig)
         self.track = JointTrack(self.rig, course.gaits)
         self.compose = partial(self.track.compose, self.skeleton)
+        self.compose_bones = partial(self.track.compose_bones, self.skeleton)
         self.fps = course.fps
         self.frame_count = course.frame_count
         gait, alpha, self.period, self.turn, jumps = course.controls()
         self.time = np.arange(self.frame_count) / self.fps
-        self.ik = LegIK(self.skeleton, self.compose)
+        self.ik = LegIK(self.skeleton, self.compose_bones)
         # The body frame: the rest pose's centre of mass above its origin, the dog facing -Y.
         rest_world = self.skeleton.rest_pose()
         origin = self.skeleton.centre_of_mass(rest_world)[0] * np.array([1.0, 1.0, 0.0])
@@ -78,12 +79,13 @@ class Simulation:
         self.joints = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps, jumps=jumps)
         self.alpha = self.joints.alpha
 
-        untwisted = np.zeros_like(self.joints.yaw)
         dt = 1.0 / self.fps
-        (unbent,), _ = self._body_frame(self.joints.angles, untwisted, extras=False)
+        # The spine's bend into a turn moves the legs' anchors, not the legs below them.
+        hanging = self._legs_in_anchors(self.joints.angles, self.joints.yaw)
+        (unbent, _), _ = self._body_frame(self.joints.angles, hanging, extras=False)
         self.curve = curvature(unbent, self.joints.stance, self.joints.yaw, self.period, dt)
         self.base_angles = self._bend_spine(self.joints.angles, self.curve)
-        (straight, twisted), posed = self._body_frame(self.base_angles, untwisted, self.joints.yaw)
+        (straight, twisted), posed = self._body_frame(self.base_angles, hanging)
         self.placement = place_body(straight, twisted, posed["com"], posed["hips"], self.ik.reach,
                                     self.joints.stance, self.joints.progress, self.joints.yaw, self.period,
                                     self.fps, course.start_position, np.radians(course.start_heading),
@@ -144,54 +146,109 @@ class Simulation:
         bent[:, spine, 2] = np.clip(bent[:, spine, 2] + share[:, None], SPINE_MARGIN * low, SPINE_MARGIN * high)
         return bent
 
-    def _body_frame(self, angles, *yaws, extras=True):
-        """The paws (F, 4, 3) in the body frame for each of ``yaws``: the legs' twists only move
-        the legs, so the body is posed once and the legs again for each further twist. With
-        ``extras``, for the last twist also the centre of mass, the legs' roots, how far the
-        spine turns each leg's girdle and, relative to the root, the legs' anchors (F, A, 4, 4)
-        and the mass-weighted sum of the trunk's segment midpoints (F, 3), everything but the
-        legs; without, only the bones between the root and the paws are posed."""
+    def _legs_in_anchors(self, angles, yaw):
+        """The legs posed in the frames of the body bones they hang from, untwisted and twisted
+        by ``yaw`` (F, 4): ``(paws, roots, moments)``, the paws (F, 4, 3) for each, the legs'
+        roots (F, 4, 3) and, twisted, each leg's mass-weighted sum of its segments' midpoints
+        (F, 4, 3). A twist turns the leg below its bone about that bone's head, so the legs
+        are posed once, untwisted."""
         F, J = self.frame_count, self.rig.bone_count
-        paws = [np.empty((F, 4, 3)) for _ in yaws]
+        legs, anchors = self.ik.leg_bones, self.ik.anchor_bones
+        twisting = self.track.twist_bones
+        paws, head = np.empty((F, 4, 3)), np.empty((F, 4, 3))
+        pivot, frame = np.empty((F, 4, 3)), np.empty((F, 4, 3, 3))
+        moments = np.empty((2, F, 4, 3))
+        # Each leg's bones' masses, as (bones, legs) matrices: those the twist turns, and the rest.
+        mass = np.zeros((2, len(legs), 4))
+        for k, leg in enumerate(self.ik.legs):
+            below = np.isin(leg.chain.bones, self.skeleton.descendants(twisting[k]))
+            mass[0, np.searchsorted(legs, leg.chain.bones[below]), k] = self.rig.mass[leg.chain.bones[below]]
+            mass[1, np.searchsorted(legs, leg.chain.bones[~below]), k] = self.rig.mass[leg.chain.bones[~below]]
+        # A twist comes before its bone's own turn: about its rest frame below its parent.
+        rest = self.skeleton.relative_rest[twisting, :3, :3]
+        for start in range(0, F, _BODY_CHUNK):
+            frames = slice(start, min(F, start + _BODY_CHUNK))
+            world = np.zeros((frames.stop - start, J, 4, 4))
+            world[:, anchors] = np.eye(4)
+            world[:, legs, 3, 3] = 1.0
+            self.skeleton.refresh(world, self.compose(angles[frames], np.zeros((frames.stop - start, 4)), legs), legs)
+            paws[frames] = self.skeleton.paws(world)
+            head[frames] = world[:, self.ik.roots][..., :3, 3]
+            pivot[frames] = world[:, twisting][..., :3, 3]
+            frame[frames] = world[:, self.rig.parent[twisting]][..., :3, :3] @ rest
+            limbs = world[:, legs]
+            mid = limbs[..., :3, 3] + limbs[..., :3, 1] * (0.5 * self.rig.length[legs, None])
+            moments[:, frames] = np.swapaxes(mass, -1, -2)[:, None] @ mid[None]
+        # (Not quite orthonormal: Blender's rest frames of bones close to -Y are not.)
+        twist = frame @ self.compose_bones(np.zeros((F, 4, 3)), yaw, twisting) @ np.linalg.inv(frame)
+        twisted = np.einsum("fkab,fkb->fka", twist, paws - pivot) + pivot
+        turned = mass[0].sum(axis=0)[:, None] * pivot
+        moment = np.einsum("fkab,fkb->fka", twist, moments[0] - turned) + turned + moments[1]
+        return (paws, twisted), head, moment
+
+    def _body_frame(self, angles, legs, extras=True):
+        """In the body frame, the paws (F, 4, 3) for each twist of ``legs``, the legs as
+        :meth:`_legs_in_anchors` posed them, placed below the body that ``angles`` pose.
+        With ``extras``, also the centre of mass, the legs' roots, how far the spine turns each
+        leg's girdle and, relative to the root, the legs' anchors (F, A, 4, 4) and the
+        mass-weighted sum of the trunk's segment midpoints (F, 3), everything but the legs (all
+        with the last twist); without, only the bones between the root and the anchors are
+        posed."""
+        F, J = self.frame_count, self.rig.bone_count
+        leg_paws, leg_roots, leg_moments = legs
+        paws = [np.empty((F, 4, 3)) for _ in leg_paws]
         anchors = self.ik.anchor_bones
         out = dict(com=np.empty((F, 3)), hips=np.empty((F, 4, 3)), girdle_turn=np.empty((F, 4)),
                    anchors=np.empty((F, len(anchors), 4, 4)), trunk=np.empty((F, 3))) if extras else {}
         parents = self.rig.parent[self.ik.roots]
         rest = self.skeleton.rest[parents, :3, :3]
-        legs = self.ik.leg_bones
-        trunk_mass = self.rig.mass.copy()
-        trunk_mass[legs] = 0.0
+        trunk = self._trunk_bones
         unroot = np.linalg.inv(self.body_root)
-        bones = np.arange(1, J) if extras else self._paw_path
+        bones = trunk[1:] if extras else self._anchor_path
         for start in range(0, F, _BODY_CHUNK):
             frames = slice(start, min(F, start + _BODY_CHUNK))
             world = np.zeros((frames.stop - start, J, 4, 4))
             world[..., 3, 3] = 1.0
             world[:, 0] = self.body_root
-            self.skeleton.refresh(world, self.compose(angles[frames], yaws[0][frames], bones), bones)
-            for yaw, paw in zip(yaws, paws):
-                if yaw is not yaws[0]:
-                    self.skeleton.refresh(world, self.compose(angles[frames], yaw[frames], legs), legs)
-                paw[frames] = self.skeleton.paws(world)
+            if bones.size:
+                self.skeleton.refresh(world, self.compose(angles[frames], self.joints.yaw[frames], bones), bones)
+            girdles = world[:, parents]                                                 # each leg's anchor
+            turn, shift = girdles[..., :3, :3], girdles[..., :3, 3]
+            for paw, leg_paw in zip(paws, leg_paws):
+                paw[frames] = np.einsum("fkab,fkb->fka", turn, leg_paw[frames]) + shift
             if extras:
-                out["com"][frames] = self.skeleton.centre_of_mass(world)
-                out["hips"][frames] = world[:, self.ik.roots][..., :3, 3]
-                turned = world[:, parents][..., :3, :3] @ np.swapaxes(rest, -1, -2)[None]
-                out["girdle_turn"][frames] = np.arctan2(turned[..., 1, 0], turned[..., 0, 0])
+                out["hips"][frames] = np.einsum("fkab,fkb->fka", turn, leg_roots[frames]) + shift
+                girdle = turn @ np.swapaxes(rest, -1, -2)[None]
+                out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])
                 out["anchors"][frames] = unroot @ world[:, anchors]
-                mid = 0.5 * (self.skeleton.heads(world) + self.skeleton.tails(world))
-                out["trunk"][frames] = np.einsum("fja,j->fa", mid @ unroot[:3, :3].T + unroot[:3, 3], trunk_mass)
+                body = world[:, trunk]
+                mid = body[..., :3, 3] + body[..., :3, 1] * (0.5 * self.rig.length[trunk, None])
+                moment = np.einsum("fja,j->fa", mid, self.rig.mass[trunk])
+                out["trunk"][frames] = moment @ unroot[:3, :3].T + unroot[:3, 3] * self.rig.mass[trunk].sum()
+                moment += np.einsum("fkab,fkb->fa", turn, leg_moments[frames])
+                moment += np.einsum("k,fka->fa", self._leg_masses, shift)
+                out["com"][frames] = moment / self.rig.mass.sum()
         return paws, out
 
     @cached_property
-    def _paw_path(self) -> np.ndarray:
-        """The bones between the root and the paws: the legs and the body bones they hang from."""
-        path = set(self.ik.leg_bones.tolist())
-        for bone in self.ik.roots:
+    def _trunk_bones(self) -> np.ndarray:
+        """Every bone but the legs', the root first."""
+        return np.setdiff1d(np.arange(self.rig.bone_count), self.ik.leg_bones)
+
+    @cached_property
+    def _leg_masses(self) -> np.ndarray:
+        """(4,) each leg's mass."""
+        return np.array([self.rig.mass[leg.chain.bones].sum() for leg in self.ik.legs])
+
+    @cached_property
+    def _anchor_path(self) -> np.ndarray:
+        """The bones between the root and the legs' anchors."""
+        path = set()
+        for bone in self.ik.anchor_bones:
             while bone > 0:
-                bone = self.rig.parent[bone]
                 path.add(int(bone))
-        return np.array(sorted(path - {0}))
+                bone = self.rig.parent[bone]
+        return np.array(sorted(path), dtype=np.int64)
 
     def _anchored(self, frames):
         """The world matrices of the legs' anchors at ``frames``: (F, A, 4, 4)."""

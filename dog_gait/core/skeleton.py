@@ -129,14 +129,20 @@ def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
     return np.where(q[..., :1] < 0, -q, q)
 
 
-def _place(world, relative, rotations, levels):
-    """Bones of ``world`` posed in place from their local rotations (F, n, 3, 3) and their
-    parent-relative rest transforms ``relative`` (n, 3, 4). ``levels``, parents first: groups of
-    the bones' entries in ``world``, their entries in ``rotations`` and their parents' in ``world``."""
-    # M[j] = M[parent] @ [R_rel @ R | t_rel]: one 3x3 @ 3x4 product per bone.
+def _local(relative, rotations):
+    """Bones' transforms relative to their parents (F, n, 3, 4), ``[R_rel @ R | t_rel]``, from
+    their local rotations (F, n, 3, 3) and parent-relative rest transforms ``relative`` (n, 3, 4)."""
     local = np.empty(rotations.shape[:2] + (3, 4))
     np.matmul(relative[None, :, :, :3], rotations, out=local[..., :3])
     local[..., 3] = relative[:, :, 3]
+    return local
+
+
+def _place(world, local, levels):
+    """Bones of ``world`` posed in place from their transforms relative to their parents
+    ``local`` (F, n, 3, 4). ``levels``, parents first: groups of the bones' entries in ``world``,
+    their entries in ``local`` and their parents' in ``world``."""
+    # M[j] = M[parent] @ local[j]: one 3x3 @ 3x4 product per bone.
     for entries, rows, parents in levels:
         parent = world[:, parents]
         placed = parent[..., :3, :3] @ local[:, rows]
@@ -206,8 +212,16 @@ class Skeleton:
         """``world`` with the matrices of ``bones`` recomputed in place from their local
         rotations (F, len(bones), 3, 3), each bone's parent either among ``bones`` or already
         right in ``world``: the IK re-poses the legs this way without the rest of the body."""
-        return _place(world, self.relative_rest[bones, :3, :], rotations,
-                      self._levels_of(tuple(int(b) for b in bones)))
+        return self.place(world, self.local(rotations, bones), bones)
+
+    def local(self, rotations: np.ndarray, bones: np.ndarray) -> np.ndarray:
+        """(F, len(bones), 3, 4) the transforms of ``bones`` relative to their parents, from
+        their local rotations (F, len(bones), 3, 3)."""
+        return _local(self.relative_rest[bones, :3, :], rotations)
+
+    def place(self, world: np.ndarray, local: np.ndarray, bones: np.ndarray) -> np.ndarray:
+        """:meth:`refresh` from the transforms of :meth:`local`."""
+        return _place(world, local, self._levels_of(tuple(int(b) for b in bones)))
 
     def _levels_of(self, bones: tuple[int, ...]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """``bones`` grouped by depth, parents first: each group's bone indices, their positions
@@ -219,6 +233,14 @@ class Skeleton:
             cache[bones] = [(order[depth == d], np.flatnonzero(depth == d), self.rig.parent[order[depth == d]])
                             for d in np.unique(depth)]
         return cache[bones]
+
+    def descendants(self, bone: int) -> np.ndarray:
+        """``bone`` and every bone below it."""
+        below = np.zeros(self.rig.bone_count, dtype=bool)
+        below[bone] = True
+        for j in range(bone + 1, self.rig.bone_count):    # parents come first
+            below[j] = below[self.rig.parent[j]]
+        return np.flatnonzero(below)
 
     def chain(self, bones) -> "Chain":
         """``bones`` (each one's parent among them but one, their anchor) to pose on their own."""
@@ -269,7 +291,7 @@ class Chain:
         parents = np.array([self.entry[int(rig.parent[bone])] for bone in self.bones])
         self.levels = [(rows + 1, rows, parents[rows]) for rows in (np.flatnonzero(depth == d) for d in np.unique(depth))]
 
-    def pose(self, world: np.ndarray, rotations: np.ndarray) -> np.ndarray:
-        """``world`` (F, 1 + n, 4, 4) with the bones re-posed in place from their local rotations
-        (F, n, 3, 3) below the anchor it holds."""
-        return _place(world, self.relative, rotations, self.levels)
+    def pose(self, world: np.ndarray, local: np.ndarray) -> np.ndarray:
+        """``world`` (F, 1 + n, 4, 4) with the bones re-posed in place below the anchor it holds,
+        from their transforms relative to their parents (F, n, 3, 4)."""
+        return _place(world, local, self.levels)
