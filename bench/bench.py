@@ -30,7 +30,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 from dog_gait.core.course import load_course  # noqa: E402
-from dog_gait.core.simulation import Simulation  # noqa: E402
+from dog_gait.core.simulation import BLOCK, Simulation  # noqa: E402
 
 
 def spread(times) -> dict:
@@ -77,10 +77,9 @@ def bench_seek(path: Path, runs: int, samples: int = 200) -> dict:
     frames = np.random.default_rng(1).integers(0, simulation.frame_count, samples)
     uncached, cached = [], []
     for _ in range(runs):
-        simulation._blocks.clear()
         start = time.perf_counter()
         for frame in frames:
-            simulation._blocks.pop(int(frame) // 32, None)
+            simulation._posed_blocks[int(frame) // BLOCK] = False
             simulation.pose(int(frame))
         uncached.append((time.perf_counter() - start) / samples)
         start = time.perf_counter()

@@ -277,83 +277,135 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jump
     higher than ``ceiling``, and free fall of the centre of mass while none is planted. A jump's
     fall brings its first landing paws to the ground at its touchdown instant, not at the
     frame after it, so that its height grows smoothly with its flight rather than a frame at a
-    time; its landing is absorbed no lower than ``floor``."""
+    time; its landing is absorbed no lower than ``floor``.
+
+    The flights are independent (each one's launch and landing lie between it and the next)
+    and are made all at once, except a flight that takes off on the frame its previous one
+    lands, which leaves from that one's fall: those follow one by one."""
     reference = _running_height(paws, stance, period, dt)
     height = ((weights * -paws[..., 2]).sum(axis=1) + HEIGHT_PRIOR * reference) / (weights.sum(axis=1) + HEIGHT_PRIOR)
     height = np.minimum(height, ceiling)
     F = len(height)
     com_z = com[:, 2]
-    flights = runs(flight)
-    for n, (start, end) in enumerate(flights):
-        takeoff = start - 1
-        if takeoff < 1:
-            continue  # a course cannot start in the air
-        lift = height[takeoff] + com_z[takeoff]
-        climb = (lift - height[takeoff - 1] - com_z[takeoff - 1]) / dt
-        if end < F:
-            # Push off so that the free fall meets the supported height at the touchdown.
-            airtime, touchdown = (end - takeoff) * dt, height[end] + com_z[end]
-            jump = next((j for j in jumps if takeoff * dt - 1e-9 < j.takeoff <= start * dt + 1e-9), None)
-            if jump is not None:
-                # A jump: its first paws to land reach the ground at the touchdown instant.
-                airtime, touchdown = jump.touchdown - takeoff * dt, jump.landing_height
-            since = flights[n - 1][1] if n > 0 else 0
-            first = max(since, takeoff - int(np.ceil(10 * LANDING_TIME / dt)))
-            if first < takeoff:
-                needed = (touchdown - lift) / airtime + 0.5 * G * airtime
-                _prepare_launch(height, needed - climb, takeoff, first, dt)
-            else:
-                # Down for one frame only, straight after a flight: that frame itself is the push,
-                # placed so that its step launches the flight to the touchdown.
-                base = lift - climb * dt
-                needed = ((touchdown - base) / airtime + 0.5 * G * airtime) / (1.0 + dt / airtime)
-                height[takeoff] += base + needed * dt - lift
-                lift = base + needed * dt
-            climb = (lift - height[takeoff - 1] - com_z[takeoff - 1]) / dt
-        stop = min(end + 1, F)            # the touchdown frame too, to measure the landing's offset
-        tau = (np.arange(start, stop) - takeoff) * dt
-        air = lift + climb * tau - 0.5 * G * tau * tau - com_z[start:stop]
-        height[start:end] = air[:end - start]
-        if end < F - 1:
-            step = air[-1] - (air[-2] if len(air) > 1 else height[takeoff])
-            settled = flights[n + 1][0] - 2 if n + 1 < len(flights) else F - 1
-            _absorb_landing(height, air[-1], step, end, settled, dt, floor)
+    spans = np.array(runs(flight), dtype=np.int64).reshape(-1, 2)
+    since = np.r_[0, spans[:-1, 1]]                        # the previous flight's end
+    settled = np.r_[spans[1:, 0] - 2, F - 1]               # a landing's last frame
+    flown = spans[:, 0] >= 2                               # a course cannot start in the air
+    start, end, since, settled = spans[flown, 0], spans[flown, 1], since[flown], settled[flown]
+    takeoff = start - 1
+    original = height.copy()
+    lift = height[takeoff] + com_z[takeoff]
+    climb = (lift - height[takeoff - 1] - com_z[takeoff - 1]) / dt
+    # Push off so that the free fall meets the supported height at the touchdown; a jump's
+    # first paws to land reach the ground at its touchdown instant.
+    launch = end < F
+    down = np.minimum(end, F - 1)
+    airtime, touchdown = (end - takeoff) * dt, height[down] + com_z[down]
+    matched = ~launch
+    for jump in jumps:
+        hit = ~matched & (takeoff * dt - 1e-9 < jump.takeoff) & (jump.takeoff <= start * dt + 1e-9)
+        airtime[hit], touchdown[hit] = jump.touchdown - takeoff[hit] * dt, jump.landing_height
+        matched |= hit
+    first = np.maximum(since, takeoff - int(np.ceil(10 * LANDING_TIME / dt)))
+    following = (since == takeoff) & (np.flatnonzero(flown) > 0)
+    launched = launch & ~following
+    needed = (touchdown - lift) / airtime + 0.5 * G * airtime
+    bend, bent = _launch_bends(needed - climb, takeoff, first, launched, dt)
+    pushed = np.where(launched, takeoff - 1, 0)
+    before = height[pushed] + np.where(launched, bend[np.searchsorted(bent, pushed)] if bent.size else 0.0, 0.0)
+    climb = np.where(launched, (lift - before - com_z[pushed]) / dt, climb)
+    air_end, air_step = np.zeros(len(start)), np.zeros(len(start))
+    free = ~following
+    _fall(height, com_z, lift[free], climb[free], start[free], end[free], takeoff[free], dt,
+          air_end, air_step, np.flatnonzero(free))
+    for n in np.flatnonzero(following):
+        # Down for one frame only, straight after a flight: that frame itself is the push,
+        # placed so that its step launches the flight to the touchdown.
+        t = takeoff[n]
+        lift_n = height[t] + com_z[t]
+        climb_n = (lift_n - height[t - 1] - com_z[t - 1]) / dt
+        if launch[n]:
+            base = lift_n - climb_n * dt
+            push = ((touchdown[n] - base) / airtime[n] + 0.5 * G * airtime[n]) / (1.0 + dt / airtime[n])
+            height[t] += base + push * dt - lift_n
+            lift_n = base + push * dt
+            climb_n = (lift_n - height[t - 1] - com_z[t - 1]) / dt
+        _fall(height, com_z, np.array([lift_n]), np.array([climb_n]), start[n:n + 1], end[n:n + 1],
+              takeoff[n:n + 1], dt, air_end, air_step, np.array([n]))
+    landed = end < F - 1
+    _absorb_landings(height, original, air_end[landed], air_step[landed], end[landed], settled[landed], dt, floor)
+    if bent.size:
+        height[bent] += bend
     return height
 
 
-def _prepare_launch(curve, change, takeoff, first, dt):
-    """Bend the supported ``curve`` over frames ``first``..``takeoff`` (cubic Hermite, zero value
-    and rate at the start, zero value at take-off) so that its take-off rate, the backward
-    difference at ``takeoff``, grows by ``change``."""
-    length = takeoff - first
-    if length < 1:
-        return
-    if length == 1:
-        curve[takeoff - 1] -= change * dt
-        return
-    u = np.arange(length + 1) / length
-    amplitude = change * length * dt / (1.0 - 1.0 / length) ** 2
-    curve[first:takeoff + 1] += amplitude * (u ** 3 - u ** 2)
+def _fall(height, com_z, lift, climb, start, end, takeoff, dt, air_end, air_step, places):
+    """The flights' free falls into ``height`` (the centre of mass leaving at ``lift`` with
+    vertical speed ``climb``); their value at the touchdown frame and their last step into it
+    into ``air_end`` and ``air_step`` at ``places``."""
+    F = len(height)
+    stop = np.minimum(end + 1, F)       # the touchdown frame too, to measure the landing's offset
+    count = stop - start
+    flight = np.repeat(np.arange(len(start)), count)
+    frames = start[flight] + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    tau = (frames - takeoff[flight]) * dt
+    air = lift[flight] + climb[flight] * tau - 0.5 * G * tau * tau - com_z[frames]
+    inside = frames < end[flight]
+    height[frames[inside]] = air[inside]
+    last = np.cumsum(count) - 1
+    air_end[places] = air[last]
+    air_step[places] = air[last] - np.where(count > 1, air[last - 1], height[takeoff])
 
 
-def _absorb_landing(curve, air_value, air_step, touchdown, settled, dt, floor):
-    """Carry the flight's value and rate at touchdown into the supported ``curve`` and let the
+def _launch_bends(change, takeoff, first, chosen, dt):
+    """The supported curve's bends over frames ``first``..``takeoff`` of the ``chosen`` flights
+    (cubic Hermite, zero value and rate at the start, zero value at take-off) that make their
+    take-off rates, the backward differences at ``takeoff``, grow by ``change``: (values,
+    frames), the frames increasing."""
+    length = np.where(chosen, takeoff - first, 0)
+    single = length == 1
+    many = np.flatnonzero(length >= 2)
+    count = length[many] + 1
+    flight = np.repeat(many, count)
+    step = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    u = step / length[flight]
+    amplitude = change[flight] * length[flight] * dt / (1.0 - 1.0 / length[flight]) ** 2
+    frames = np.r_[first[flight] + step, takeoff[single] - 1]
+    values = np.r_[amplitude * (u ** 3 - u ** 2), -(change[single] * dt)]
+    order = np.argsort(frames, kind="stable")
+    return values[order], frames[order]
+
+
+def _absorb_landings(curve, original, air_value, air_step, touchdown, settled, dt, floor):
+    """Carry each flight's value and rate at touchdown into the supported ``curve`` and let the
     difference die away (cubic Hermite), so neither position nor velocity jumps. It is gone, with
     zero rate, by frame ``settled``, so the next take-off leaves with the gait's own velocity and
     one landing's error does not feed the next flight; and sooner, a harder landing, where a
-    longer one would fold a planted leg below ``floor``."""
-    longest = min(settled, touchdown + int(np.ceil(10 * LANDING_TIME / dt))) - touchdown
-    if longest < 1:
-        return
-    offset = air_value - curve[touchdown]
-    rate = (air_step - (curve[touchdown + 1] - curve[touchdown])) / dt
-    for length in range(longest, 0, -1):
-        u = np.arange(length + 1) / length
-        change = offset * (2 * u ** 3 - 3 * u ** 2 + 1) + rate * length * dt * (u ** 3 - 2 * u ** 2 + u)
-        span = slice(touchdown, touchdown + length + 1)
-        if length <= 2 or np.all(curve[span] + change >= np.minimum(floor[span], curve[span] + offset)):
+    longer one would fold a planted leg below ``floor``. Measured on the ``original`` curve."""
+    length = np.minimum(settled, touchdown + int(np.ceil(10 * LANDING_TIME / dt))) - touchdown
+    keep = length >= 1
+    air_value, air_step, touchdown, length = air_value[keep], air_step[keep], touchdown[keep], length[keep]
+    offset = air_value - original[touchdown]
+    rate = (air_step - (original[touchdown + 1] - original[touchdown])) / dt
+    pending = np.ones(len(touchdown), dtype=bool)
+    while True:
+        # Each landing at its current length: kept if short, or if no planted leg folds too far.
+        count = length + 1
+        landing = np.repeat(np.arange(len(touchdown)), count)
+        step = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        u = step / length[landing]
+        change = (offset[landing] * (2 * u ** 3 - 3 * u ** 2 + 1)
+                  + rate[landing] * length[landing] * dt * (u ** 3 - 2 * u ** 2 + u))
+        frames = touchdown[landing] + step
+        low = original[frames] + change < np.minimum(floor[frames], original[frames] + offset[landing])
+        folds = np.zeros(len(touchdown), dtype=bool)
+        np.logical_or.at(folds, landing, low)
+        shorten = pending & folds & (length > 2)
+        if not shorten.any():
             break
-    curve[span] += change
+        pending &= shorten
+        length = np.where(shorten, length - 1, length)
+    curve[frames] += change
 
 
 def _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps):

@@ -117,7 +117,9 @@ class Simulation:
                 self._keep_flights_ballistic(flights, planned, solve_eased=False)
                 self._solve_frames(np.setdiff1d(frames, core))
             self._keep_planted_paws_in_reach(flights, planned)
-        self._blocks: dict[int, dict[str, np.ndarray]] = {}
+        # The world poses, made a block of frames at a time as they are asked for.
+        self._posed: dict[str, np.ndarray] = {}
+        self._posed_blocks = np.zeros((self.frame_count + BLOCK - 1) // BLOCK, dtype=bool)
 
     def _speed_at(self, joints, frame) -> float:
         """How fast the planted paws slide back under the body over the stride before ``frame``."""
@@ -473,23 +475,19 @@ class Simulation:
             self._solve_frames(moved)
             return self._com[moved]
 
-    def _block(self, index: int) -> dict[str, np.ndarray]:
-        if index not in self._blocks:
-            self._pose_blocks(range(index, index + 1))
-        return self._blocks[index]
-
     def _pose_blocks(self, indices: range) -> None:
-        """Pose consecutive blocks at once (numpy works best on the longer arrays) and cache
-        each."""
+        """Pose consecutive blocks at once (numpy works best on the longer arrays)."""
         frames = slice(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
         angles, yaw = self.angles[frames], self.joints.yaw[frames]
         world = self.skeleton.forward(self.compose(angles, yaw), self.root[frames])
         posed = dict(rotations=self.track.compose_quaternions(self.skeleton, angles, yaw),
                      points=self.skeleton.points(world),
                      paws=self.skeleton.paws(world), com=self.skeleton.centre_of_mass(world))
-        for n in indices:
-            part = slice((n - indices[0]) * BLOCK, (n - indices[0] + 1) * BLOCK)
-            self._blocks[n] = {key: values[part] for key, values in posed.items()}
+        for key, values in posed.items():
+            if key not in self._posed:
+                self._posed[key] = np.empty((self.frame_count,) + values.shape[1:])
+            self._posed[key][frames] = values
+        self._posed_blocks[indices[0]:indices[-1] + 1] = True
 
     def hurdles(self) -> np.ndarray:
         """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
@@ -511,21 +509,22 @@ class Simulation:
     def pose(self, frame: int) -> Pose:
         if not 0 <= frame < self.frame_count:
             raise IndexError(f"frame {frame} is outside the course's 0..{self.frame_count - 1}")
-        block = self._block(frame // BLOCK)
-        i = frame % BLOCK
-        return Pose(rotations=block["rotations"][i], root=self.root[frame], points=block["points"][i],
-                    paws=block["paws"][i], contact=self.placement.contact[frame], com=block["com"][i])
+        if not self._posed_blocks[frame // BLOCK]:
+            self._pose_blocks(range(frame // BLOCK, frame // BLOCK + 1))
+        posed = self._posed
+        return Pose(rotations=posed["rotations"][frame], root=self.root[frame], points=posed["points"][frame],
+                    paws=posed["paws"][frame], contact=self.placement.contact[frame], com=posed["com"][frame])
 
     def run(self, progress=None) -> dict[str, np.ndarray]:
         """Every frame, as the motion file's arrays."""
-        blocks = range((self.frame_count + BLOCK - 1) // BLOCK)
+        blocks = range(len(self._posed_blocks))
         for first in range(0, len(blocks), _BODY_CHUNK // BLOCK):
             span = blocks[first:first + _BODY_CHUNK // BLOCK]
-            if any(n not in self._blocks for n in span):
+            if not self._posed_blocks[span[0]:span[-1] + 1].all():
                 self._pose_blocks(span)
             if progress is not None:
                 progress(min(self.frame_count, (span[-1] + 1) * BLOCK), self.frame_count)
-        joined = {key: np.concatenate([self._blocks[n][key] for n in blocks]) for key in self._blocks[0]}
+        joined = {key: values.copy() for key, values in self._posed.items()}
         return dict(
             fps=np.float64(self.fps), time=self.time,
             point_names=np.array(self.skeleton.point_names), points=joined["points"],
