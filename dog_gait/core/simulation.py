@@ -94,7 +94,7 @@ class Simulation:
         self.root = placement @ self.body_root
         self.angles = self.base_angles.copy()
         # The IK never moves the body above the legs: it is kept relative to the root.
-        self._anchors, self._trunk = posed["anchors"], posed["trunk"]
+        self._anchors, self._trunk, self._trunk_points = posed["anchors"], posed["trunk"], posed["trunk_points"]
         if legs:
             # As last solved: how far each planted paw is left short of where it touched down,
             # the centre of mass, and how far the IK ended off its targets (inf: not yet solved).
@@ -200,8 +200,10 @@ class Simulation:
         leg_paws, leg_roots, leg_moments = legs
         paws = [np.empty((F, 4, 3)) for _ in leg_paws]
         anchors = self.ik.anchor_bones
+        trunk_points = self._trunk_points_of
         out = dict(com=np.empty((F, 3)), hips=np.empty((F, 4, 3)), girdle_turn=np.empty((F, 4)),
-                   anchors=np.empty((F, len(anchors), 4, 4)), trunk=np.empty((F, 3))) if extras else {}
+                   anchors=np.empty((F, len(anchors), 4, 4)), trunk=np.empty((F, 3)),
+                   trunk_points=np.empty((F, len(trunk_points), 3))) if extras else {}
         parents = self.rig.parent[self.ik.roots]
         rest = self.skeleton.rest[parents, :3, :3]
         trunk = self._trunk_bones
@@ -223,6 +225,7 @@ class Simulation:
                 girdle = turn @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])
                 out["anchors"][frames] = unroot @ world[:, anchors]
+                out["trunk_points"][frames] = self.skeleton.points(world)[:, trunk_points] @ unroot[:3, :3].T + unroot[:3, 3]
                 body = world[:, trunk]
                 mid = body[..., :3, 3] + body[..., :3, 1] * (0.5 * self.rig.length[trunk, None])
                 moment = np.einsum("fja,j->fa", mid, self.rig.mass[trunk])
@@ -236,6 +239,12 @@ class Simulation:
     def _trunk_bones(self) -> np.ndarray:
         """Every bone but the legs', the root first."""
         return np.setdiff1d(np.arange(self.rig.bone_count), self.ik.leg_bones)
+
+    @cached_property
+    def _trunk_points_of(self) -> np.ndarray:
+        """Which of the skeleton's points (:attr:`Skeleton.point_names`) the trunk's bones make."""
+        owner = np.r_[np.arange(self.rig.bone_count), self.skeleton.leaves]
+        return np.flatnonzero(~np.isin(owner, self.ik.leg_bones))
 
     @cached_property
     def _leg_masses(self) -> np.ndarray:
@@ -477,12 +486,20 @@ class Simulation:
 
     def _pose_blocks(self, indices: range) -> None:
         """Pose consecutive blocks at once (numpy works best on the longer arrays)."""
-        frames = slice(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
+        frames = np.arange(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
         angles, yaw = self.angles[frames], self.joints.yaw[frames]
-        world = self.skeleton.forward(self.compose(angles, yaw), self.root[frames])
-        posed = dict(rotations=self.track.compose_quaternions(self.skeleton, angles, yaw),
-                     points=self.skeleton.points(world),
-                     paws=self.skeleton.paws(world), com=self.skeleton.centre_of_mass(world))
+        # The trunk is as the body frame had it; the legs hang from it.
+        legs = self.ik.leg_bones
+        world = np.zeros((len(frames), self.rig.bone_count, 4, 4))
+        world[:, self.ik.anchor_bones] = self._anchored(frames)
+        world[:, legs, 3, 3] = 1.0
+        self.skeleton.refresh(world, self.compose(angles, yaw, legs), legs)
+        points = self.skeleton.points(world)
+        root = self.root[frames]
+        points[:, self._trunk_points_of] = (np.einsum("fab,fpb->fpa", root[:, :3, :3], self._trunk_points[frames])
+                                            + root[:, None, :3, 3])
+        posed = dict(rotations=self.track.compose_quaternions(self.skeleton, angles, yaw), points=points,
+                     paws=self.skeleton.paws(world), com=self._centre_of_mass(frames, world))
         for key, values in posed.items():
             if key not in self._posed:
                 self._posed[key] = np.empty((self.frame_count,) + values.shape[1:])
