@@ -225,7 +225,7 @@ class Simulation:
                 girdle = turn @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])
                 out["anchors"][frames] = unroot @ world[:, anchors]
-                out["trunk_points"][frames] = self.skeleton.points(world)[:, trunk_points] @ unroot[:3, :3].T + unroot[:3, 3]
+                out["trunk_points"][frames] = self.skeleton.points(world, trunk_points) @ unroot[:3, :3].T + unroot[:3, 3]
                 body = world[:, trunk]
                 mid = body[..., :3, 3] + body[..., :3, 1] * (0.5 * self.rig.length[trunk, None])
                 moment = np.einsum("fja,j->fa", mid, self.rig.mass[trunk])
@@ -243,8 +243,13 @@ class Simulation:
     @cached_property
     def _trunk_points_of(self) -> np.ndarray:
         """Which of the skeleton's points (:attr:`Skeleton.point_names`) the trunk's bones make."""
+        return np.setdiff1d(np.arange(len(self.skeleton.point_names)), self._leg_points_of)
+
+    @cached_property
+    def _leg_points_of(self) -> np.ndarray:
+        """Which of the skeleton's points the legs' bones make."""
         owner = np.r_[np.arange(self.rig.bone_count), self.skeleton.leaves]
-        return np.flatnonzero(~np.isin(owner, self.ik.leg_bones))
+        return np.flatnonzero(np.isin(owner, self.ik.leg_bones))
 
     @cached_property
     def _leg_masses(self) -> np.ndarray:
@@ -486,18 +491,19 @@ class Simulation:
 
     def _pose_blocks(self, indices: range) -> None:
         """Pose consecutive blocks at once (numpy works best on the longer arrays)."""
-        frames = np.arange(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
+        frames = slice(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
         angles, yaw = self.angles[frames], self.joints.yaw[frames]
         # The trunk is as the body frame had it; the legs hang from it.
         legs = self.ik.leg_bones
-        world = np.zeros((len(frames), self.rig.bone_count, 4, 4))
+        world = np.zeros((len(angles), self.rig.bone_count, 4, 4))
         world[:, self.ik.anchor_bones] = self._anchored(frames)
         world[:, legs, 3, 3] = 1.0
         self.skeleton.refresh(world, self.compose(angles, yaw, legs), legs)
-        points = self.skeleton.points(world)
-        root = self.root[frames]
-        points[:, self._trunk_points_of] = (np.einsum("fab,fpb->fpa", root[:, :3, :3], self._trunk_points[frames])
-                                            + root[:, None, :3, 3])
+        trunk, root = self._trunk_points_of, self.root[frames]
+        points = np.empty((len(angles), len(self.skeleton.point_names), 3))
+        points[:, self._leg_points_of] = self.skeleton.points(world, self._leg_points_of)
+        points[:, trunk] = self._trunk_points[frames] @ np.swapaxes(root[:, :3, :3], -1, -2)
+        points[:, trunk] += root[:, None, :3, 3]
         posed = dict(rotations=self.track.compose_quaternions(self.skeleton, angles, yaw), points=points,
                      paws=self.skeleton.paws(world), com=self._centre_of_mass(frames, world))
         for key, values in posed.items():

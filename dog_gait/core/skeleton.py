@@ -253,9 +253,15 @@ class Skeleton:
         length = self.rig.length
         return world[..., :3, 3] + world[..., :3, 1] * length[:, None]
 
-    def points(self, world: np.ndarray) -> np.ndarray:
-        """(F, P, 3) world positions named by :attr:`point_names`."""
-        return np.concatenate([self.heads(world), self.tails(world)[:, self.leaves]], axis=1)
+    def points(self, world: np.ndarray, which=None) -> np.ndarray:
+        """(F, P, 3) world positions named by :attr:`point_names`; with ``which``, only those."""
+        if which is None:
+            return np.concatenate([self.heads(world), self.tails(world)[:, self.leaves]], axis=1)
+        J = self.rig.bone_count
+        bones = np.where(which < J, which, self.leaves[np.maximum(which - J, 0)])
+        reach = np.where(which < J, 0.0, self.rig.length[bones])
+        posed = world[:, bones]
+        return posed[..., :3, 3] + posed[..., :3, 1] * reach[:, None]
 
     def centre_of_mass(self, world: np.ndarray) -> np.ndarray:
         """(F, 3) whole-body centre of mass, each segment's mass at its midpoint."""
