@@ -274,7 +274,8 @@ class Simulation:
         """(F, 3) the centre of mass at ``frames`` from the legs in ``world`` (as the IK left it)
         and the trunk, which moves with the root."""
         legs = self.ik.leg_bones
-        mid = world[..., :3, 3][:, legs] + world[..., :3, 1][:, legs] * (0.5 * self.rig.length[legs])[:, None]
+        limbs = world[:, legs]
+        mid = limbs[..., :3, 3] + limbs[..., :3, 1] * (0.5 * self.rig.length[legs])[:, None]
         root = self.root[frames]
         moment = (np.einsum("fja,j->fa", mid, self.rig.mass[legs])
                   + np.einsum("fab,fb->fa", root[:, :3, :3], self._trunk[frames])
