@@ -13,7 +13,7 @@ from functools import cached_property, partial
 
 import numpy as np
 
-from .contact import LANDING_TIME, LegIK, curvature, paw_speed, place_body, runs, smoothstep
+from .contact import IK_TOLERANCE, LANDING_TIME, LegIK, curvature, paw_speed, place_body, runs, smoothstep
 from .course import Course
 from .planner import plan, size_jumps
 from .motion import JointTrack
@@ -101,6 +101,9 @@ class Simulation:
             self._short = np.zeros((self.frame_count, 4, 3))
             self._com = np.empty((self.frame_count, 3))
             self._error = np.full(self.frame_count, np.inf)
+            # And the lowest point of the legs, and whether a leg had to be lifted.
+            self._lowest = np.full(self.frame_count, -np.inf)
+            self._lifted = np.zeros(self.frame_count, dtype=bool)
             frames = np.arange(self.frame_count)
             flights, planned = self._flight_frames(), None
             if flights is None:
@@ -298,6 +301,7 @@ class Simulation:
         angles, world = self.ik.solve(angles, yaw, anchors, p.targets[frames], p.pinned[frames], p.contact[frames])
         angles = self._warm_retry(frames, angles, world)
         swinging = ~p.contact[frames]
+        lifted = np.zeros(len(frames), dtype=bool)
         for _ in range(_LIFT_PASSES):
             paws = self.skeleton.paws(world)
             limbs = self.ik.limb_bones
@@ -308,6 +312,7 @@ class Simulation:
             if not sunk.any():
                 break
             rows = np.flatnonzero(sunk.any(axis=1))
+            lifted[rows] = True
             lift = np.zeros((len(rows), 4, 3), dtype=bool)
             lift[..., 2] = sunk[rows]
             targets = paws[rows].copy()
@@ -317,6 +322,7 @@ class Simulation:
         planted = p.contact[frames][..., None] & p.pinned[frames]
         self._short[frames] = np.where(planted, p.targets[frames] - paws, 0.0)
         self._com[frames] = self._centre_of_mass(frames, world)
+        self._lowest[frames], self._lifted[frames] = lowest.min(axis=1), lifted
         return angles
 
     def _keep_planted_paws_in_reach(self, flights, planned):
@@ -467,7 +473,8 @@ class Simulation:
     def _flight_state(self, moved, state=None):
         """The body's and legs' state at frames ``moved``; with ``state``, put it back."""
         p = self.placement
-        arrays = (self.root, p.translation, p.targets, p.pinned, self.angles, self._com, self._short, self._error)
+        arrays = (self.root, p.translation, p.targets, p.pinned, self.angles, self._com, self._short, self._error,
+                  self._lowest, self._lifted)
         if state is None:
             return [array[moved].copy() for array in arrays]
         for array, values in zip(arrays, state):
@@ -487,7 +494,12 @@ class Simulation:
         pinned[moved, :, :2] &= ~below[..., None]
         pinned[moved, :, 2] |= below
         if solve:
-            self._solve_frames(moved)
+            # A body in the air, its legs solved and clear of the ground before and after, moves
+            # as a whole: the IK would give its legs again as they are.
+            rigid = (swing.all(axis=1) & ~below.any(axis=1) & ~self._lifted[moved]
+                     & (self._error[moved] < IK_TOLERANCE) & (self._lowest[moved] + shift[:, 2] >= 0.0))
+            self._com[moved[rigid]] += shift[rigid]
+            self._solve_frames(moved[~rigid])
             return self._com[moved]
 
     def _pose_blocks(self, indices: range) -> None:
