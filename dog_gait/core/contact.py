@@ -619,8 +619,11 @@ class _Leg:
         self.joint_axes = np.array([axis for _, axis in joints])
         self.joint_entries = np.array([self.chain.entry[bone] for bone, _ in joints])
         self.joint_positions = self.joint_entries - 1                    # among the chain's bones
-        # Below the root, the bones that the IK bends about their x axes.
-        self.bending = np.unique(self.joint_positions[self.joint_positions > 0])
+        # Below the root, the bones that the IK bends about their x axes (a slice when they
+        # follow one another, as in a chain, for views rather than copies).
+        bending = np.unique(self.joint_positions[self.joint_positions > 0])
+        contiguous = bending.size and np.array_equal(bending, np.arange(bending[0], bending[-1] + 1))
+        self.bending = slice(int(bending[0]), int(bending[-1]) + 1) if contiguous else bending
         self.weights = weights
         self.low = rig.limits[self.joint_bones, self.joint_axes, 0]
         self.high = rig.limits[self.joint_bones, self.joint_axes, 1]
@@ -663,11 +666,9 @@ class _Leg:
         out[..., 0], out[..., 1], out[..., 2] = n0, cx * m1 + sx * n2, cx * n2 - sx * m1    # @ Rx
         x = angles[:, self.bending, 0, None]
         c, s = np.cos(x), np.sin(x)
-        bent = np.empty(bending.shape)
-        bent[..., 0] = bending[..., 0]
-        bent[..., 1] = c * bending[..., 1] + s * bending[..., 2]
-        bent[..., 2] = c * bending[..., 2] - s * bending[..., 1]
-        local[:, self.bending, :, :3] = bent
+        # (Column 0 is A's own: Rx leaves it.)
+        local[:, self.bending, :, 1] = c * bending[..., 1] + s * bending[..., 2]
+        local[:, self.bending, :, 2] = c * bending[..., 2] - s * bending[..., 1]
         return local
 
 

@@ -144,6 +144,12 @@ def _place(world, local, levels):
     their entries in ``local`` and their parents' in ``world``."""
     # M[j] = M[parent] @ local[j]: one 3x3 @ 3x4 product per bone.
     for entries, rows, parents in levels:
+        if len(entries) == 1:       # one bone (a leg's chain): views, written in place
+            entry, parent = int(entries[0]), int(parents[0])
+            placed = world[:, entry, :3]
+            np.matmul(world[:, parent, :3, :3], local[:, int(rows[0])], out=placed)
+            placed[..., 3] += world[:, parent, :3, 3]
+            continue
         parent = world[:, parents]
         placed = parent[..., :3, :3] @ local[:, rows]
         placed[..., 3] += parent[..., :3, 3]
