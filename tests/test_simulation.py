@@ -120,6 +120,28 @@ def test_trot_suspension_is_a_ballistic_flight():
     assert_planted_paws_hold(motion)
 
 
+# A run keeps what the leg IK last gave each frame (the legs' points, the paws, the centre of
+# mass) and moves it with the body where a body in the air needs no new IK: it must stay the
+# pose of the angles it reports, through flights, jumps and moves into a planted leg's reach.
+@pytest.mark.parametrize("course", [
+    {"gait": "trot", "duration": 6, "turn": 10, "keys": [{"time": 2.5, "period": 0.42}]},
+    {"gait": "gallop", "duration": 6.0, "alpha": 1.25, "period": 0.53125,
+     "keys": [{"time": 1.0, "jump": {"flight": 0.5, "alpha": 0.875}}]},
+    {"gait": "trot", "duration": 8, "turn": 19, "keys": [{"time": 1, "jump": {"flight": 0.625, "alpha": 0.80078125}}]},
+], ids=["trot-suspensions", "gallop-jump", "jump-out-of-reach"])
+def test_a_run_is_the_forward_kinematics_of_its_angles(course):
+    simulation = Simulation(parse_course(course))
+    motion = simulation.run()
+    skeleton, track = simulation.skeleton, simulation.track
+    world = skeleton.forward(simulation.compose(simulation.angles, simulation.joints.yaw), simulation.root)
+    np.testing.assert_allclose(motion["points"], skeleton.points(world), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(motion["paws"], skeleton.paws(world), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(motion["com"], skeleton.centre_of_mass(world), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(motion["rotations"],
+                               track.compose_quaternions(skeleton, simulation.angles, simulation.joints.yaw),
+                               atol=1e-12, rtol=0)
+
+
 def test_seek_equals_sequential():
     course = parse_course({"gait": "trot", "duration": 3, "turn": 8, "keys": [{"time": 1.2, "alpha": 1.2}]})
     sequential = Simulation(course).run()

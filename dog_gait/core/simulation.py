@@ -95,15 +95,19 @@ class Simulation:
         self.angles = self.base_angles.copy()
         # The IK never moves the body above the legs: it is kept relative to the root.
         self._anchors, self._trunk, self._trunk_points = posed["anchors"], posed["trunk"], posed["trunk_points"]
+        self.solved = legs
         if legs:
             # As last solved: how far each planted paw is left short of where it touched down,
             # the centre of mass, and how far the IK ended off its targets (inf: not yet solved).
             self._short = np.zeros((self.frame_count, 4, 3))
             self._com = np.empty((self.frame_count, 3))
             self._error = np.full(self.frame_count, np.inf)
-            # And the lowest point of the legs, and whether a leg had to be lifted.
+            # And the lowest point of the legs, whether a leg had to be lifted, and the legs' points
+            # and paws, so that a run need not pose the legs again.
             self._lowest = np.full(self.frame_count, -np.inf)
             self._lifted = np.zeros(self.frame_count, dtype=bool)
+            self._leg_points = np.empty((self.frame_count, len(self._leg_points_of), 3))
+            self._paws = np.empty((self.frame_count, 4, 3))
             frames = np.arange(self.frame_count)
             flights, planned = self._flight_frames(), None
             if flights is None:
@@ -323,6 +327,8 @@ class Simulation:
         self._short[frames] = np.where(planted, p.targets[frames] - paws, 0.0)
         self._com[frames] = self._centre_of_mass(frames, world)
         self._lowest[frames], self._lifted[frames] = lowest.min(axis=1), lifted
+        self._leg_points[frames] = self.skeleton.points(world, self._leg_points_of)
+        self._paws[frames] = self.skeleton.paws(world)
         return angles
 
     def _keep_planted_paws_in_reach(self, flights, planned):
@@ -474,7 +480,7 @@ class Simulation:
         """The body's and legs' state at frames ``moved``; with ``state``, put it back."""
         p = self.placement
         arrays = (self.root, p.translation, p.targets, p.pinned, self.angles, self._com, self._short, self._error,
-                  self._lowest, self._lifted)
+                  self._lowest, self._lifted, self._leg_points, self._paws)
         if state is None:
             return [array[moved].copy() for array in arrays]
         for array, values in zip(arrays, state):
@@ -499,6 +505,8 @@ class Simulation:
             rigid = (swing.all(axis=1) & ~below.any(axis=1) & ~self._lifted[moved]
                      & (self._error[moved] < IK_TOLERANCE) & (self._lowest[moved] + shift[:, 2] >= 0.0))
             self._com[moved[rigid]] += shift[rigid]
+            self._leg_points[moved[rigid]] += shift[rigid, None]
+            self._paws[moved[rigid]] += shift[rigid, None]
             self._solve_frames(moved[~rigid])
             return self._com[moved]
 
@@ -506,19 +514,26 @@ class Simulation:
         """Pose consecutive blocks at once (numpy works best on the longer arrays)."""
         frames = slice(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
         angles, yaw = self.angles[frames], self.joints.yaw[frames]
-        # The trunk is as the body frame had it; the legs hang from it.
-        legs = self.ik.leg_bones
-        world = np.zeros((len(angles), self.rig.bone_count, 4, 4))
-        world[:, self.ik.anchor_bones] = self._anchored(frames)
-        world[:, legs, 3, 3] = 1.0
-        self.skeleton.refresh(world, self.compose(angles, yaw, legs), legs)
         trunk, root = self._trunk_points_of, self.root[frames]
         points = np.empty((len(angles), len(self.skeleton.point_names), 3))
-        points[:, self._leg_points_of] = self.skeleton.points(world, self._leg_points_of)
+        if self.solved:
+            # The legs as their IK left them.
+            points[:, self._leg_points_of] = self._leg_points[frames]
+            paws, com = self._paws[frames], self._com[frames]
+        else:
+            # The legs as the joint angles pose them, hung from the trunk.
+            legs = self.ik.leg_bones
+            world = np.zeros((len(angles), self.rig.bone_count, 4, 4))
+            world[:, self.ik.anchor_bones] = self._anchored(frames)
+            world[:, legs, 3, 3] = 1.0
+            self.skeleton.refresh(world, self.compose(angles, yaw, legs), legs)
+            points[:, self._leg_points_of] = self.skeleton.points(world, self._leg_points_of)
+            paws, com = self.skeleton.paws(world), self._centre_of_mass(frames, world)
+        # The trunk is as the body frame had it.
         points[:, trunk] = self._trunk_points[frames] @ np.swapaxes(root[:, :3, :3], -1, -2)
         points[:, trunk] += root[:, None, :3, 3]
         posed = dict(rotations=self.track.compose_quaternions(self.skeleton, angles, yaw), points=points,
-                     paws=self.skeleton.paws(world), com=self._centre_of_mass(frames, world))
+                     paws=paws, com=com)
         for key, values in posed.items():
             if key not in self._posed:
                 self._posed[key] = np.empty((self.frame_count,) + values.shape[1:])
