@@ -98,6 +98,16 @@ def rotation(heading: np.ndarray) -> np.ndarray:
     ], -2)
 
 
+def turn(R: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``points`` (F, K, 3) turned by the rotations about the vertical ``R`` (F, 3, 3) of
+    :func:`rotation`: only their horizontal parts mix."""
+    c, s = R[:, 0, 0, None], R[:, 1, 0, None]
+    out = points.copy()
+    out[..., 0] = c * points[..., 0] - s * points[..., 1]
+    out[..., 1] = s * points[..., 0] + c * points[..., 1]
+    return out
+
+
 def smoothstep(u: np.ndarray) -> np.ndarray:
     u = np.clip(u, 0.0, 1.0)
     return u * u * (3.0 - 2.0 * u)
@@ -164,16 +174,16 @@ def place_body(paws: np.ndarray, posed: np.ndarray, com: np.ndarray, hips: np.nd
     translation[:, :2] = _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps)
     # The ground track does not depend on the height, so the reach is measured to where each
     # planted paw is pinned, not to where the joint angles alone would put it.
-    on_ground = np.einsum("fab,fkb->fka", R, paws)[..., :2] + translation[:, None, :2]
+    on_ground = turn(R, paws)[..., :2] + translation[:, None, :2]
     pinned_at = on_ground[np.maximum(last_index(stance & ~before(stance)), 0), np.arange(4)[None, :]]
-    hips_at = np.einsum("fab,fkb->fka", R, hips)[..., :2] + translation[:, None, :2]
+    hips_at = turn(R, hips)[..., :2] + translation[:, None, :2]
     across = np.linalg.norm(pinned_at - hips_at, axis=2)
     translation[:, 2] = _height(paws, com, weights, stance, flight, period, dt,
                                 _reachable_height(across, hips, reach, stance, dt),
                                 _foldable_height(across, hips, reach * FOLD / REACH, stance), jumps)
 
-    world = np.einsum("fab,fkb->fka", R, paws) + translation[:, None, :]
-    reached = np.einsum("fab,fkb->fka", R, posed) + translation[:, None, :]
+    world = turn(R, paws) + translation[:, None, :]
+    reached = turn(R, posed) + translation[:, None, :]
     targets, pinned = _paw_targets(world, reached, stance, progress)
     return Placement(heading=heading, translation=translation, contact=stance.copy(),
                      flight=flight, targets=targets, pinned=pinned)
@@ -416,7 +426,7 @@ def _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps):
     planted legs follow by IK, so that neither the push nor the landing jolts the body."""
     planted = stance & before(stance)
     w = np.where(planted, np.maximum(weights, 1e-3), 0.0)
-    world_paws = np.einsum("fab,fkb->fka", R, paws)[..., :2]
+    world_paws = turn(R, paws)[..., :2]
     paw_step = np.diff(world_paws, axis=0, prepend=world_paws[:1])
     total = w.sum(axis=1)
     step = -(w[..., None] * paw_step).sum(axis=1) / np.maximum(total, 1e-12)[:, None]
@@ -439,9 +449,14 @@ def _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps):
         along = np.where(f < down, speed + (air - speed) * rise, air + (speed - air) * fall)
         step[first:end] = along[:, None] * mean / max(speed, 1e-9) * dt - com_step[first:end]
         free[first:end] = False
-    for start, end in runs(free):
-        velocity = step[start - 1] + com_step[start - 1]     # the centre of mass's step at take-off
-        step[start:end] = velocity - com_step[start:end]
+    # In the air the centre of mass keeps its step at take-off (each run's frame before it is
+    # on the ground, so the runs are independent).
+    spans = np.array(runs(free), dtype=np.int64).reshape(-1, 2)
+    count = spans[:, 1] - spans[:, 0]
+    run = np.repeat(np.arange(len(spans)), count)
+    frames = spans[run, 0] + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    takeoff = spans[run, 0] - 1
+    step[frames] = (step[takeoff] + com_step[takeoff]) - com_step[frames]
     step[0] = 0.0
     return np.asarray(start_xy, dtype=float) + np.cumsum(step, axis=0)
 
