@@ -482,7 +482,7 @@ class Simulation:
         arrays = (self.root, p.translation, p.targets, p.pinned, self.angles, self._com, self._short, self._error,
                   self._lowest, self._lifted, self._leg_points, self._paws)
         if state is None:
-            return [array[moved].copy() for array in arrays]
+            return [array[moved] for array in arrays]      # (indexing by an array copies)
         for array, values in zip(arrays, state):
             array[moved] = values
 
