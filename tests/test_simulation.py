@@ -106,7 +106,13 @@ def test_found_jumps_hold_their_paws_and_fly_ballistically(course):
     {"gait": "gallop", "duration": 8, "period": 0.400390625, "turn": 14, "keys": [{"time": 1, "jump": {"flight": 0.5}}]},
     {"gait": "gallop", "duration": 8.0, "alpha": 0.609375, "period": 0.40625, "turn": 21.0,
      "keys": [{"time": 1.0, "jump": {"flight": 0.75, "alpha": 0.8125}}]},
-], ids=["landing-out-of-reach", "take-off-out-of-reach", "take-off-out-of-reach-2"])
+    # A jump's push whose last frame is far shorter of its hind paw than the frame before: the
+    # suspension moved by the first frame's shortfall, not the most, and the paw slid 9 mm.
+    {"gait": "trot", "duration": 8.0, "alpha": 0.6332951419556628, "period": 0.4195079563215452,
+     "turn": -26.92471962240859, "keys": [
+         {"time": 0.488, "jump": {"flight": 0.5523838009214206, "alpha": 1.1468588897484067, "speed": 2.4340190133004294}},
+         {"time": 3.305, "gait": "gallop"}]},
+], ids=["landing-out-of-reach", "take-off-out-of-reach", "take-off-out-of-reach-2", "push-out-of-reach"])
 def test_planted_paws_out_of_reach_bring_the_body_to_them(course):
     figures = assert_planted_paws_hold(run(course))
     assert figures["flight_com_error_mm"] <= 1.0

@@ -353,8 +353,11 @@ class Simulation:
             if not short.size:
                 return
             weight, step = np.zeros(F), np.zeros((F, 3))
-            for frame in short:
-                shortfall = self._short[frame][off[frame]].mean(axis=0) * (1.0, 1.0, 0.0)
+            # The frames furthest short first: a flight moves as a whole, by the most that any of
+            # its frames is short, and a frame eased towards two takes the nearer one's step.
+            shortfalls = [self._short[frame][off[frame]].mean(axis=0) * (1.0, 1.0, 0.0) for frame in short]
+            for n in np.argsort([-np.linalg.norm(shortfall) for shortfall in shortfalls], kind="stable"):
+                frame, shortfall = short[n], shortfalls[n]
                 span = np.flatnonzero(number == number[frame]) if number[frame] else np.array([frame])
                 distance = np.maximum(span[0] - frames, frames - span[-1]).clip(0)
                 eased = np.where((number > 0) & (number != number[frame]), 0.0,
