@@ -1,9 +1,10 @@
 """A course run as motion: joint angles, body placement, leg IK and the world pose (no bpy).
 
 ``Simulation(course)`` makes one vectorised pass over the whole course: the joint angles, the
-body's placement and the leg IK at every frame (its checkpoints). The world pose of a frame is
-then computed on demand in fixed blocks of frames and cached, so a frame is the same whether it
-is computed in order, in reverse or alone, and a cached one is a lookup.
+body's placement and the leg IK at every frame (its checkpoints), keeping the legs' points as the
+IK left them. The world pose of a frame (its bones' rotations, the trunk's points carried with
+the body, the legs') is then made on demand in fixed blocks of frames and cached, so a frame is
+the same whether it is computed in order, in reverse or alone, and a cached one is a lookup.
 """
 
 from __future__ import annotations

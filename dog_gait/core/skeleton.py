@@ -298,7 +298,6 @@ class Chain:
             raise ValueError(f"a chain hangs from one bone, not {sorted(anchors)}")
         self.columns = np.r_[anchors.pop(), self.bones]
         self.entry = {int(bone): n for n, bone in enumerate(self.columns)}
-        self.relative = skeleton.relative_rest[self.bones, :3, :]
         depth = skeleton.depth[self.bones]
         parents = np.array([self.entry[int(rig.parent[bone])] for bone in self.bones])
         self.levels = [(rows + 1, rows, parents[rows]) for rows in (np.flatnonzero(depth == d) for d in np.unique(depth))]
