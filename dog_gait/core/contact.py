@@ -349,6 +349,13 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jump
     return height
 
 
+def _laid_out(count):
+    """Items laid out run after run, ``count`` (K,) of them to each run: each item's run and its
+    place in that run, both (count.sum(),)."""
+    run = np.repeat(np.arange(len(count)), count)
+    return run, np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+
+
 def _fall(height, com_z, lift, climb, start, end, takeoff, dt, air_end, air_step, places):
     """The flights' free falls into ``height`` (the centre of mass leaving at ``lift`` with
     vertical speed ``climb``); their value at the touchdown frame and their last step into it
@@ -356,8 +363,8 @@ def _fall(height, com_z, lift, climb, start, end, takeoff, dt, air_end, air_step
     F = len(height)
     stop = np.minimum(end + 1, F)       # the touchdown frame too, to measure the landing's offset
     count = stop - start
-    flight = np.repeat(np.arange(len(start)), count)
-    frames = start[flight] + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    flight, step = _laid_out(count)
+    frames = start[flight] + step
     tau = (frames - takeoff[flight]) * dt
     air = lift[flight] + climb[flight] * tau - 0.5 * G * tau * tau - com_z[frames]
     inside = frames < end[flight]
@@ -376,8 +383,8 @@ def _launch_bends(change, takeoff, first, chosen, dt):
     single = length == 1
     many = np.flatnonzero(length >= 2)
     count = length[many] + 1
-    flight = np.repeat(many, count)
-    step = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    run, step = _laid_out(count)
+    flight = many[run]
     u = step / length[flight]
     amplitude = change[flight] * length[flight] * dt / (1.0 - 1.0 / length[flight]) ** 2
     frames = np.r_[first[flight] + step, takeoff[single] - 1]
@@ -401,8 +408,7 @@ def _absorb_landings(curve, original, air_value, air_step, touchdown, settled, d
     while True:
         # Each landing at its current length: kept if short, or if no planted leg folds too far.
         count = length + 1
-        landing = np.repeat(np.arange(len(touchdown)), count)
-        step = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        landing, step = _laid_out(count)
         u = step / length[landing]
         change = (offset[landing] * (2 * u ** 3 - 3 * u ** 2 + 1)
                   + rate[landing] * length[landing] * dt * (u ** 3 - 2 * u ** 2 + u))
@@ -453,8 +459,8 @@ def _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps):
     # on the ground, so the runs are independent).
     spans = np.array(runs(free), dtype=np.int64).reshape(-1, 2)
     count = spans[:, 1] - spans[:, 0]
-    run = np.repeat(np.arange(len(spans)), count)
-    frames = spans[run, 0] + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    run, place = _laid_out(count)
+    frames = spans[run, 0] + place
     takeoff = spans[run, 0] - 1
     step[frames] = (step[takeoff] + com_step[takeoff]) - com_step[frames]
     step[0] = 0.0
