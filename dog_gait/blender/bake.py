@@ -26,7 +26,7 @@ def bake_simulation(obj, simulation, start_frame: int, frame_start: int, frame_e
                     progress=None) -> bpy.types.Action:
     """As :func:`bake`, from ``simulation`` begun at scene frame ``start_frame``."""
     frames = np.arange(frame_start, frame_end + 1)
-    pose = live.pose_arrays(obj, simulation, frames - start_frame)
+    pose = live.pose_arrays(live.retarget_of(obj), simulation, frames - start_frame)
     rotations = pose.rotations
     # Neighbouring keys on the same side of the quaternion sphere, so that nothing flips between frames.
     flip = np.cumsum((np.einsum("fjq,fjq->fj", rotations[1:], rotations[:-1]) < 0), axis=0) % 2

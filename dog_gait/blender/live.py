@@ -30,6 +30,7 @@ class Entry:
     error: str
     start_frame: int
     hurdles: list                    # [(object name, distance m)], in course order
+    retarget: Retarget | None = None  # how the simulation drives a mapped armature
 
 
 _entries: dict[int, Entry] = {}
@@ -69,12 +70,13 @@ _retargets: dict[bytes, Retarget] = {}
 def _map_digest(obj) -> bytes:
     """What the dog's rig depends on besides its rig file: its bone map and its armature's rest
     pose (nothing without a map)."""
-    if not bone_map_of(obj):
+    bone_map = bone_map_of(obj)
+    if not bone_map:
         return b""
     bones = obj.data.bones
     matrices = np.empty(len(bones) * 16, dtype=np.float32)
     bones.foreach_get("matrix_local", matrices)
-    return hashlib.sha256(repr((obj.data.name, obj.dog_gait.rig, sorted(bone_map_of(obj).items()),
+    return hashlib.sha256(repr((obj.data.name, obj.dog_gait.rig, sorted(bone_map.items()),
                                 [b.name for b in bones])).encode() + matrices.tobytes()).digest()
 
 
@@ -82,9 +84,9 @@ def retarget_of(obj) -> Retarget | None:
     """How the core's rig drives the armature through its bone map; None without a map (a rig
     of this add-on, whose bones are the rig file's own). Raises MapError for a map that cannot
     drive it."""
-    if not bone_map_of(obj):
-        return None
     digest = _map_digest(obj)
+    if not digest:
+        return None
     if digest not in _retargets:
         _retargets[digest] = retarget(base_rig(obj), armature_of(obj.data), bone_map_of(obj))
     return _retargets[digest]
@@ -267,15 +269,16 @@ def entry(obj, scene) -> Entry:
     if cached is not None and cached.signature == signature:
         return cached
     start, _ = _frame_range(obj, scene)
-    hurdles = []
+    hurdles, mapped = [], None
     try:
         course, hurdles = build_course(obj, scene)
-        simulation, error = Simulation(course), ""
+        simulation, error, mapped = Simulation(course), "", retarget_of(obj)
     except (CourseError, RigError, GaitError, MapError) as exc:
         simulation, error = None, _name_hurdles(str(exc), [name for name, _ in hurdles])
     else:
-        _use_quaternions(obj)
-    made = Entry(signature=signature, simulation=simulation, error=error, start_frame=start, hurdles=hurdles)
+        _use_quaternions(obj, mapped)
+    made = Entry(signature=signature, simulation=simulation, error=error, start_frame=start, hurdles=hurdles,
+                 retarget=mapped)
     _entries[_key(obj)] = made
     return made
 
@@ -301,16 +304,20 @@ class PoseArrays:
     root: int               # the bone that carries the dog, the one with a location
 
 
-def pose_arrays(obj, simulation: Simulation, frames: np.ndarray) -> PoseArrays:
-    """The dog's pose bones at simulation ``frames``."""
+def pose_arrays(mapped: Retarget | None, simulation: Simulation, frames: np.ndarray) -> PoseArrays:
+    """The dog's pose bones at simulation ``frames``, through the armature's ``mapped`` bones
+    (None: a rig of this add-on, its bones the rig's own)."""
     frames = np.clip(frames, 0, simulation.frame_count - 1)
     basis = _root_basis(simulation)[frames]
-    mapped = retarget_of(obj)
     if mapped is not None:
         local = simulation.compose(simulation.angles[frames], simulation.joints.yaw[frames])
-        rotations, locations = mapped.pose(local, basis)
-        return PoseArrays(matrix_to_quaternion(rotations), locations, mapped.driven >= 0,
-                          int(np.flatnonzero(mapped.driven == 0)[0]))
+        matrices, locations = mapped.pose(local, basis)
+        driven = mapped.driven_bones
+        # Only the driven bones' rotations are made: the others are left as they are.
+        rotations = np.zeros(matrices.shape[:2] + (4,))
+        rotations[..., 0] = 1.0
+        rotations[:, driven] = matrix_to_quaternion(matrices[:, driven])
+        return PoseArrays(rotations, locations, driven_mask(mapped, len(mapped.driven)), mapped.root_bone)
     rotations = np.empty((len(frames), simulation.rig.bone_count, 4))
     for n, frame in enumerate(frames):
         rotations[n] = simulation.pose(int(frame)).rotations
@@ -335,37 +342,35 @@ def apply_pose(obj, rotations: np.ndarray, locations: np.ndarray, driven: np.nda
     obj.update_tag()
 
 
-def _use_quaternions(obj) -> None:
+def driven_mask(mapped: Retarget | None, count: int) -> np.ndarray:
+    """(count,) bool: the pose bones the dog's motion poses, all of them without a map."""
+    return mapped.driven >= 0 if mapped is not None else np.ones(count, dtype=bool)
+
+
+def _use_quaternions(obj, mapped: Retarget | None) -> None:
     """The driven bones rotate by quaternion, which is what the dog's motion writes."""
-    try:
-        mapped = retarget_of(obj)
-    except MapError:
-        return
-    for n, bone in enumerate(obj.pose.bones):
-        if (mapped is None or mapped.driven[n] >= 0) and bone.rotation_mode != "QUATERNION":
+    for bone, driven in zip(obj.pose.bones, driven_mask(mapped, len(obj.pose.bones))):
+        if driven and bone.rotation_mode != "QUATERNION":
             bone.rotation_mode = "QUATERNION"
 
 
-def _driven(obj) -> np.ndarray:
+def rest(obj) -> None:
     try:
         mapped = retarget_of(obj)
     except MapError:
         mapped = None
-    return mapped.driven >= 0 if mapped is not None else np.ones(len(obj.pose.bones), dtype=bool)
-
-
-def rest(obj) -> None:
     count = len(obj.pose.bones)
-    apply_pose(obj, np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)), np.zeros((count, 3)), _driven(obj))
+    apply_pose(obj, np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)), np.zeros((count, 3)), driven_mask(mapped, count))
 
 
 def pose_frame(obj, scene, frame: int) -> Entry:
     """Pose the dog at scene ``frame`` from its cached simulation."""
     made = entry(obj, scene)
-    if made.simulation is not None:
-        pose = pose_arrays(obj, made.simulation, np.array([frame - made.start_frame]))
-        if len(pose.driven) == len(obj.pose.bones):
-            apply_pose(obj, pose.rotations[0], pose.locations[0], pose.driven)
+    simulation = made.simulation
+    # A map names the armature's own bones; without one, the armature must have the rig's.
+    if simulation is not None and (made.retarget is not None or simulation.rig.bone_count == len(obj.pose.bones)):
+        pose = pose_arrays(made.retarget, simulation, np.array([frame - made.start_frame]))
+        apply_pose(obj, pose.rotations[0], pose.locations[0], pose.driven)
     return made
 
 

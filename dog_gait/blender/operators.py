@@ -36,10 +36,11 @@ def dog_problem(obj):
         if unmapped:
             return f"{obj.name}: map the required joints {', '.join(unmapped)} (Bone Map below)"
     try:
-        rig = live.rig_of(obj)
+        mapped = live.retarget_of(obj)
+        rig = mapped.rig if mapped is not None else live.base_rig(obj)
     except (RigError, MapError) as exc:
         return str(exc)
-    if live.retarget_of(obj) is None:
+    if mapped is None:
         lacking = [name for name in rig.names if name not in obj.pose.bones]
         if lacking and obj.dog_gait.rig:
             return (f"{obj.name} lacks {len(lacking)} of the rig's bones ({', '.join(lacking[:4])}"

@@ -509,28 +509,18 @@ class LegIK:
             self.joints.append([(rig.index(f"{bone}.{side}"), axis) for bone, axis, _ in LEG_JOINTS[paw[1]]])
             weights.append(np.array([weight for _, _, weight in LEG_JOINTS[paw[1]]]))
         self.roots = np.array([joints[0][0] for joints in self.joints])
-        # Every bone from each root down to its paw.
-        chains = []
-        for k, bone in enumerate(rig.paw_bone):
-            chain = [bone]
-            while chain[-1] != self.roots[k]:
-                chain.append(rig.parent[chain[-1]])
-            chains.append(chain)
-        # Every bone of each leg: its chain and whatever hangs from it (a wolf's toes), padded to
+        # Every bone of each leg: its root and whatever hangs from it (a wolf's toes), padded to
         # one length per leg: (4 * n,). These must stay above the ground.
-        limbs = [set(chain) for chain in chains]
-        for bone in range(rig.bone_count):      # parents come first
-            for limb in limbs:
-                if rig.parent[bone] in limb:
-                    limb.add(bone)
+        limbs = [skeleton.descendants(root).tolist() for root in self.roots]
         longest = max(len(limb) for limb in limbs)
-        self.limb_bones = np.array([sorted(limb) + [min(limb)] * (longest - len(limb)) for limb in limbs]).ravel()
+        self.limb_bones = np.array([limb + [limb[0]] * (longest - len(limb)) for limb in limbs]).ravel()
         self.leg_bones = np.array(sorted(set().union(*limbs)))
-        self.legs = [_Leg(skeleton, k, self.joints[k], weights[k], sorted(limb), self.leg_bones)
+        self.legs = [_Leg(skeleton, k, self.joints[k], weights[k], limb, self.leg_bones)
                      for k, limb in enumerate(limbs)]
         # The body bones the legs hang from: the IK poses the legs from these alone.
         self.anchor_bones = np.array(sorted(set(rig.parent[self.leg_bones]) - set(self.leg_bones)))
-        # How far each leg reaches from its root: its bones and the pad, short of straight.
+        # How far each leg reaches from its root: the bones from its paw up to it and the pad,
+        # short of straight.
         self.reach = np.empty(4)
         for k, bone in enumerate(rig.paw_bone):
             length = np.linalg.norm(rig.paw_offset[k])

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .contact import rotation
 from .gait import MIN_SAMPLES
-from .retarget import LEGS, REQUIRED
+from .retarget import LEGS, missing
 from .rigspec import PAW_ORDER, Rig
 from .skeleton import Skeleton
 
@@ -136,7 +137,7 @@ def extract(clip: Clip, base: Rig, bone_map: dict, name: str, samples: int = SAM
     absent = sorted(joint for joint, bone in bone_map.items() if bone not in clip.names)
     if absent:
         raise ExtractError(f"{where}: map: joint '{absent[0]}' names '{bone_map[absent[0]]}', which the clip does not have")
-    lacking = [joint for joint in REQUIRED if joint not in bone_map]
+    lacking = missing(bone_map)
     if lacking:
         raise ExtractError(f"{where}: map: required joints not mapped: {', '.join(lacking)}")
     index = {joint: clip.names.index(bone) for joint, bone in bone_map.items()}
@@ -216,10 +217,7 @@ def _paw_joint(paw: str, bone_map: dict) -> str:
 def _facing(clip: Clip, index: dict) -> np.ndarray:
     """The turn about Z that makes the clip's rest pose face -Y, as the rigs do."""
     forward = clip.rest[index["spine.003"], :2] - clip.rest[index["pelvis"], :2]
-    angle = math.atan2(forward[1], forward[0])
-    turn = -math.pi / 2 - angle
-    c, s = math.cos(turn), math.sin(turn)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return rotation(np.float64(-math.pi / 2 - math.atan2(forward[1], forward[0])))
 
 
 def _joint_angles(base: Rig, bone_map: dict, index: dict, rotations: np.ndarray) -> dict:

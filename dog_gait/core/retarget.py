@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import re
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -93,21 +94,35 @@ class Retarget:
     driven: np.ndarray     # (B,) the rig bone that poses each armature bone, or -1
     reroll: np.ndarray     # (B, 3, 3) the armature bone's rest frame in its rig bone's
 
+    @cached_property
+    def driven_bones(self) -> np.ndarray:
+        """The armature bones the rig poses."""
+        return np.flatnonzero(self.driven >= 0)
+
+    @cached_property
+    def root_bone(self) -> int:
+        """The armature bone that carries the dog: the one the rig's root poses."""
+        return int(np.flatnonzero(self.driven == 0)[0])
+
+    @cached_property
+    def _unroll(self) -> np.ndarray:
+        """(D, 3, 3) the inverses of :attr:`reroll` at the driven bones."""
+        return np.linalg.inv(self.reroll[self.driven_bones])
+
     def pose(self, rotations: np.ndarray, root_basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pose-bone (rotation matrices (F, B, 3, 3), locations (F, B, 3)) of the driven bones
-        from the rig's local rotations (F, J, 3, 3) and its root's pose basis (F, 4, 4)."""
-        driven = np.flatnonzero(self.driven >= 0)
+        (the others at rest) from the rig's local rotations (F, J, 3, 3) and its root's pose
+        basis (F, 4, 4)."""
+        driven = self.driven_bones
         source = self.driven[driven]
         local = rotations[:, source].copy()
         root = source == 0
         local[:, root] = root_basis[:, None, :3, :3]
-        reroll = self.reroll[driven][None]
         # The same motion seen from the armature bone's own rest frame: D^-1 @ R @ D.
         out = np.broadcast_to(np.eye(3), (len(rotations), len(self.driven), 3, 3)).copy()
-        out[:, driven] = np.linalg.inv(reroll) @ local @ reroll
+        out[:, driven] = self._unroll[None] @ local @ self.reroll[driven][None]
         locations = np.zeros((len(rotations), len(self.driven), 3))
-        locations[:, driven[root]] = np.einsum("bij,fj->fbi", np.linalg.inv(self.reroll[driven[root]]),
-                                               root_basis[:, :3, 3])
+        locations[:, driven[root]] = np.einsum("bij,fj->fbi", self._unroll[root], root_basis[:, :3, 3])
         return out, locations
 
 

@@ -186,8 +186,7 @@ class Simulation:
             head[frames] = world[:, self.ik.roots][..., :3, 3]
             pivot[frames] = world[:, twisting][..., :3, 3]
             frame[frames] = world[:, self.rig.parent[twisting]][..., :3, :3] @ rest
-            limbs = world[:, legs]
-            mid = limbs[..., :3, 3] + limbs[..., :3, 1] * (0.5 * self.rig.length[legs, None])
+            mid = self.skeleton.midpoints(world, legs)
             moments[:, frames] = np.swapaxes(mass, -1, -2)[:, None] @ mid[None]
         # (Not quite orthonormal: Blender's rest frames of bones close to -Y are not.)
         twist = frame @ self.compose_bones(np.zeros((F, 4, 3)), yaw, twisting) @ np.linalg.inv(frame)
@@ -234,8 +233,7 @@ class Simulation:
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])
                 out["anchors"][frames] = unroot @ world[:, anchors]
                 out["trunk_points"][frames] = self.skeleton.points(world, trunk_points) @ unroot[:3, :3].T + unroot[:3, 3]
-                body = world[:, trunk]
-                mid = body[..., :3, 3] + body[..., :3, 1] * (0.5 * self.rig.length[trunk, None])
+                mid = self.skeleton.midpoints(world, trunk)
                 moment = np.einsum("fja,j->fa", mid, self.rig.mass[trunk])
                 out["trunk"][frames] = moment @ unroot[:3, :3].T + unroot[:3, 3] * self.rig.mass[trunk].sum()
                 moment += np.einsum("fkab,fkb->fa", turn, leg_moments[frames])
@@ -282,8 +280,7 @@ class Simulation:
         """(F, 3) the centre of mass at ``frames`` from the legs in ``world`` (as the IK left it)
         and the trunk, which moves with the root."""
         legs = self.ik.leg_bones
-        limbs = world[:, legs]
-        mid = limbs[..., :3, 3] + limbs[..., :3, 1] * (0.5 * self.rig.length[legs])[:, None]
+        mid = self.skeleton.midpoints(world, legs)
         root = self.root[frames]
         moment = (np.einsum("fja,j->fa", mid, self.rig.mass[legs])
                   + np.einsum("fab,fb->fa", root[:, :3, :3], self._trunk[frames])

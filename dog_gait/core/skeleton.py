@@ -269,9 +269,14 @@ class Skeleton:
         posed = world[:, bones]
         return posed[..., :3, 3] + posed[..., :3, 1] * reach[:, None]
 
+    def midpoints(self, world: np.ndarray, bones: np.ndarray) -> np.ndarray:
+        """(F, len(bones), 3) the midpoints of ``bones``' segments, where their masses sit."""
+        posed = world[:, bones]
+        return posed[..., :3, 3] + posed[..., :3, 1] * (0.5 * self.rig.length[bones, None])
+
     def centre_of_mass(self, world: np.ndarray) -> np.ndarray:
         """(F, 3) whole-body centre of mass, each segment's mass at its midpoint."""
-        mid = 0.5 * (self.heads(world) + self.tails(world))
+        mid = self.midpoints(world, np.arange(self.rig.bone_count))
         return np.einsum("fja,j->fa", mid, self.rig.mass) / self.rig.mass.sum()
 
     def paws(self, world: np.ndarray) -> np.ndarray:
