@@ -1,11 +1,71 @@
-"""Constants shared by the tests and conftest.py."""
+"""Constants and helpers shared by the tests and conftest.py."""
 
+import sys
 from pathlib import Path
 
 import numpy as np
 
+from dog_gait.core.metrics import metrics
+from dog_gait.core.rigspec import PAW_ORDER
+
 REPO = Path(__file__).resolve().parents[1]
 ADDON_MODULE = "bl_ext.user_default.dog_gait"
+
+SKATE_MM = 0.1          # issue 4: horizontal drift of a planted paw per frame
+PLANTED_HEIGHT_MM = 0.5
+GROUND_MM = 1.0
+
+
+def assert_planted_paws_hold(motion, skate_mm=SKATE_MM):
+    """The motion's planted paws stay put and on the ground, and nothing goes below it."""
+    figures = metrics(motion)
+    for paw in PAW_ORDER:
+        assert figures["skate"][paw]["max_mm"] <= skate_mm, (paw, figures["skate"])
+    assert figures["planted_height_mm"] <= PLANTED_HEIGHT_MM
+    assert figures["penetration_mm"] <= GROUND_MM
+    assert np.isfinite(motion["points"]).all()
+    return figures
+
+
+def assert_evaluated_paws_hold(paws, contact):
+    """Paws (F, 4, 3) as Blender posed them: planted ones stay put and on the ground."""
+    held = contact[1:] & contact[:-1]
+    skate = np.linalg.norm(np.diff(paws[..., :2], axis=0), axis=2)[held]
+    assert skate.max() * 1e3 <= SKATE_MM
+    assert np.abs(paws[..., 2][contact]).max() <= 1e-3
+
+
+def live_module():
+    """The installed add-on's live-posing module."""
+    return sys.modules[f"{ADDON_MODULE}.dog_gait.blender.live"]
+
+
+def evaluated_bones(bpy, obj, names=None):
+    """(B, 4, 4) world matrices of the armature's bones (``names``, else all) as Blender
+    evaluates them."""
+    evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    world = np.array(evaluated.matrix_world)
+    bones = evaluated.pose.bones if names is None else [evaluated.pose.bones[name] for name in names]
+    return np.stack([world @ np.array(bone.matrix) for bone in bones])
+
+
+def play(bpy, obj, frames, names=None):
+    """Set each frame in turn: per frame, the evaluated bones (F, B, 4, 4)."""
+    out = []
+    for frame in frames:
+        bpy.context.scene.frame_set(frame)
+        out.append(evaluated_bones(bpy, obj, names))
+    return np.array(out)
+
+
+def hurdle_course(bpy, dog, heights=(0.3, 0.45, 0.35)):
+    """The scene at frames 1-330 and hurdles of ``heights`` added in front of ``dog``."""
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 330
+    for height in heights:
+        assert bpy.ops.dog_gait.add_hurdle(height=height) == {"FINISHED"}
+        bpy.context.view_layer.objects.active = dog
+    return scene
 
 
 def lowest_crossings(motion):

@@ -1,12 +1,12 @@
 """The Dog panel's dog in headless Blender: live posing, keyframed settings, hurdles, bake, files."""
 
 import math
-import sys
 
 import numpy as np
 import pytest
 
-from support import ADDON_MODULE, RecordingLayout
+from support import (ADDON_MODULE, RecordingLayout, assert_evaluated_paws_hold, evaluated_bones, hurdle_course,
+                     live_module, play)
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import Skeleton
 
@@ -14,30 +14,20 @@ RIG = load_rig("labrador")
 SKELETON = Skeleton(RIG)
 
 
-def evaluated_bones(bpy, dog):
-    """(J, 4, 4) world matrices of the dog's bones as Blender evaluates them."""
-    evaluated = dog.evaluated_get(bpy.context.evaluated_depsgraph_get())
-    world = np.array(evaluated.matrix_world)
-    return np.stack([world @ np.array(evaluated.pose.bones[name].matrix) for name in RIG.names])
+def paws_of(bones):
+    """(..., 4, 3) the paws' contact points of the dog's bones (..., J, 4, 4)."""
+    paw_bones = bones[..., RIG.paw_bone, :, :]
+    return np.einsum("...kab,kb->...ka", paw_bones[..., :3, :3], SKELETON.paw_local) + paw_bones[..., :3, 3]
 
 
-def evaluated_paws(bpy, dog):
-    bones = evaluated_bones(bpy, dog)[RIG.paw_bone]
-    return np.einsum("kab,kb->ka", bones[:, :3, :3], SKELETON.paw_local) + bones[:, :3, 3]
-
-
-def play(bpy, scene, frames):
-    """Set each frame in turn; per frame, the evaluated bones (J, 4, 4) and paws (4, 3)."""
-    bones, paws = [], []
-    for frame in frames:
-        scene.frame_set(frame)
-        bones.append(evaluated_bones(bpy, bpy.context.active_object))
-        paws.append(evaluated_paws(bpy, bpy.context.active_object))
-    return np.array(bones), np.array(paws)
+def play_dog(bpy, frames):
+    """Set each frame in turn; per frame, the active dog's evaluated bones (J, 4, 4) and paws (4, 3)."""
+    bones = play(bpy, bpy.context.active_object, frames, RIG.names)
+    return bones, paws_of(bones)
 
 
 def entry_of(dog):
-    return sys.modules[f"{ADDON_MODULE}.dog_gait.blender.live"].entry(dog, dog.users_scene[0])
+    return live_module().entry(dog, dog.users_scene[0])
 
 
 @pytest.fixture
@@ -50,20 +40,16 @@ def live_dog(blender, dog):
 
 
 def test_live_posing_moves_the_dog_and_its_paws_hold_in_blenders_own_pose(blender, live_dog):
-    scene = blender.context.scene
     live_dog.dog_gait.turn = math.radians(10.0)
     frames = range(1, 201)
-    bones, paws = play(blender, scene, frames)
+    bones, paws = play_dog(blender, frames)
     simulation = entry_of(live_dog).simulation
     # Blender's evaluated pose is the core's, bone for bone, every frame.
     points = np.stack([simulation.pose(f - 1).points[: RIG.bone_count] for f in frames])
     np.testing.assert_allclose(bones[:, :, :3, 3], points, atol=1e-5)
     assert np.ptp(bones[:, 0, 1, 3]) > 3.0                       # it travels
-    contact = simulation.placement.contact[: len(frames)]
-    held = contact[1:] & contact[:-1]
-    skate = np.linalg.norm(np.diff(paws[..., :2], axis=0), axis=2)[held]
-    assert skate.max() * 1e3 <= 0.1
-    assert paws[..., 2].min() >= -1e-3 and np.abs(paws[..., 2][contact]).max() <= 1e-3
+    assert_evaluated_paws_hold(paws, simulation.placement.contact[: len(frames)])
+    assert paws[..., 2].min() >= -1e-3
 
 
 def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender, live_dog):
@@ -73,10 +59,10 @@ def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender,
     settings.keyframe_insert("alpha", frame=1)
     settings.alpha = 1.3
     settings.keyframe_insert("alpha", frame=100)
-    fcurve = sys.modules[f"{ADDON_MODULE}.dog_gait.blender.live"].fcurve_for(live_dog, "dog_gait.alpha")
+    fcurve = live_module().fcurve_for(live_dog, "dog_gait.alpha")
     for point in fcurve.keyframe_points:
         point.interpolation = "CONSTANT"
-    _, paws = play(blender, scene, range(1, 201))
+    _, paws = play_dog(blender, range(1, 201))
     simulation = entry_of(live_dog).simulation
     np.testing.assert_allclose(simulation.alpha[:99], 1.0, atol=1e-6)     # Blender's keys are float32
     np.testing.assert_allclose(simulation.alpha[99:], 1.3, atol=1e-6)
@@ -100,15 +86,6 @@ def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender,
     np.testing.assert_allclose(entry_of(live_dog).simulation.alpha[99:], 1.2, atol=1e-6)
 
 
-def hurdle_course(bpy, dog, heights=(0.3, 0.45, 0.35)):
-    scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = 1, 330
-    for height in heights:
-        assert bpy.ops.dog_gait.add_hurdle(height=height) == {"FINISHED"}
-        bpy.context.view_layer.objects.active = dog
-    return scene
-
-
 def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, live_dog):
     dog = live_dog
     user_action = blender.data.actions.new("Sniffing")
@@ -117,17 +94,17 @@ def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, liv
         dog.animation_data.action_slot = user_action.slots.new(id_type="OBJECT", name=dog.name)
     dog.keyframe_insert("location", index=2, frame=1)
     user_keys = [tuple(p.co) for fc in _fcurves(dog) for p in fc.keyframe_points]
-    scene = hurdle_course(blender, dog)
+    hurdle_course(blender, dog)
     assert len(dog.dog_gait.course.objects) == 3
     entry = entry_of(dog)
     assert entry.error == "" and len(entry.simulation.joints.jumps) == 3
-    live_bones, _ = play(blender, scene, range(1, 331))
+    live_bones, _ = play_dog(blender, range(1, 331))
 
     assert blender.ops.dog_gait.bake() == {"FINISHED"}
     assert not dog.dog_gait.live
     action = dog.animation_data.action
     assert action.name == dog.dog_gait.baked_action == f"{dog.name} Gait" and action is not user_action
-    baked_bones, _ = play(blender, scene, range(1, 331))
+    baked_bones, _ = play_dog(blender, range(1, 331))
     np.testing.assert_allclose(baked_bones, live_bones, atol=1e-5)
     # The user's Action is there as it was.
     assert blender.data.actions.get("Sniffing") is user_action and user_action.use_fake_user
@@ -170,9 +147,9 @@ def test_a_saved_file_poses_live_again_when_opened(blender, live_dog, tmp_path):
     assert dog.dog_gait.live
     scene = blender.context.scene
     scene.frame_set(1)
-    at_start = evaluated_bones(blender, dog)[0].copy()
+    at_start = evaluated_bones(blender, dog, RIG.names)[0].copy()
     scene.frame_set(40)
-    assert np.linalg.norm(evaluated_bones(blender, dog)[0][:3, 3] - at_start[:3, 3]) > 0.5
+    assert np.linalg.norm(evaluated_bones(blender, dog, RIG.names)[0][:3, 3] - at_start[:3, 3]) > 0.5
 
 
 def test_one_handler_of_ours_whatever_the_enable_cycles(blender):
@@ -245,9 +222,9 @@ def test_bad_cases_are_refused_with_a_message(blender, dog):
 def test_dragging_a_slider_reposes_the_dog_at_once(blender, live_dog):
     scene = blender.context.scene
     scene.frame_set(60)
-    before = evaluated_bones(blender, live_dog)
+    before = evaluated_bones(blender, live_dog, RIG.names)
     live_dog.dog_gait.alpha = 1.3          # no frame change: the update callback poses it
-    after = evaluated_bones(blender, live_dog)
+    after = evaluated_bones(blender, live_dog, RIG.names)
     assert np.abs(after[:, :3, 3] - before[:, :3, 3]).max() > 0.01
     np.testing.assert_allclose(after[:, :3, 3], entry_of(live_dog).simulation.pose(59).points[: RIG.bone_count],
                                atol=1e-5)

@@ -11,7 +11,7 @@ from dog_gait.core.gait import load_gait, load_gaits
 from dog_gait.core.metrics import metrics
 from dog_gait.core.rigspec import PAW_ORDER, load_rig
 from dog_gait.core.simulation import Simulation
-from support import lowest_crossings
+from support import assert_planted_paws_hold, lowest_crossings
 
 RIG = load_rig("labrador")
 GAITS = load_gaits(RIG)
@@ -117,9 +117,8 @@ def test_an_extracted_trot_drives_a_hurdle_course(tmp_path):
                           base=tmp_path)
     assert course.gaits["trot"].path == gait_file
     motion = Simulation(course).run()
-    figures = metrics(motion)
-    assert max(figures["skate"][paw]["max_mm"] for paw in PAW_ORDER) <= 0.1
-    assert figures["penetration_mm"] <= 1.0 and figures["flight_com_error_mm"] <= 1.0
+    figures = assert_planted_paws_hold(motion)
+    assert figures["flight_com_error_mm"] <= 1.0
     assert all(clear > 0.0 for clear in lowest_crossings(motion))
 
 

@@ -11,10 +11,10 @@ from dog_gait.core.course import parse_course
 from dog_gait.core.metrics import metrics
 from dog_gait.core.planner import jump_table
 from dog_gait.core.retarget import Armature, MapError, retarget
-from dog_gait.core.rigspec import PAW_ORDER, load_rig
+from dog_gait.core.rigspec import load_rig
 from dog_gait.core.simulation import Simulation
 from dog_gait.core.skeleton import bone_rest_matrix
-from support import REPO, lowest_crossings
+from support import REPO, assert_planted_paws_hold, lowest_crossings
 
 BASE = load_rig("labrador")
 TRUNK = {"pelvis": "hips", "spine.001": "spine_01", "spine.002": "spine_02", "spine.003": "chest",
@@ -138,10 +138,8 @@ def test_the_wolf_maps_by_its_table_and_runs_a_hurdle_course():
               "hurdles": [{"distance": 9.3, "height": 0.35}, {"distance": 20.2, "height": 0.45}]}
     simulation = Simulation(parse_course(course, rig=mapped.rig))
     motion = simulation.run()
-    figures = metrics(motion)
-    for paw in PAW_ORDER:
-        assert figures["skate"][paw]["max_mm"] <= 0.1
-    assert figures["penetration_mm"] <= 1.0 and figures["flight_com_error_mm"] <= 1.0
+    figures = assert_planted_paws_hold(motion)
+    assert figures["flight_com_error_mm"] <= 1.0
     assert all(clear > 0.0 for clear in lowest_crossings(motion))
     # The wolf's own bones, toes and all, posed from the rig: on or above the ground.
     frames = np.arange(simulation.frame_count)
@@ -167,8 +165,7 @@ def test_a_leg_without_a_metacarpus_turns_as_the_segments_it_spans():
     assert "metacarpus.L" in mapped.rig.held and mapped.rig.length[mapped.rig.index("metacarpus.L")] < 0.01
     simulation = Simulation(parse_course({"gait": "trot", "duration": 4, "turn": 8}, rig=mapped.rig))
     motion = simulation.run()
-    figures = metrics(motion)
-    assert max(figures["skate"][paw]["max_mm"] for paw in PAW_ORDER) <= 0.1 and figures["penetration_mm"] <= 1.0
+    assert_planted_paws_hold(motion)
     # The armature posed from the rig is the rig: its forearm carries the paw where the core put it.
     frames = np.arange(0, simulation.frame_count, 5)
     world = armature_pose(arm, mapped, simulation, frames)

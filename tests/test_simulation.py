@@ -11,26 +11,12 @@ from hypothesis import strategies as st
 from dog_gait.__main__ import main
 from dog_gait.core.course import CourseError, parse_course
 from dog_gait.core.metrics import MOTION_FIELDS, flight_error, load_motion, metrics
-from dog_gait.core.rigspec import PAW_ORDER
 from dog_gait.core.simulation import Simulation
-
-SKATE_MM = 0.1          # issue 4: horizontal drift of a planted paw per frame
-PLANTED_HEIGHT_MM = 0.5
-GROUND_MM = 1.0
+from support import assert_planted_paws_hold
 
 
 def run(course: dict):
     return Simulation(parse_course(course)).run()
-
-
-def assert_planted_paws_hold(motion, skate_mm=SKATE_MM):
-    figures = metrics(motion)
-    for paw in PAW_ORDER:
-        assert figures["skate"][paw]["max_mm"] <= skate_mm, (paw, figures["skate"])
-    assert figures["planted_height_mm"] <= PLANTED_HEIGHT_MM
-    assert figures["penetration_mm"] <= GROUND_MM
-    assert np.isfinite(motion["points"]).all()
-    return figures
 
 
 def test_walk_with_three_paws_down_has_zero_skate():
