@@ -159,11 +159,17 @@ def _forward(values, channels, offset, parent):
     return positions, rotations
 
 
-def _up_axis(offset, parent) -> str:
-    """The axis along which the skeleton's ends lie furthest below its root: its legs."""
+def rest_positions(offset, parent) -> np.ndarray:
+    """(J, 3) the joints' rest positions from their offsets from their parents (parents first)."""
     rest = np.zeros_like(offset)
     for j in range(len(offset)):
         rest[j] = offset[j] + (rest[parent[j]] if parent[j] >= 0 else 0.0)
+    return rest
+
+
+def _up_axis(offset, parent) -> str:
+    """The axis along which the skeleton's ends lie furthest below its root: its legs."""
+    rest = rest_positions(offset, parent)
     ends = rest[[j for j in range(len(offset)) if j not in parent]] - rest[0]
     below = [-(ends[:, axis]).min() * (ends[:, axis] < 0).mean() for axis in range(3)]
     return "z" if int(np.argmax(below)) == 2 else "y"
@@ -171,10 +177,7 @@ def _up_axis(offset, parent) -> str:
 
 def _units(offset, parent, up) -> str:
     """Centimetres if the skeleton stands taller than 10 units (no dog is 10 m tall)."""
-    rest = np.zeros_like(offset)
-    for j in range(len(offset)):
-        rest[j] = offset[j] + (rest[parent[j]] if parent[j] >= 0 else 0.0)
-    height = np.ptp(rest[:, 1 if up == "y" else 2])
+    height = np.ptp(rest_positions(offset, parent)[:, 1 if up == "y" else 2])
     return "cm" if height > 10.0 else "m"
 
 
@@ -233,7 +236,7 @@ def write_simulation(path, simulation, units: str = "cm") -> None:
     """The simulation's motion as BVH: one joint per bone at its head, an End Site at each leaf's
     tip (a paw's at its contact point), rotations as the bones turn from rest."""
     rig, skeleton = simulation.rig, simulation.skeleton
-    leaves = [j for j in range(rig.bone_count) if j not in rig.parent]
+    leaves = skeleton.leaves.tolist()
     names = list(rig.names) + [f"{rig.names[j]}.end" for j in leaves]
     parent = np.r_[rig.parent, leaves]
     ends = rig.tail[leaves].copy()
@@ -241,8 +244,7 @@ def write_simulation(path, simulation, units: str = "cm") -> None:
         if bone in leaves:
             ends[leaves.index(bone)] += rig.paw_offset[k]
     rest = np.r_[rig.head, ends]
-    frames = np.arange(simulation.frame_count)
     world = skeleton.forward(simulation.compose(simulation.angles, simulation.joints.yaw), simulation.root)
     turned = world[..., :3, :3] @ np.swapaxes(skeleton.rest[:, :3, :3], -1, -2)[None]
     rotations = np.concatenate([turned, turned[:, leaves]], axis=1)
-    write_bvh(path, names, parent, rest, world[frames, 0, :3, 3], rotations, simulation.fps, units=units)
+    write_bvh(path, names, parent, rest, world[:, 0, :3, 3], rotations, simulation.fps, units=units)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .bvh import rest_positions
 from .contact import rotation
 from .gait import MIN_SAMPLES
 from .retarget import LEGS, missing
@@ -161,22 +162,28 @@ def extract(clip: Clip, base: Rig, bone_map: dict, name: str, samples: int = SAM
     spans = list(zip(reference[:-1], reference[1:]))
     durations = np.array([(b - a) / fps for a, b in spans])
     speeds = np.array([np.linalg.norm(body[int(round(b))] - body[int(round(a))]) / ((b - a) / fps) for a, b in spans])
-    used, rejected = [], []
+    typical_duration, typical_speed = np.median(durations), np.median(speeds)
+    used, used_speeds, rejected = [], [], []
     for (a, b), duration, speed in zip(spans, durations, speeds):
         why = []
-        if abs(duration - np.median(durations)) > OUTLIER * np.median(durations):
-            why.append(f"duration {duration:.3f} s vs median {np.median(durations):.3f} s")
-        if abs(speed - np.median(speeds)) > OUTLIER * np.median(speeds):
-            why.append(f"speed {speed:.2f} m/s vs median {np.median(speeds):.2f} m/s")
-        (rejected.append((a, b, "; ".join(why))) if why else used.append((a, b)))
+        if abs(duration - typical_duration) > OUTLIER * typical_duration:
+            why.append(f"duration {duration:.3f} s vs median {typical_duration:.3f} s")
+        if abs(speed - typical_speed) > OUTLIER * typical_speed:
+            why.append(f"speed {speed:.2f} m/s vs median {typical_speed:.2f} m/s")
+        if why:
+            rejected.append((a, b, "; ".join(why)))
+        else:
+            used.append((a, b))
+            used_speeds.append(speed)
     if not used:
         raise ExtractError(f"{where}: no usable strides: all {len(spans)} are off the median by more than 25 %")
 
     angles = _joint_angles(base, bone_map, index, rotations)          # channel -> (F,) radians
     phases = np.arange(samples) / samples
+    times = [a + phases * (b - a) for a, b in used]             # each used stride's sample frames
     curves, spread = {}, {}
     for channel, values in angles.items():
-        per_stride = np.array([np.interp(a + phases * (b - a), np.arange(F), values) for a, b in used])
+        per_stride = np.array([np.interp(t, np.arange(F), values) for t in times])
         curves[channel] = np.degrees(per_stride.mean(axis=0))
         spread[channel] = float(np.degrees(np.sqrt(((per_stride - per_stride.mean(axis=0)) ** 2).mean())))
 
@@ -196,7 +203,7 @@ def extract(clip: Clip, base: Rig, bone_map: dict, name: str, samples: int = SAM
     lh = paws[:, PAW_ORDER.index("LH"), :2]
     stride = float(np.mean([np.linalg.norm(lh[int(math.ceil(b))] - lh[int(math.ceil(a))]) for a, b in used]))
     period = float(np.mean([(b - a) / fps for a, b in used]))
-    speed = float(np.mean([s for (a, b), s in zip(spans, speeds) if (a, b) in used]))
+    speed = float(np.mean(used_speeds))
 
     clamped = _clamp(base, curves)
     frame = clip.first_frame
@@ -296,8 +303,6 @@ def clip_from_bvh(motion, first_frame: int = 0) -> Clip:
     children = {j: [c for c in range(len(motion.names)) if motion.parent[c] == j] for j in range(len(motion.names))}
     tips = np.stack([motion.positions[:, children[j][0]] if children[j] else motion.positions[:, j]
                      for j in range(len(motion.names))], axis=1)
-    rest = np.zeros_like(motion.offset)
-    for j in range(len(motion.names)):
-        rest[j] = motion.offset[j] + (rest[motion.parent[j]] if motion.parent[j] >= 0 else 0.0)
-    return Clip(source=str(motion.path), fps=motion.fps, names=motion.names, rest=rest, positions=motion.positions,
+    return Clip(source=str(motion.path), fps=motion.fps, names=motion.names,
+                rest=rest_positions(motion.offset, motion.parent), positions=motion.positions,
                 tips=tips, rotations=motion.rotations, first_frame=first_frame)
