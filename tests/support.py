@@ -40,6 +40,11 @@ def live_module():
     return sys.modules[f"{ADDON_MODULE}.dog_gait.blender.live"]
 
 
+def panel_module():
+    """The installed add-on's panel module."""
+    return sys.modules[f"{ADDON_MODULE}.dog_gait.blender.panel"]
+
+
 def evaluated_bones(bpy, obj, names=None):
     """(B, 4, 4) world matrices of the armature's bones (``names``, else all) as Blender
     evaluates them."""

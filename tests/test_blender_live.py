@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from support import (ADDON_MODULE, RecordingLayout, assert_evaluated_paws_hold, evaluated_bones, hurdle_course,
-                     live_module, play)
+                     live_module, panel_module, play)
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import Skeleton
 
@@ -84,6 +84,33 @@ def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender,
     fcurve.keyframe_points[1].co.y = 1.2
     scene.frame_set(151)
     np.testing.assert_allclose(entry_of(live_dog).simulation.alpha[99:], 1.2, atol=1e-6)
+
+
+@pytest.mark.parametrize("name, first, last", [("alpha", 1.0, 1.13), ("turn", 0.0, math.radians(10.0)),
+                                               ("period", 0.5, 0.6)])
+def test_a_slider_eased_between_two_keys_runs_the_dog(blender, live_dog, name, first, last):
+    """Blender's default keys are Bezier: the value changes on every frame between them (issue
+    17: the dog trotted on the spot, 0.06 m in 300 frames, its stride read-out 0.004 m)."""
+    scene = blender.context.scene
+    scene.frame_end = 300
+    settings = live_dog.dog_gait
+    setattr(settings, name, first)
+    settings.keyframe_insert(name, frame=1)
+    setattr(settings, name, last)
+    settings.keyframe_insert(name, frame=200)
+    fcurve = live_module().fcurve_for(live_dog, f"dog_gait.{name}")
+    assert {point.interpolation for point in fcurve.keyframe_points} == {"BEZIER"}
+    frames = range(1, 301)
+    bones, paws = play_dog(blender, frames)
+    simulation = entry_of(live_dog).simulation
+    values = getattr(simulation, name)
+    assert len(np.unique(values[1:199])) > 150        # a new value on (nearly) every frame
+    travel = np.linalg.norm(np.diff(bones[:, 0, :2, 3], axis=0), axis=1).sum()
+    assert travel > 0.8 * 2.0 * 300 / 24               # trotting at 1.6-2 m/s for 300 frames at 24 fps
+    assert_evaluated_paws_hold(paws, simulation.placement.contact[: len(frames)])
+    scene.frame_set(150)
+    figures = panel_module().readouts(live_dog, scene)
+    assert 0.8 < figures["stride"] < 1.5, figures
 
 
 def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, live_dog):

@@ -36,6 +36,9 @@ from .rigspec import AXES, PAW_ORDER, Rig
 
 MIN_SAMPLES = 20
 G = 9.81
+_SLOPE_ALPHAS = np.linspace(0.5, 1.5, 21)   # where a gait's largest rates are tabulated
+_SLOPE_RESOLUTION = 512                     # phases per stride they are measured at
+SLOPE_MARGIN = 1.05                        # for the rates between those phases
 LEG_TWIST_BONES = ("humerus.L", "humerus.R", "femur.L", "femur.R")  # LF, RF, LH, RH
 
 
@@ -290,6 +293,7 @@ class GaitFunction:
         self.high = rig.limits[gait.channel_bone, gait.channel_axis, 1]
         self.reference = (self.function.mean if gait.kind == "cyclic"
                           else 0.5 * (gait.samples.min(axis=0) + gait.samples.max(axis=0)))
+        self._slopes = None     # (len(_SLOPE_ALPHAS), C), made when first asked for
 
     def raw(self, phase: np.ndarray) -> np.ndarray:
         """Farg(phase): the data's angles (M, C), radians."""
@@ -308,12 +312,18 @@ class GaitFunction:
         change = (self.gain(np.broadcast_to(alpha, np.shape(phase))) - 1.0) * (data - self.reference)
         return soft_limit(data, change, self.low, self.high)
 
-    def max_step(self, alpha: float, phase_step: float, resolution: int = 512) -> np.ndarray:
-        """(C,) the largest change of each channel between frames at a steady alpha and phase step."""
-        grid = np.arange(resolution) / resolution
-        values = self.angles(np.concatenate([grid, grid[:1] + 1.0]), alpha)
-        slope = np.abs(np.diff(values, axis=0)).max(axis=0) * resolution
-        return slope * phase_step
+    def slope_bound(self, alpha) -> np.ndarray:
+        """(M, C) for each alpha (M,): a bound on how fast each channel changes with phase
+        (radians per stride), its largest rate over the stride at the tabulated alphas either side,
+        with a margin for what the tabulation misses. The motion is near linear in alpha, so its
+        largest rate is convex in alpha and the larger end bounds the values between."""
+        if self._slopes is None:
+            grid = np.arange(_SLOPE_RESOLUTION + 1) / _SLOPE_RESOLUTION
+            self._slopes = np.stack([np.abs(np.diff(self.angles(grid, a), axis=0)).max(axis=0) * _SLOPE_RESOLUTION
+                                     for a in _SLOPE_ALPHAS])
+        alpha = np.clip(np.asarray(alpha, dtype=float), _SLOPE_ALPHAS[0], _SLOPE_ALPHAS[-1])
+        above = np.clip(np.searchsorted(_SLOPE_ALPHAS, alpha), 1, len(_SLOPE_ALPHAS) - 1)
+        return SLOPE_MARGIN * np.maximum(self._slopes[above - 1], self._slopes[above])
 
 
 def leg_twist(progress: np.ndarray, stance: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
@@ -352,12 +362,14 @@ def accumulate_phase(period: np.ndarray, dt: float, start: float = 0.0) -> np.nd
 
 def slew_limit(target: np.ndarray, start: np.ndarray, cap: np.ndarray) -> np.ndarray:
     """Follow ``target`` (F, C) from ``start`` (C,), moving each channel at most ``cap`` per frame
-    (broadcast to (F, C)). Once the output meets the target it stays on it; a frame never jumps."""
+    (broadcast to (F, C)). Once the output meets the target it is the target exactly, and stays on
+    it while the target moves no faster than the cap; a frame never jumps."""
     out = np.empty_like(target)
     cap = np.broadcast_to(cap, target.shape)
     current = np.array(start, dtype=float)
     for n in range(target.shape[0]):
-        current = current + np.clip(target[n] - current, -cap[n], cap[n])
+        gap = target[n] - current
+        current = np.where(np.abs(gap) <= cap[n], target[n], current + np.sign(gap) * cap[n])
         out[n] = current
     return out
 

@@ -14,8 +14,8 @@ import numpy as np
 
 from .contact import JumpTiming, smoothstep
 from .gait import (
-    LEG_TWIST_BONES, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule,
-    twist_amplitude)
+    LEG_TWIST_BONES, SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit,
+    stance_schedule, twist_amplitude)
 from .rigspec import PAW_ORDER, Rig
 from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
 
@@ -346,12 +346,17 @@ class JointTrack:
         return stop - start
 
     def _limit_transients(self, target, settle, alpha, turn, period, gait_names, dt, jumping):
-        """Rate-limit the frames after each step change of a control, or gait change, until the
-        motion is back on its target; everywhere else the target is returned exactly.
+        """Rate-limit the frames after a change of a control, or of the gait, where the motion
+        would otherwise jump, until the motion is back on its target; everywhere else the target is
+        returned exactly.
 
-        Each channel's limit is the largest per-frame change that channel takes in the steady
-        motion at the new setting (and, across a gait change or where it is still at the new
-        setting, at the old one too), measured on the target itself.
+        After a change that then holds for at least a stride, each channel's limit is the largest
+        per-frame change that channel takes in the steady motion at the new setting (and, across a
+        gait change or where it is still at the new setting, at the old one too), measured on the
+        target itself. Where the controls go on changing (a keyframed slider eased between its
+        keys changes them on every frame), there is no steady motion to measure: a change is then
+        limited only where it outruns the bound the gait's rates give at each frame's controls
+        (:meth:`_step_bound`), and followed at that bound.
         """
         out = target.copy()
         F = len(target)
@@ -359,23 +364,42 @@ class JointTrack:
         changed = np.flatnonzero(
             (alpha[1:] != alpha[:-1]) | (turn[1:] != turn[:-1]) | (gait_names[1:] != gait_names[:-1])) + 1
         next_change = np.r_[changed[1:], F]
+        inside = jumping[changed] | jumping[changed - 1]                  # a jump blends itself
+        changed, next_change = changed[~inside], next_change[~inside]
         jump_starts = np.flatnonzero(jumping & ~np.r_[False, jumping[:-1]])
+        cycles = np.ceil(period[changed] / dt).astype(np.int64)
+        held = next_change - (changed + settle[changed]) > cycles      # a stride of steady motion to measure
+        bound = self._step_bound(gait_names, alpha, turn, period, dt, jumping) if not held.all() else None
+        # Where the controls go on changing, only a change that outruns the bound, or a gait's blend.
+        attended = held | (settle[changed] > 0)
+        if bound is not None:
+            attended |= (steps[changed - 1] > bound[changed]).any(axis=1)
         n = 0
-        for start, following in zip(changed, next_change):
-            if start < n or jumping[start] or jumping[start - 1]:
-                continue  # inside a transient being followed, or a jump, which blends itself
+        for start, following, cycle, steady_after in zip(changed[attended], next_change[attended], cycles[attended],
+                                                         held[attended]):
+            if start < n:
+                continue  # inside a transient being followed
             horizon = jump_starts[jump_starts > start][:1]
             horizon = int(horizon[0]) if horizon.size else F
-            cycle = int(np.ceil(period[start] / dt))
-            steady = slice(start + settle[start], min(following, start + settle[start] + _STEADY_CYCLES * cycle) - 1)
-            limit = steps[steady].max(axis=0, initial=0.0)
             old = steps[max(0, start - cycle): start - 1].max(axis=0, initial=0.0)
-            limit = np.maximum(limit, old) if settle[start] else np.where(limit == 0.0, old, limit)
-            limit = np.maximum(limit, _MIN_SLEW)
+            if steady_after:
+                steady = slice(start + settle[start], min(following, start + settle[start] + _STEADY_CYCLES * cycle) - 1)
+                limit = steps[steady].max(axis=0, initial=0.0)
+                limit = np.maximum(limit, old) if settle[start] else np.where(limit == 0.0, old, limit)
+                limit, per_frame = np.maximum(limit, _MIN_SLEW), False
+            else:
+                # Each frame at the bound of its own controls; a channel that the new setting
+                # leaves still goes back at the old one's rate, and a gait change's blend is
+                # limited to the old gait's steps too.
+                per_frame, before, floor = True, bound[start - 1], np.maximum(old if settle[start] else 0.0, _MIN_SLEW)
             n = start
             current = out[n - 1]
+            length = 4          # most transients settle within a few frames; longer ones in longer blocks
             while n < horizon:
-                stop = min(horizon, n + 32)
+                stop = min(horizon, n + length)
+                if per_frame:
+                    own = bound[n:stop]
+                    limit = np.maximum(np.where(own == 0.0, before, own), floor)
                 block = slew_limit(target[n:stop], current, limit)
                 out[n:stop] = block
                 current = block[-1]
@@ -383,8 +407,30 @@ class JointTrack:
                 if settled.size:
                     n = n + settled[0] + 1
                     break
-                n = stop
+                n, length = stop, min(2 * length, 64)
         return out
+
+    def _step_bound(self, gait_names, alpha, turn, period, dt, jumping) -> np.ndarray:
+        """(F, C) a bound on each channel's change per frame in the steady motion at each frame's
+        gait and controls, and at the frame before's (so that a step between two settings is
+        bounded by the faster): the gait's largest rates (:meth:`GaitFunction.slope_bound`) times
+        the phase a frame advances; zero in jumps."""
+        F, J = len(alpha), self.rig.bone_count
+        bound = np.zeros((F, J * 3 + 4))
+        phase_step = dt / period
+        for name, function in self.functions.items():
+            frames = np.flatnonzero((gait_names == name) & ~jumping)
+            if not frames.size:
+                continue
+            gait = self.gaits[name]
+            columns = gait.channel_bone * 3 + gait.channel_axis
+            bound[frames[:, None], columns] = function.slope_bound(alpha[frames]) * phase_step[frames, None]
+            # A leg's twist runs from +a to -a through its stance and back through its swing.
+            rate = np.maximum(2.0 / gait.duty, np.pi / (1.0 - gait.duty))
+            amplitude = np.abs(twist_amplitude(np.asarray(turn)[frames], gait))
+            bound[frames, J * 3:] = SLOPE_MARGIN * amplitude[:, None] * rate[None, :] * phase_step[frames, None]
+        bound[1:] = np.maximum(bound[1:], bound[:-1])
+        return bound
 
     def compose(self, skeleton, angles: np.ndarray, yaw: np.ndarray, bones=None) -> np.ndarray:
         """(F, J, 3, 3) local rotations: Euler XYZ angles, then each leg's yaw about the body's
