@@ -1,6 +1,7 @@
 """The Dog panel's dog in headless Blender: live posing, keyframed settings, hurdles, bake, files."""
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -255,3 +256,32 @@ def test_dragging_a_slider_reposes_the_dog_at_once(blender, live_dog):
     assert np.abs(after[:, :3, 3] - before[:, :3, 3]).max() > 0.01
     np.testing.assert_allclose(after[:, :3, 3], entry_of(live_dog).simulation.pose(59).points[: RIG.bone_count],
                                atol=1e-5)
+
+
+def test_a_fault_of_ours_is_shown_on_the_panel_and_never_leaves_a_callback_or_handler(blender, live_dog, capfd,
+                                                                                   monkeypatch):
+    """Issue 17: a fault in the core came out of the Live toggle's callback, every frame change
+    and the panel's read-outs as a traceback. Now the panel names it and the console has its
+    traceback once."""
+    live = live_module()
+
+    class Broken:
+        def __init__(self, course):
+            raise ValueError("shape mismatch: value array of shape (91,4,3)\nsecond line")
+
+    monkeypatch.setattr(live, "Simulation", Broken)
+    live_dog.dog_gait.alpha = 1.2                  # the update callback runs the core
+    scene = blender.context.scene
+    for frame in (5, 6, 7):
+        scene.frame_set(frame)
+    live.dog_gait_frame_change(scene)              # the handler itself, called as Blender calls it
+    properties = sys.modules[f"{ADDON_MODULE}.dog_gait.blender.properties"]
+    properties._changed(live_dog.dog_gait, blender.context)
+    properties._live_changed(live_dog.dog_gait, blender.context)
+    line = ("Labrador: dog_gait failed (ValueError: shape mismatch: value array of shape (91,4,3)); "
+            "the console has the details")
+    assert panel_module().readouts(live_dog, scene) == {"error": line}
+    log = []
+    blender.types.DOGGAIT_PT_main.draw(type("Panel", (), {"layout": RecordingLayout(log)})(), blender.context)
+    assert " ".join(text for kind, text in log if kind == "label").endswith(line)
+    assert capfd.readouterr().err.count("Traceback") == 1

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from support import (RecordingLayout, assert_evaluated_paws_hold, evaluated_bones, hurdle_course, live_module,
-                     lowest_crossings, play)
+                     lowest_crossings, panel_module, play)
 from dog_gait.core.automap import RIGIFY_WOLF
 
 
@@ -62,6 +62,36 @@ def test_the_wolf_metarig_maps_exactly_and_runs_a_hurdle_course_live_and_baked(b
     assert not settings.live
     baked = play(blender, wolf, frames)
     np.testing.assert_allclose(baked[..., :3, 3], bones[..., :3, 3], atol=1e-5)
+
+
+# Rigify's horse, as a user maps it: Auto Map takes its hip bones for the pelvis and its chest
+# for the withers, so the trunk is mapped by hand; its forefoot matches no joint, so the
+# metacarpus stays empty and is a stub (issue 17).
+HORSE_TRUNK = {"pelvis": "spine.001", "spine.001": "spine.002", "spine.002": "spine.003", "spine.003": "spine.005"}
+
+
+def test_rigifys_horse_with_its_metacarpus_unmapped_runs_live_without_a_traceback(blender, empty_scene, rigify,
+                                                                                 capfd):
+    assert blender.ops.object.armature_horse_metarig_add() == {"FINISHED"}
+    horse = blender.context.active_object
+    assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
+    for item in horse.data.dog_gait_map.joints:
+        item.bone = HORSE_TRUNK.get(item.joint, item.bone)
+    assert "metacarpus.L" not in live_module().bone_map_of(horse)
+    scene = blender.context.scene
+    scene.frame_start, scene.frame_end = 1, 120
+    horse.dog_gait.start_frame = 1
+    horse.dog_gait.live = True
+    bones = play(blender, horse, range(1, 121))
+    assert "Traceback" not in capfd.readouterr().err
+    made = live_module().entry(horse, scene)
+    assert made.error == "" and made.simulation is not None
+    assert "error" not in panel_module().readouts(horse, scene)
+    paw_bones, local = contact_points(horse, made.simulation)
+    paw_world = bones[:, paw_bones]
+    paws = np.einsum("fkab,kb->fka", paw_world[..., :3, :3], local) + paw_world[..., :3, 3]
+    assert_evaluated_paws_hold(paws, made.simulation.placement.contact[:120])
+    assert np.ptp(bones[:, 0, 1, 3]) > 5.0          # a horse trots about 5 m/s
 
 
 RENAMED = {"scapula": "shoulder", "humerus": "upper_arm", "radius": "forearm", "metacarpus": "hand",

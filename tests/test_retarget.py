@@ -174,6 +174,25 @@ def test_a_leg_without_a_metacarpus_turns_as_the_segments_it_spans():
                                atol=1e-9)
 
 
+def test_a_leg_whose_metacarpus_is_left_unmapped_below_an_unmapped_bone_runs():
+    """Rigify's horse metarig with its forefoot left out of the map: the forefoot continues the
+    forearm and the metacarpus is a stub below it, so the bones the leg IK bends are not one run
+    (issue 17: a shape mismatch in the IK, a traceback from every frame change)."""
+    arm = armature(lambda name: name.replace("metacarpus", "forefoot"))
+    bone_map = {joint: joint for joint in BASE.names if not joint.startswith("metacarpus")}
+    mapped = retarget(BASE, arm, bone_map)
+    assert {"metacarpus.L", "~forefoot.L"} <= set(mapped.rig.names)
+    simulation = Simulation(parse_course({"gait": "trot", "duration": 4, "turn": 8}, rig=mapped.rig))
+    motion = simulation.run()
+    assert_planted_paws_hold(motion)
+    assert np.ptp(motion["com"][:, 1]) > 6.0
+    frames = np.arange(0, simulation.frame_count, 5)
+    world = armature_pose(arm, mapped, simulation, frames)
+    rig_bones = mapped.driven[mapped.driven >= 0]
+    np.testing.assert_allclose(world[:, mapped.driven >= 0][..., :3, 3], motion["points"][frames][:, rig_bones],
+                               atol=1e-9)
+
+
 def test_a_missing_leg_is_refused_naming_its_joints():
     right_hind = [n for n in BASE.names if n.endswith(".R") and n.split(".")[0] in
                   ("femur", "tibia", "metatarsus", "hind_digits")]

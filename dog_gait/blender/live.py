@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+import traceback
 import weakref
 from dataclasses import dataclass
 
@@ -129,7 +130,7 @@ def gait_period(obj, gait: str, fallback: float) -> float:
     """The period of ``gait`` in the dog's own gait files."""
     try:
         return load_gaits(rig_of(obj))[gait].period
-    except (RigError, GaitError, KeyError):
+    except (RigError, GaitError, MapError, KeyError):
         return fallback
 
 
@@ -275,6 +276,8 @@ def entry(obj, scene) -> Entry:
         simulation, error, mapped = Simulation(course), "", retarget_of(obj)
     except (CourseError, RigError, GaitError, MapError) as exc:
         simulation, error = None, _name_hurdles(str(exc), [name for name, _ in hurdles])
+    except Exception as exc:    # a fault of ours: on the panel, never out of a handler or a callback
+        simulation, error = None, failure(obj, exc)
     else:
         _use_quaternions(obj, mapped)
     made = Entry(signature=signature, simulation=simulation, error=error, start_frame=start, hurdles=hurdles,
@@ -363,14 +366,36 @@ def rest(obj) -> None:
     apply_pose(obj, np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)), np.zeros((count, 3)), driven_mask(mapped, count))
 
 
-def pose_frame(obj, scene, frame: int) -> Entry:
-    """Pose the dog at scene ``frame`` from its cached simulation."""
-    made = entry(obj, scene)
-    simulation = made.simulation
-    # A map names the armature's own bones; without one, the armature must have the rig's.
-    if simulation is not None and (made.retarget is not None or simulation.rig.bone_count == len(obj.pose.bones)):
-        pose = pose_arrays(made.retarget, simulation, np.array([frame - made.start_frame]))
-        apply_pose(obj, pose.rotations[0], pose.locations[0], pose.driven)
+_reported: set[str] = set()     # the faults whose tracebacks the console has had
+
+
+def failure(obj, exc: Exception) -> str:
+    """The panel's line for a fault of ours; its traceback goes to the console, once."""
+    detail = (str(exc).strip().splitlines() or [""])[0]
+    line = f"{obj.name}: dog_gait failed ({type(exc).__name__}: {detail}); the console has the details"
+    if line not in _reported:
+        _reported.add(line)
+        traceback.print_exception(exc)
+    return line
+
+
+def pose_frame(obj, scene, frame: int) -> Entry | None:
+    """Pose the dog at scene ``frame`` from its cached simulation. Called from the frame handler
+    and the settings' callbacks, it lets no exception out: a fault becomes the entry's error."""
+    made = None
+    try:
+        made = entry(obj, scene)
+        simulation = made.simulation
+        # A map names the armature's own bones; without one, the armature must have the rig's.
+        if simulation is not None and (made.retarget is not None or simulation.rig.bone_count == len(obj.pose.bones)):
+            pose = pose_arrays(made.retarget, simulation, np.array([frame - made.start_frame]))
+            apply_pose(obj, pose.rotations[0], pose.locations[0], pose.driven)
+    except Exception as exc:
+        error = failure(obj, exc)
+        if made is None:
+            made = Entry(signature=b"", simulation=None, error=error, start_frame=obj.dog_gait.start_frame, hurdles=[])
+        made.simulation, made.error = None, error
+        _entries[_key(obj)] = made
     return made
 
 
@@ -379,13 +404,17 @@ def live_dogs(scene):
 
 
 def refresh(obj, scene, rest_when_off: bool = False) -> None:
-    """Re-pose one dog at once after a change to its settings."""
+    """Re-pose one dog at once after a change to its settings (from the settings' callbacks,
+    which must let no exception out)."""
     if obj is None or obj.type != "ARMATURE":
         return
     if obj.dog_gait.live:
         pose_frame(obj, scene, scene.frame_current)
     elif rest_when_off and obj.dog_gait.rig:
-        rest(obj)
+        try:
+            rest(obj)
+        except Exception as exc:
+            failure(obj, exc)
 
 
 def refresh_all(scene) -> None:
@@ -405,6 +434,7 @@ def dog_gait_load_post(*_args):
     """A file just loaded: its dogs' settings came with it; drop the caches of the old file."""
     _entries.clear()
     _retargets.clear()
+    _reported.clear()
     scene = bpy.context.scene
     if scene is not None:
         refresh_all(scene)
@@ -429,3 +459,4 @@ def unregister():
             handlers.remove(old)
     _entries.clear()
     _retargets.clear()
+    _reported.clear()

@@ -40,6 +40,8 @@ def dog_problem(obj):
         rig = mapped.rig if mapped is not None else live.base_rig(obj)
     except (RigError, MapError) as exc:
         return str(exc)
+    except Exception as exc:     # a fault of ours: the panel that asks shows it
+        return live.failure(obj, exc)
     if mapped is None:
         lacking = [name for name in rig.names if name not in obj.pose.bones]
         if lacking and obj.dog_gait.rig:

@@ -12,7 +12,15 @@ from .operators import (
 
 def readouts(obj, scene) -> dict:
     """What the panel reports of the dog at the current frame: its stride (m) and speed (m/s),
-    the next hurdle ahead and how far before it the dog takes off, or the course's problem."""
+    the next hurdle ahead and how far before it the dog takes off, or the course's problem (a
+    panel lets no exception out: a fault of ours is reported as the problem)."""
+    try:
+        return _readouts(obj, scene)
+    except Exception as exc:
+        return {"error": live.failure(obj, exc)}
+
+
+def _readouts(obj, scene) -> dict:
     made = live.entry(obj, scene)
     if made.simulation is None:
         return {"error": made.error}

@@ -677,9 +677,11 @@ class _Leg:
         out[..., 0], out[..., 1], out[..., 2] = n0, cx * m1 + sx * n2, cx * n2 - sx * m1    # @ Rx
         x = angles[:, self.bending, 0, None]
         c, s = np.cos(x), np.sin(x)
-        # (Column 0 is A's own: Rx leaves it.)
-        local[:, self.bending, :, 1] = c * bending[..., 1] + s * bending[..., 2]
-        local[:, self.bending, :, 2] = c * bending[..., 2] - s * bending[..., 1]
+        # (Column 0 is A's own: Rx leaves it.) Written through the columns-first view, so that
+        # the column and an array of bending bones index side by side and keep their place.
+        columns = np.moveaxis(local, -1, 1)
+        columns[:, 1, self.bending] = c * bending[..., 1] + s * bending[..., 2]
+        columns[:, 2, self.bending] = c * bending[..., 2] - s * bending[..., 1]
         return local
 
 
