@@ -35,14 +35,14 @@ def assert_evaluated_paws_hold(paws, contact):
     assert np.abs(paws[..., 2][contact]).max() <= 1e-3
 
 
+def addon_module(name):
+    """The installed add-on's module ``dog_gait.blender.<name>``."""
+    return sys.modules[f"{ADDON_MODULE}.dog_gait.blender.{name}"]
+
+
 def live_module():
     """The installed add-on's live-posing module."""
-    return sys.modules[f"{ADDON_MODULE}.dog_gait.blender.live"]
-
-
-def panel_module():
-    """The installed add-on's panel module."""
-    return sys.modules[f"{ADDON_MODULE}.dog_gait.blender.panel"]
+    return addon_module("live")
 
 
 def evaluated_bones(bpy, obj, names=None):

@@ -1,13 +1,12 @@
 """The Dog panel's dog in headless Blender: live posing, keyframed settings, hurdles, bake, files."""
 
 import math
-import sys
 
 import numpy as np
 import pytest
 
-from support import (ADDON_MODULE, RecordingLayout, assert_evaluated_paws_hold, evaluated_bones, hurdle_course,
-                     live_module, panel_module, play)
+from support import (ADDON_MODULE, RecordingLayout, addon_module, assert_evaluated_paws_hold, evaluated_bones,
+                     hurdle_course, live_module, play)
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import Skeleton
 
@@ -110,7 +109,7 @@ def test_a_slider_eased_between_two_keys_runs_the_dog(blender, live_dog, name, f
     assert travel > 0.8 * 2.0 * 300 / 24               # trotting at 1.6-2 m/s for 300 frames at 24 fps
     assert_evaluated_paws_hold(paws, simulation.placement.contact[: len(frames)])
     scene.frame_set(150)
-    figures = panel_module().readouts(live_dog, scene)
+    figures = addon_module("panel").readouts(live_dog, scene)
     assert 0.8 < figures["stride"] < 1.5, figures
 
 
@@ -275,12 +274,12 @@ def test_a_fault_of_ours_is_shown_on_the_panel_and_never_leaves_a_callback_or_ha
     for frame in (5, 6, 7):
         scene.frame_set(frame)
     live.dog_gait_frame_change(scene)              # the handler itself, called as Blender calls it
-    properties = sys.modules[f"{ADDON_MODULE}.dog_gait.blender.properties"]
+    properties = addon_module("properties")
     properties._changed(live_dog.dog_gait, blender.context)
     properties._live_changed(live_dog.dog_gait, blender.context)
     line = ("Labrador: dog_gait failed (ValueError: shape mismatch: value array of shape (91,4,3)); "
             "the console has the details")
-    assert panel_module().readouts(live_dog, scene) == {"error": line}
+    assert addon_module("panel").readouts(live_dog, scene) == {"error": line}
     log = []
     blender.types.DOGGAIT_PT_main.draw(type("Panel", (), {"layout": RecordingLayout(log)})(), blender.context)
     assert " ".join(text for kind, text in log if kind == "label").endswith(line)

@@ -5,8 +5,8 @@ driven live and baked."""
 import numpy as np
 import pytest
 
-from support import (RecordingLayout, assert_evaluated_paws_hold, evaluated_bones, hurdle_course, live_module,
-                     lowest_crossings, panel_module, play)
+from support import (RecordingLayout, addon_module, assert_evaluated_paws_hold, evaluated_bones, hurdle_course,
+                     live_module, lowest_crossings, play)
 from dog_gait.core.automap import RIGIFY_WOLF
 
 
@@ -86,12 +86,33 @@ def test_rigifys_horse_with_its_metacarpus_unmapped_runs_live_without_a_tracebac
     assert "Traceback" not in capfd.readouterr().err
     made = live_module().entry(horse, scene)
     assert made.error == "" and made.simulation is not None
-    assert "error" not in panel_module().readouts(horse, scene)
+    assert "error" not in addon_module("panel").readouts(horse, scene)
     paw_bones, local = contact_points(horse, made.simulation)
     paw_world = bones[:, paw_bones]
     paws = np.einsum("fkab,kb->fka", paw_world[..., :3, :3], local) + paw_world[..., :3, 3]
     assert_evaluated_paws_hold(paws, made.simulation.placement.contact[:120])
     assert np.ptp(bones[:, 0, 1, 3]) > 5.0          # a horse trots about 5 m/s
+
+
+def test_messages_name_the_object_the_user_sees_and_its_data_only_where_the_data_is_wrong(blender, wolf):
+    """Issue 17: a map problem named the armature data ('metarig'), not the object."""
+    wolf.name = "Rex"
+    assert wolf.data.name == "metarig"
+    assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
+    joints = {item.joint: item for item in wolf.data.dog_gait_map.joints}
+    joints["tibia.L"].bone, joints["femur.L"].bone = joints["femur.L"].bone, joints["tibia.L"].bone
+    problem = addon_module("operators").dog_problem(wolf)
+    assert problem.startswith("Rex: bone map: joint 'tibia.L' -> ") and "metarig" not in problem
+    joints["tibia.L"].bone, joints["femur.L"].bone = joints["femur.L"].bone, joints["tibia.L"].bone
+    assert addon_module("operators").dog_problem(wolf) is None
+    # The rest pose is the armature data's: it is named too.
+    blender.ops.object.mode_set(mode="EDIT")
+    for bone in wolf.data.edit_bones:
+        bone.head.z += 0.5
+        bone.tail.z += 0.5
+    blender.ops.object.mode_set(mode="OBJECT")
+    assert addon_module("operators").dog_problem(wolf).startswith(
+        "Rex (armature 'metarig'): its rest pose must stand on z = 0 in armature space")
 
 
 RENAMED = {"scapula": "shoulder", "humerus": "upper_arm", "radius": "forearm", "metacarpus": "hand",

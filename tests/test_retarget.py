@@ -203,7 +203,7 @@ def test_a_missing_leg_is_refused_naming_its_joints():
     arm = Armature("three-legged", names, parent, full.matrix[keep], full.length[keep])
     found = auto_map(arm)
     assert found.missing == ("femur.R", "tibia.R")
-    with pytest.raises(MapError, match=r"^bone map of 'three-legged': required joints not mapped: femur\.R, tibia\.R$"):
+    with pytest.raises(MapError, match=r"^three-legged: bone map: required joints not mapped: femur\.R, tibia\.R$"):
         retarget(BASE, arm, found.mapping)
 
 
@@ -218,7 +218,7 @@ def test_a_bad_bone_map_is_refused_in_one_line(change, message):
     arm = armature(renamed)
     bone_map = auto_map(arm).mapping
     change(bone_map)
-    with pytest.raises(MapError, match=r"^bone map of 'dog': " + message + "$"):
+    with pytest.raises(MapError, match=r"^dog: bone map: " + message + "$"):
         retarget(BASE, arm, bone_map)
 
 

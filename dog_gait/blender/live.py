@@ -51,8 +51,9 @@ def bone_map_of(obj) -> dict:
     return {item.joint: item.bone for item in obj.data.dog_gait_map.joints if item.bone}
 
 
-def armature_of(data) -> Armature:
-    """An armature's rest pose, read in bulk."""
+def armature_of(obj) -> Armature:
+    """An armature object's rest pose, read in bulk, named after the object (and its data)."""
+    data = obj.data
     bones = data.bones
     matrices = np.empty(len(bones) * 16, dtype=np.float32)
     bones.foreach_get("matrix_local", matrices)
@@ -61,7 +62,7 @@ def armature_of(data) -> Armature:
     index = {bone.name: n for n, bone in enumerate(bones)}
     parent = np.array([index[bone.parent.name] if bone.parent else -1 for bone in bones], dtype=np.int64)
     # foreach_get gives each matrix column by column.
-    return Armature(name=data.name, names=tuple(index), parent=parent,
+    return Armature(name=obj.name, data=data.name, names=tuple(index), parent=parent,
                     matrix=np.swapaxes(matrices.reshape(-1, 4, 4), 1, 2).astype(float), length=lengths.astype(float))
 
 
@@ -77,7 +78,7 @@ def _map_digest(obj) -> bytes:
     bones = obj.data.bones
     matrices = np.empty(len(bones) * 16, dtype=np.float32)
     bones.foreach_get("matrix_local", matrices)
-    return hashlib.sha256(repr((obj.data.name, obj.dog_gait.rig, sorted(bone_map.items()),
+    return hashlib.sha256(repr((obj.name, obj.data.name, obj.dog_gait.rig, sorted(bone_map.items()),
                                 [b.name for b in bones])).encode() + matrices.tobytes()).digest()
 
 
@@ -89,7 +90,7 @@ def retarget_of(obj) -> Retarget | None:
     if not digest:
         return None
     if digest not in _retargets:
-        _retargets[digest] = retarget(base_rig(obj), armature_of(obj.data), bone_map_of(obj))
+        _retargets[digest] = retarget(base_rig(obj), armature_of(obj), bone_map_of(obj))
     return _retargets[digest]
 
 

@@ -205,7 +205,7 @@ class DOGGAIT_OT_auto_map(bpy.types.Operator):
         except RigError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        found = auto_map(live.armature_of(obj.data))
+        found = auto_map(live.armature_of(obj))
         bone_map = obj.data.dog_gait_map
         bone_map.joints.clear()
         for joint in joints:

@@ -46,13 +46,21 @@ class MapError(ValueError):
 @dataclass(frozen=True)
 class Armature:
     """An armature at rest, in armature space: bone names in the armature's order, each bone's
-    parent (-1 for none), rest matrix (Blender's ``Bone.matrix_local``) and length."""
+    parent (-1 for none), rest matrix (Blender's ``Bone.matrix_local``) and length. ``name`` is
+    what messages call it (in Blender, the object the user sees); ``data``, where that is another
+    name, the armature data whose rest pose it is, named where the rest pose is what is wrong."""
 
     name: str
     names: tuple[str, ...]
     parent: np.ndarray     # (B,)
     matrix: np.ndarray     # (B, 4, 4)
     length: np.ndarray     # (B,)
+    data: str = ""
+
+    @property
+    def rest_owner(self) -> str:
+        """What holds the rest pose, for messages about it."""
+        return f"{self.name} (armature '{self.data}')" if self.data and self.data != self.name else self.name
 
     @property
     def head(self) -> np.ndarray:
@@ -137,17 +145,17 @@ def retarget(base: Rig, armature: Armature, bone_map: dict[str, str]) -> Retarge
     bone_map = {joint: bone for joint, bone in bone_map.items() if bone}
     lacking = missing(bone_map)
     if lacking:
-        raise MapError(f"bone map of '{armature.name}': required joints not mapped: {', '.join(lacking)}")
+        raise MapError(f"{armature.name}: bone map: required joints not mapped: {', '.join(lacking)}")
     unknown = sorted(set(bone_map) - set(base.names))
     if unknown:
-        raise MapError(f"bone map of '{armature.name}': '{unknown[0]}' is not a joint of rig '{base.name}'")
+        raise MapError(f"{armature.name}: bone map: '{unknown[0]}' is not a joint of rig '{base.name}'")
     for joint, bone in bone_map.items():
         if bone not in armature.names:
-            raise MapError(f"bone map of '{armature.name}': joint '{joint}' names bone '{bone}', which it does not have")
+            raise MapError(f"{armature.name}: bone map: joint '{joint}' names bone '{bone}', which it does not have")
     used = [bone for bone in bone_map.values()]
     twice = sorted({bone for bone in used if used.count(bone) > 1})
     if twice:
-        raise MapError(f"bone map of '{armature.name}': bone '{twice[0]}' is mapped to more than one joint")
+        raise MapError(f"{armature.name}: bone map: bone '{twice[0]}' is mapped to more than one joint")
     return _Builder(base, armature, bone_map).build()
 
 
@@ -165,10 +173,10 @@ class _Builder:
         below = [b for b in range(len(armature.names)) if b in legs or legs & set(armature.ancestors(b))]
         lowest = float(armature.tail[below, 2].min())
         if abs(lowest) > _STANDING:
-            raise MapError(f"armature '{armature.name}': its rest pose must stand on z = 0 in armature space "
+            raise MapError(f"{armature.rest_owner}: its rest pose must stand on z = 0 in armature space "
                            f"(its lowest paw is at {lowest:.3f} m)")
         if armature.head[self.bone_of["spine.003"], 1] >= armature.head[self.bone_of["pelvis"], 1]:
-            raise MapError(f"armature '{armature.name}': it must face -Y at rest (its withers are behind its pelvis)")
+            raise MapError(f"{armature.rest_owner}: it must face -Y at rest (its withers are behind its pelvis)")
         self.nodes: dict[str, dict] = {}   # rig bone name -> its bone, parents linked by name
         self.held: set[str] = set()
         self.spans: dict[str, list[str]] = {}
@@ -211,12 +219,12 @@ class _Builder:
         if joint == "pelvis":
             mapped = [b for b in chain if b in self.joint_of]
             if mapped:
-                raise MapError(f"bone map of '{armature.name}': the pelvis '{armature.names[bone]}' hangs from "
+                raise MapError(f"{armature.name}: bone map: the pelvis '{armature.names[bone]}' hangs from "
                                f"'{armature.names[mapped[0]]}' (mapped to '{self.joint_of[mapped[0]]}'); it must carry the others")
             self.node(joint, "", armature.head[bone], armature.tail[bone], joint, mass=self._mass(joint), source=bone)
             return
         if above is not None and self.bone_of[above] not in chain:
-            raise MapError(f"bone map of '{armature.name}': joint '{joint}' -> '{armature.names[bone]}' is not below "
+            raise MapError(f"{armature.name}: bone map: joint '{joint}' -> '{armature.names[bone]}' is not below "
                            f"'{above}' -> '{armature.names[self.bone_of[above]]}' in the armature")
         k = next(n for n, b in enumerate(chain) if b in self.joint_of)
         parent = self.joint_of[chain[k]]
