@@ -284,3 +284,22 @@ def test_a_fault_of_ours_is_shown_on_the_panel_and_never_leaves_a_callback_or_ha
     blender.types.DOGGAIT_PT_main.draw(type("Panel", (), {"layout": RecordingLayout(log)})(), blender.context)
     assert " ".join(text for kind, text in log if kind == "label").endswith(line)
     assert capfd.readouterr().err.count("Traceback") == 1
+
+
+@pytest.mark.parametrize("start, end, message", [
+    (250, 200, "Labrador: Start Frame 250 is not before the scene's End 200: set Start Frame before 200, "
+               "or the scene's End after 250"),
+    (200, 200, "Labrador: Start Frame 200 is not before the scene's End 200: set Start Frame before 200, "
+               "or the scene's End after 200"),
+    (200, 201, "Labrador: from Start Frame 200 to the scene's End 201 is 0.04 s; the dog needs at least 0.1 s "
+               "(3 frames at 24 fps): set Start Frame 198 or earlier, or the scene's End 203 or later"),
+    (1, 86412, "Labrador: from Start Frame 1 to the scene's End 86412 is 3600.46 s; a dog runs at most 3600 s "
+               "(86400 frames at 24 fps): set Start Frame 12 or later, or the scene's End 86401 or earlier"),
+], ids=["after-the-end", "at-the-end", "too-short", "too-long"])
+def test_a_start_frame_the_scene_cannot_run_says_what_to_change(blender, live_dog, start, end, message):
+    """Issue 17: 'duration: 0.0416667 is out of range [0.1, 3600]'."""
+    scene = blender.context.scene
+    scene.frame_end = end
+    live_dog.dog_gait.start_frame = start
+    assert addon_module("panel").readouts(live_dog, scene) == {"error": message}
+    assert bake_report(blender) == ({"CANCELLED"}, f"Error: {message}\n")

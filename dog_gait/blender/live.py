@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..core.course import CourseError, parse_course, with_tracks
+from ..core.course import DURATION_RANGE, CourseError, parse_course, with_tracks
 from ..core.gait import GaitError, load_gaits
 from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
@@ -237,6 +237,7 @@ def build_course(obj, scene):
     along its path (-Y from where it stands). Returns (course, [(hurdle name, distance)])."""
     s = obj.dog_gait
     fps = scene.render.fps / scene.render.fps_base
+    _check_frame_range(obj, scene, fps)
     start, end = _frame_range(obj, scene)
     rest_com = _start(obj)
     placed = sorted(((path_distance(obj, h.matrix_world.translation), h) for h in hurdles_of(obj)),
@@ -256,6 +257,27 @@ def build_course(obj, scene):
     except CourseError as exc:
         raise CourseError(_name_hurdles(str(exc), names)) from None
     return course, [(name, float(distance)) for name, (distance, _) in zip(names, placed)]
+
+
+def _check_frame_range(obj, scene, fps: float) -> None:
+    """Refuse, in the panel's words, a run from Start Frame to the scene's End that is not a
+    course: it must come after the start and last as long as a course may."""
+    start, end = obj.dog_gait.start_frame, scene.frame_end
+    low, high = DURATION_RANGE
+    if end <= start:
+        raise CourseError(f"{obj.name}: Start Frame {start} is not before the scene's End {end}: "
+                          f"set Start Frame before {end}, or the scene's End after {start}")
+    duration = (end - start) / fps
+    if duration < low - 1e-9:
+        frames = math.ceil(low * fps - 1e-9)
+        raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:.2f} s; "
+                          f"the dog needs at least {low:g} s ({frames} frames at {fps:g} fps): set Start Frame "
+                          f"{end - frames} or earlier, or the scene's End {start + frames} or later")
+    if duration > high + 1e-9:
+        frames = math.floor(high * fps + 1e-9)
+        raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:g} s; "
+                          f"a dog runs at most {high:g} s ({frames} frames at {fps:g} fps): set Start Frame "
+                          f"{end - frames} or later, or the scene's End {start + frames} or earlier")
 
 
 def _name_hurdles(message: str, names: list) -> str:
