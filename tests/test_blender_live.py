@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from support import (ADDON_MODULE, RecordingLayout, addon_module, assert_evaluated_paws_hold, evaluated_bones,
-                     hurdle_course, live_module, play)
+                     hurdle_course, live_module, lowest_crossings, play)
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import Skeleton
 
@@ -303,3 +303,31 @@ def test_a_start_frame_the_scene_cannot_run_says_what_to_change(blender, live_do
     live_dog.dog_gait.start_frame = start
     assert addon_module("panel").readouts(live_dog, scene) == {"error": message}
     assert bake_report(blender) == ({"CANCELLED"}, f"Error: {message}\n")
+
+
+def test_the_dog_jumps_a_hurdle_as_it_is_drawn_scaled_or_not(blender, live_dog):
+    """Issue 17: a hurdle scaled up in Z looked higher than the bar the planner jumped."""
+    scene = hurdle_course(blender, live_dog, heights=(0.3,))
+    (hurdle,) = live_dog.dog_gait.course.objects
+    hurdle.scale = (2.0, 1.0, 1.5)
+    blender.context.view_layer.update()          # as the viewport does before it draws
+    made = entry_of(live_dog)
+    assert made.error == ""
+    motion = made.simulation.run()
+    np.testing.assert_allclose(motion["hurdles"][0, [2, 4]], [0.45, 2.4], atol=1e-6)
+    assert lowest_crossings(motion)[0] > 0.0                  # over the bar as drawn
+    log = []
+    blender.types.DOGGAIT_PT_hurdle.draw(type("Panel", (), {"layout": RecordingLayout(log)})(),
+                                         type("Context", (), {"active_object": hurdle})())
+    assert ("label", "As drawn: 0.45 m high, 2.40 m wide") in log
+    # Its scale applied to the mesh, the same hurdle.
+    blender.context.view_layer.objects.active = hurdle
+    hurdle.select_set(True)
+    blender.ops.object.transform_apply(location=False, rotation=False, scale=True)
+    assert tuple(hurdle.scale) == (1.0, 1.0, 1.0)
+    np.testing.assert_allclose(entry_of(live_dog).simulation.run()["hurdles"][0, [2, 4]], [0.45, 2.4], atol=1e-6)
+    # Too high as drawn: refused, naming the hurdle and the range.
+    hurdle.scale.z = 4.0
+    blender.context.view_layer.update()
+    assert addon_module("panel").readouts(live_dog, scene) == {
+        "error": f"Labrador: hurdle '{hurdle.name}': height 1.8 is out of range [0, 1]"}

@@ -20,6 +20,7 @@ from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
 from ..core.simulation import Simulation
 from ..core.skeleton import Skeleton, matrix_to_quaternion
+from .hurdle_build import drawn
 
 ANIMATED = ("alpha", "period", "turn")   # the settings a keyframe may drive frame by frame
 
@@ -203,11 +204,8 @@ def _signature(obj, scene) -> bytes:
         # A keyframed value changes with the frame as it plays: its keys count instead.
         fcurve = fcurve_for(obj, f"dog_gait.{name}")
         digest.update(name.encode() + (_keys_of(fcurve) if fcurve else repr(getattr(s, name)).encode()))
-    inverse = obj.matrix_world.inverted()
     for hurdle in sorted(hurdles_of(obj), key=lambda o: o.name):
-        where = inverse @ hurdle.matrix_world.translation
-        digest.update(repr((hurdle.name, tuple(round(v, 6) for v in where), hurdle.dog_gait_hurdle.height,
-                            hurdle.dog_gait_hurdle.width)).encode())
+        digest.update(repr((hurdle.name, tuple(round(v, 6) for v in hurdle_size(obj, hurdle)))).encode())
     return digest.digest()
 
 
@@ -215,6 +213,15 @@ def _start(obj):
     """Where the dog's centre of mass starts, in its armature's space (its rest pose's)."""
     skeleton = Skeleton(rig_of(obj))
     return skeleton.centre_of_mass(skeleton.rest_pose())[0]
+
+
+def hurdle_size(obj, hurdle) -> tuple[float, float, float]:
+    """(distance, height, width) of a hurdle as drawn, in metres: how far along the dog's path
+    its bar's centre stands, how high the bar's top is above the dog's ground and how long the bar
+    is, measured in the dog's armature space from the bar itself (:func:`hurdle_build.drawn`),
+    so that the hurdle's scale, rotation and parents count."""
+    centre, height, width = drawn(hurdle, obj.matrix_world.inverted() @ hurdle.matrix_world)
+    return float(_start(obj)[1] - centre[1]), height, width
 
 
 def path_distance(obj, point) -> float:
@@ -240,14 +247,13 @@ def build_course(obj, scene):
     _check_frame_range(obj, scene, fps)
     start, end = _frame_range(obj, scene)
     rest_com = _start(obj)
-    placed = sorted(((path_distance(obj, h.matrix_world.translation), h) for h in hurdles_of(obj)),
-                    key=lambda item: item[0])
+    placed = sorted(((hurdle_size(obj, h), h) for h in hurdles_of(obj)), key=lambda item: item[0])
     data = {"rig": s.rig or "labrador", "fps": fps, "duration": (end - start) / fps, "gait": s.gait,
             "alpha": s.alpha, "period": s.period, "turn": math.degrees(s.turn),
             "start": {"position": [float(rest_com[0]), float(rest_com[1])], "heading": 0.0}}
     if placed:
-        data["hurdles"] = [{"distance": round(float(distance), 6), "height": h.dog_gait_hurdle.height,
-                            "width": h.dog_gait_hurdle.width} for distance, h in placed]
+        data["hurdles"] = [{"distance": round(distance, 6), "height": round(height, 6), "width": round(width, 6)}
+                           for (distance, height, width), _ in placed]
     names = [h.name for _, h in placed]
     try:
         course = parse_course(data, source=obj.name, rig=rig_of(obj))
@@ -256,7 +262,7 @@ def build_course(obj, scene):
             course = with_tracks(course, **tracks)
     except CourseError as exc:
         raise CourseError(_name_hurdles(str(exc), names)) from None
-    return course, [(name, float(distance)) for name, (distance, _) in zip(names, placed)]
+    return course, [(name, size[0]) for name, (size, _) in zip(names, placed)]
 
 
 def _check_frame_range(obj, scene, fps: float) -> None:
@@ -281,9 +287,15 @@ def _check_frame_range(obj, scene, fps: float) -> None:
 
 
 def _name_hurdles(message: str, names: list) -> str:
-    """The core's ``hurdles[i]`` given as the hurdle object's name."""
-    return re.sub(r"hurdles\[(\d+)\]", lambda m: f"hurdle '{names[int(m.group(1))]}'"
-                  if int(m.group(1)) < len(names) else m.group(0), message)
+    """The core's ``hurdles[i]`` (and ``hurdles[i].field:``) given as the hurdle object's name
+    (and ``hurdle 'name': field``)."""
+    def named(match):
+        n = int(match.group(1))
+        if n >= len(names):
+            return match.group(0)
+        return f"hurdle '{names[n]}'" + (f": {match.group(2)}" if match.group(2) else "")
+
+    return re.sub(r"hurdles\[(\d+)\](?:\.(\w+):)?", named, message)
 
 
 def entry(obj, scene) -> Entry:

@@ -5,6 +5,7 @@ import numpy as np
 
 from ..core.retarget import REQUIRED
 from . import live
+from .hurdle_build import BAR, drawn
 from .operators import (
     PRESETS, DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_auto_map, DOGGAIT_OT_bake, DOGGAIT_OT_extract_gait,
     DOGGAIT_OT_preset, dog_problem)
@@ -127,9 +128,14 @@ class DOGGAIT_PT_hurdle(_DogTab, bpy.types.Panel):
         return obj is not None and obj.dog_gait_hurdle.is_hurdle
 
     def draw(self, context):
-        settings = context.active_object.dog_gait_hurdle
+        hurdle = context.active_object
+        settings = hurdle.dog_gait_hurdle
         self.layout.prop(settings, "height")
         self.layout.prop(settings, "width")
+        # The dog jumps the bar as drawn: say so where the object's scale makes it another size.
+        _, height, width = drawn(hurdle, hurdle.matrix_world)
+        if abs(height - max(settings.height, BAR)) > 1e-3 or abs(width - settings.width) > 1e-3:
+            self.layout.label(text=f"As drawn: {height:.2f} m high, {width:.2f} m wide", icon="INFO")
 
 
 class DOGGAIT_UL_bone_map(bpy.types.UIList):
