@@ -6,6 +6,11 @@ PY := $(VENV)/bin/python
 # Blender 4.2 LTS for the add-on's tests on the oldest Blender it supports.
 VENV42 := .venv-bpy42
 PY42 := $(VENV42)/bin/python
+# Each environment is marked installed for the contents of its requirements file, not its date,
+# so that a fresh clone, or a .venv linked from another checkout, is not rebuilt for nothing.
+digest = $(shell $(PYTHON) -c "import hashlib, sys; print(hashlib.sha256(open(sys.argv[1], 'rb').read()).hexdigest()[:16])" $(1))
+INSTALLED := $(VENV)/.installed-$(call digest,requirements-dev.txt)
+INSTALLED42 := $(VENV42)/.installed-$(call digest,requirements-bpy42.txt)
 BLENDER_TESTS := tests/test_blender_addon.py tests/test_blender_live.py
 BPY_SCRIPTS = $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts
 BLENDER_EXT = $(BPY_SCRIPTS)/addons_core/bl_pkg/cli/blender_ext.py
@@ -19,20 +24,22 @@ DIST_DIR ?= dist
 
 .PHONY: setup setup42 test demo bench validate dist wheels clean
 
-setup: $(VENV)/.installed
+setup: $(INSTALLED)
 
-setup42: $(VENV42)/.installed
+setup42: $(INSTALLED42)
 
-$(VENV42)/.installed: requirements-bpy42.txt
+$(INSTALLED42):
 	$(PYTHON) -m venv $(VENV42)
 	$(PY42) -m pip install --quiet --upgrade pip
 	$(PY42) -m pip install --quiet -r requirements-bpy42.txt
+	rm -f $(VENV42)/.installed*
 	touch $@
 
-$(VENV)/.installed: requirements-dev.txt
+$(INSTALLED):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements-dev.txt
+	rm -f $(VENV)/.installed*
 	touch $@
 
 # scipy wheels bundled in the extension (Blender ships numpy, not scipy): cp311, for numpy 1.26.
@@ -85,6 +92,7 @@ ifneq ($(strip $(BLENDER)),)
 else
 	$(PY) $(BLENDER_EXT) build --split-platforms --source-dir . --output-dir $(DIST_DIR)
 endif
+	$(PY) tools/check_dist.py $(DIST_DIR)
 
 clean:
 	rm -rf dist out .pytest_cache
