@@ -8,54 +8,73 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
+import warnings
 
 from .core.bvh import BvhError, read_bvh, write_simulation
 from .core.course import CourseError, load_course
-from .core.extract import ExtractError, clip_from_bvh, extract, read_map
+from .core.extract import GAIT_NAME, SAMPLES_RANGE, ExtractError, clip_from_bvh, extract, read_map
+from .core.files import FileError, output_path, write_atomically
 from .core.rigspec import RigError, load_rig
-from .core.metrics import format_metrics, load_motion, metrics, save_motion
+from .core.metrics import MotionError, format_metrics, load_motion, metrics, save_motion
 from .core.simulation import Simulation
 
 _PROGRESS_FRAMES = 3000   # courses longer than this print progress
 
 
 def _simulate(args) -> int:
+    output = output_path(args.output, (".npz", ".bvh"))
     course = load_course(args.course)
     simulation = Simulation(course)
+
     def progress(done, total):
         if done == total or done % (32 * 64) == 0:
             print(f"simulate: frame {done}/{total}", file=sys.stderr, flush=True)
 
-    if args.output.lower().endswith(".bvh"):
-        write_simulation(args.output, simulation)
-        print(f"wrote {args.output}: {simulation.frame_count} frames at {course.fps:g} fps")
-        return 0
-    motion = simulation.run(progress if simulation.frame_count > _PROGRESS_FRAMES else None)
-    save_motion(args.output, motion)
-    print(f"wrote {args.output}: {simulation.frame_count} frames at {course.fps:g} fps")
+    if output.suffix.lower() == ".bvh":
+        write_simulation(output, simulation)
+    else:
+        save_motion(output, simulation.run(progress if simulation.frame_count > _PROGRESS_FRAMES else None))
+    print(f"wrote {output}: {simulation.frame_count} frames at {course.fps:g} fps")
     return 0
 
 
 def _metrics(args) -> int:
-    try:
-        motion = load_motion(args.motion)
-    except (OSError, ValueError) as exc:
-        raise CourseError(f"{args.motion}: cannot read motion file ({exc})") from None
+    motion = load_motion(args.motion)
     figures = metrics(motion)
     print(json.dumps(figures, indent=2) if args.json else format_metrics(figures))
     return 0
 
 
 def _extract(args) -> int:
+    output = output_path(args.output, (".toml",))
     rig = load_rig(args.rig)
     clip = clip_from_bvh(read_bvh(args.clip, units=args.units, up=args.up))
     result = extract(clip, rig, read_map(args.map), args.gait, samples=args.samples)
-    with open(args.output, "w") as out:
-        out.write(result.text)
+    text = result.text.encode()
+    write_atomically(output, lambda handle: handle.write(text))
     print(result.report)
-    print(f"wrote {args.output}")
+    print(f"wrote {output}")
     return 0
+
+
+def _samples(text: str) -> int:
+    try:
+        samples = int(text)
+    except ValueError:
+        samples = None
+    if samples is None or not SAMPLES_RANGE[0] <= samples <= SAMPLES_RANGE[1]:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of points per stride in "
+                                         f"[{SAMPLES_RANGE[0]}, {SAMPLES_RANGE[1]}]")
+    return samples
+
+
+def _gait_name(text: str) -> str:
+    if not re.fullmatch(GAIT_NAME, text):
+        raise argparse.ArgumentTypeError(f"{text[:40]!r}: a gait's name is 1 to 32 letters, digits, '_' or '-', "
+                                         "beginning with a letter")
+    return text
 
 
 def _frames(text: str):
@@ -93,8 +112,15 @@ def _render(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments in one line, with exit code 2, as every other bad input."""
+
+    def error(self, message):
+        self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m dog_gait", description="Procedural dog locomotion.")
+    parser = _Parser(prog="python -m dog_gait", description="Procedural dog locomotion.")
     commands = parser.add_subparsers(dest="command", required=True)
     simulate = commands.add_parser("simulate", help="run a course file into a motion file (.npz)")
     simulate.add_argument("course")
@@ -107,12 +133,12 @@ def main(argv=None) -> int:
     clip = commands.add_parser("extract", help="make a gait file from a motion capture clip (BVH)")
     clip.add_argument("clip")
     clip.add_argument("--map", required=True, help="TOML: [map] joint = \"clip joint\" for the rig's joints")
-    clip.add_argument("--gait", required=True, help="the new gait's name")
+    clip.add_argument("--gait", required=True, type=_gait_name, help="the new gait's name")
     clip.add_argument("-o", "--output", required=True, help="the gait file to write (.toml)")
     clip.add_argument("--rig", default="labrador", help="the rig whose joints and convention it is in")
     clip.add_argument("--units", choices=("auto", "m", "cm", "mm"), default="auto")
     clip.add_argument("--up", choices=("auto", "y", "z"), default="auto", help="the clip's up axis")
-    clip.add_argument("--samples", type=int, default=24, help="points per stride (default 24)")
+    clip.add_argument("--samples", type=_samples, default=24, help="points per stride (default 24)")
     clip.set_defaults(run=_extract)
     render = commands.add_parser("render", help="build a scene from a course file and render it (needs bpy)")
     render.add_argument("course")
@@ -125,10 +151,12 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.run(args)
-    except (CourseError, BvhError, ExtractError, RigError) as exc:
+    except (CourseError, BvhError, ExtractError, RigError, FileError, MotionError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
 
 if __name__ == "__main__":
+    # A warning (a cached table built again, say) is one line too.
+    warnings.formatwarning = lambda message, *_args, **_kwargs: f"warning: {message}\n"
     sys.exit(main())

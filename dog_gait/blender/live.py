@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..core.course import DURATION_RANGE, CourseError, parse_course, with_tracks
+from ..core.course import DURATION_RANGE, MAX_FRAMES, CourseError, parse_course, with_tracks
 from ..core.gait import GaitError, load_gaits
 from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
@@ -279,11 +279,12 @@ def _check_frame_range(obj, scene, fps: float) -> None:
         raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:.2f} s; "
                           f"the dog needs at least {low:g} s ({frames} frames at {fps:g} fps): set Start Frame "
                           f"{end - frames} or earlier, or the scene's End {start + frames} or later")
-    if duration > high + 1e-9:
-        frames = math.floor(high * fps + 1e-9)
-        raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:g} s; "
-                          f"a dog runs at most {high:g} s ({frames} frames at {fps:g} fps): set Start Frame "
-                          f"{end - frames} or later, or the scene's End {start + frames} or earlier")
+    frames = min(math.floor(high * fps + 1e-9), MAX_FRAMES - 1)      # frames after the first
+    if end - start > frames:
+        raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:g} s, "
+                          f"{end - start + 1} frames; a dog runs at most {frames * 1.0 / fps:g} s ({frames + 1} frames "
+                          f"at {fps:g} fps): set Start Frame {end - frames} or later, or the scene's End "
+                          f"{start + frames} or earlier")
 
 
 def _name_hurdles(message: str, names: list) -> str:

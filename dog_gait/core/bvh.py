@@ -9,18 +9,23 @@ metres (the file's up axis and units detected, or given).
 
 from __future__ import annotations
 
+import math
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .files import BVH_BYTES, FileError, read_text, write_atomically
 from .skeleton import axis_angle_matrix
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
 # From the file's axes to Z up: Y up (the usual BVH) turns +Y to +Z and +Z to -Y.
 _TO_Z_UP = {"y": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]), "z": np.eye(3)}
 _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+_HEADER_BYTES = 4 << 20      # a HIERARCHY of a thousand joints is a few hundred kB
+_MAX_JOINTS = 4096
 
 
 class BvhError(ValueError):
@@ -45,79 +50,136 @@ class Motion:
 def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
     path = Path(path)
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BvhError(f"{path}: cannot read BVH file ({exc})") from None
-    tokens = [(n + 1, word) for n, line in enumerate(text.splitlines()) for word in line.split()]
+        text = read_text(path, BVH_BYTES, "BVH file")
+    except FileError as exc:
+        raise BvhError(str(exc)) from None
+    # The HIERARCHY is read word by word; the MOTION's numbers, nearly all of the file, at once.
+    split = re.search(r"^\s*MOTION\b", text, flags=re.MULTILINE)
+    header_end = split.start() if split else len(text)
+    if header_end > _HEADER_BYTES:
+        raise BvhError(f"{path}: not a BVH file: its HIERARCHY is more than {_HEADER_BYTES >> 20} MB")
+    tokens = [(n + 1, word) for n, line in enumerate(text[:header_end].splitlines()) for word in line.split()]
     names, parent, offset, channels = [], [], [], []
     stack, at, current = [], 0, -1
 
-    def fail(problem):
-        line = tokens[min(at, len(tokens) - 1)][0] if tokens else 1
+    def fail(problem, line=None):
+        if line is None:
+            line = tokens[min(at, len(tokens)) - 1][0] if tokens and at else 1
         raise BvhError(f"{path}: line {line}: {problem}")
 
     def take():
         nonlocal at
         if at >= len(tokens):
-            fail("unexpected end of file")
+            fail("the HIERARCHY ends before it is complete" if split else "unexpected end of file (no MOTION)")
         at += 1
         return tokens[at - 1][1]
+
+    def number(word, what, kind=float, line=None):
+        try:
+            value = kind(word)
+        except ValueError:
+            fail(f"{what} must be a number, got '{word[:20]}'", line)
+        if not math.isfinite(value):
+            fail(f"{what} must be finite, got '{word[:20]}'", line)
+        return value
+
+    def pending():
+        return len(names) > len(parent)       # a joint named, its '{' not yet read
 
     if not tokens or take() != "HIERARCHY":
         fail("not a BVH file (it must begin with HIERARCHY)")
     while True:
         word = take()
+        if pending() and word != "{":
+            fail(f"'{names[-1][:40]}' must be followed by '{{'")
         if word in ("ROOT", "JOINT"):
-            name = take()
             if word == "ROOT" and names:
                 fail("a second ROOT (one skeleton per file)")
-            names.append(name)
-            parent.append(current)
-            channels.append([])
-            offset.append(None)
-            current = len(names) - 1
+            if (word == "ROOT") != (current < 0):
+                fail("the HIERARCHY must begin with ROOT" if word == "JOINT" else "ROOT inside a joint")
+            if len(names) >= _MAX_JOINTS:
+                fail(f"more than {_MAX_JOINTS} joints")
+            names.append(take())
         elif word == "End":
-            take()                                         # "Site"
+            if current < 0 or take() != "Site":
+                fail("'End Site' must be inside a joint")
             names.append(f"{names[current]}.end")
+        elif word == "{":
+            if not pending():
+                fail("'{' must follow a ROOT, JOINT or End Site")
             parent.append(current)
             channels.append([])
             offset.append(None)
             current = len(names) - 1
-        elif word == "{":
             stack.append(current)
         elif word == "}":
+            if not stack:
+                fail("a '}' with no '{' before it")
+            if offset[current] is None:
+                fail(f"'{names[current][:40]}' has no OFFSET")
             stack.pop()
-            current = parent[current] if current >= 0 else -1
+            current = parent[current]
             if not stack:
                 break
+        elif word in ("OFFSET", "CHANNELS") and current < 0:
+            fail(f"{word} outside a joint")
         elif word == "OFFSET":
+            words = tokens[at:at + 3]
+            at += 3
             try:
-                offset[current] = [float(take()) for _ in range(3)]
+                offset[current] = [float(w) for _, w in words]
             except ValueError:
+                offset[current] = None
+            if len(words) < 3 or offset[current] is None or not np.isfinite(offset[current]).all():
                 fail("OFFSET needs three numbers")
         elif word == "CHANNELS":
-            try:
-                count = int(take())
-            except ValueError:
-                fail("CHANNELS needs a count")
+            count = number(take(), "the CHANNELS count", int)
+            if not 0 <= count <= 6:
+                fail(f"CHANNELS count {count}: a joint has 0 to 6")
             channels[current] = [take() for _ in range(count)]
             for channel in channels[current]:
                 if not re.fullmatch(r"[XYZ](position|rotation)", channel):
-                    fail(f"unknown channel '{channel}' (allowed: Xposition ... Zrotation)")
+                    fail(f"unknown channel '{channel[:20]}' (allowed: Xposition ... Zrotation)")
         else:
-            fail(f"unexpected '{word}' in the HIERARCHY")
-    if take() != "MOTION" or take() != "Frames:":
-        fail("MOTION and 'Frames:' must follow the HIERARCHY")
-    frames = int(take())
-    if take() != "Frame" or take() != "Time:":
-        fail("'Frame Time:' must follow 'Frames:'")
-    frame_time = float(take())
+            fail(f"unexpected '{word[:20]}' in the HIERARCHY")
+    if at != len(tokens):
+        fail(f"unexpected '{tokens[at][1][:20]}' after the HIERARCHY", tokens[at][0])
+    if not split:
+        fail("MOTION must follow the HIERARCHY")
+    lines = text[split.end():].splitlines()
+    first = text[:split.end()].count("\n") + 1                  # the MOTION line's number
+    head = [line.split() for line in lines[1:3]] + [[], []]
+    if head[0][:1] != ["Frames:"] or len(head[0]) != 2:
+        fail("'Frames: N' must follow MOTION", first + 1)
+    if head[1][:2] != ["Frame", "Time:"] or len(head[1]) != 3:
+        fail("'Frame Time: seconds' must follow 'Frames:'", first + 2)
+    frames = number(head[0][1], "Frames", int, first + 1)
+    frame_time = number(head[1][2], "Frame Time", float, first + 2)
+    if frames < 1:
+        fail(f"Frames: {frames}: a clip needs at least one frame", first + 1)
     if not frame_time > 0:
-        fail("'Frame Time' must be positive")
+        fail("'Frame Time' must be positive", first + 2)
     width = sum(len(c) for c in channels)
-    values = np.array([float(word) for _, word in tokens[at:]], dtype=float)
+    if width == 0:
+        fail("no joint has CHANNELS: nothing in the clip moves")
+    # One frame a line, every number read strictly ('1.5e' is not 1.5).
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")           # numpy's note on a MOTION without numbers
+            values = np.loadtxt(lines[3:], dtype=float, ndmin=2, comments=None)
+    except ValueError:
+        bad = _first_bad_number(lines[3:])
+        if bad:
+            fail(f"'{bad[1][:20]}' is not a number", first + 3 + bad[0])
+        counts = [len(line.split()) for line in lines[3:] if line.strip()]
+        row = next(n for n, count in enumerate(counts) if count != counts[0])
+        fail(f"frame {row} has {counts[row]} numbers, the frames before it {counts[0]}: one frame a line",
+             first + 3 + row)
     if values.size != frames * width:
         fail(f"{frames} frames of {width} channels need {frames * width} numbers, the file has {values.size}")
+    if not np.isfinite(values).all():
+        row = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
+        fail(f"frame {row} has a value that is not finite", first + 3 + row)
     values = values.reshape(frames, width)
 
     offset = np.array(offset, dtype=float)
@@ -132,6 +194,17 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
     rotations = turn[None, None] @ rotations @ turn.T[None, None]
     return Motion(path=path, fps=1.0 / frame_time, names=tuple(names), parent=parent, offset=offset @ turn.T * scale,
                   positions=positions, rotations=rotations, up=up, units=units)
+
+
+def _first_bad_number(lines):
+    """(line index, word) of the first word among ``lines`` that is not a number, or None."""
+    for n, line in enumerate(lines):
+        for word in line.split():
+            try:
+                float(word)
+            except ValueError:
+                return n, word
+    return None
 
 
 def _forward(values, channels, offset, parent):
@@ -217,7 +290,8 @@ def write_bvh(path, names, parent, rest, positions, rotations, fps: float, units
     lines += ["MOTION", f"Frames: {len(world)}", f"Frame Time: {1.0 / fps:.12f}"]
     lines += [" ".join([_numbers(root[f])] + [_numbers(local[f, n]) for n in range(len(joints))])
               for f in range(len(world))]
-    Path(path).write_text("\n".join(lines) + "\n")
+    text = ("\n".join(lines) + "\n").encode()
+    write_atomically(path, lambda handle: handle.write(text))
 
 
 def _zxy_angles(m):

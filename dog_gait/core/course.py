@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import COURSE_BYTES, FileError, read_text
 from .gait import Gait, GaitError, load_gait, load_gaits
 from .rigspec import Rig, RigError, load_rig
 
@@ -36,6 +37,9 @@ JUMP_APPROACH = ("trot", "gallop")
 TURN_RANGE = (-45.0, 45.0)       # degrees of heading per stride
 FPS_RANGE = (1.0, 240.0)
 DURATION_RANGE = (0.1, 3600.0)   # s
+MAX_FRAMES = 36_000              # 10 min at 60 fps: the motion's arrays stay within a few hundred MB
+JUMP_FPS = 20.0                  # the least frame rate for jumps and hurdles: a push and a landing
+                                 # are a few frames each, and fewer do not hold the paws
 START_RANGE = 1.0e4              # m, either way along x and y
 
 _FIELDS = {"rig", "fps", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles", "target", "gaits"}
@@ -104,8 +108,9 @@ class Course:
         for key in self.keys:
             frames = time >= key["time"] - 1e-9
             if "jump" in key:
-                jump = key["jump"]
-                jumps.append((int(np.argmax(frames)), jump["flight"], jump["alpha"], jump.get("speed")))
+                if frames.any():      # (a jump after the last frame is never asked for)
+                    jump = key["jump"]
+                    jumps.append((int(np.argmax(frames)), jump["flight"], jump["alpha"], jump.get("speed")))
                 continue
             if "gait" in key:
                 gait[frames] = key["gait"]
@@ -146,15 +151,59 @@ def with_tracks(course: Course, **tracks) -> Course:
     return replace(course, tracks={**course.tracks, **tracks})
 
 
+class _RepeatedField(ValueError):
+    pass
+
+
+def _fields(pairs):
+    """A JSON object's fields, refused if one is given twice (JSON would silently keep the last)."""
+    out = {}
+    for name, value in pairs:
+        if name in out:
+            raise _RepeatedField(name)
+        out[name] = value
+    return out
+
+
+def _integer(text: str):
+    """A JSON integer; one too long for Python to read as one is read as a float (infinite, then
+    refused by its field)."""
+    return int(text) if len(text) <= 4000 else float(text)
+
+
 def load_course(path: str | Path) -> Course:
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise CourseError(f"{path}: cannot read course file ({exc.strerror})") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        text = read_text(path, COURSE_BYTES, "course file")
+    except FileError as exc:
+        raise CourseError(str(exc)) from None
+    try:
+        data = json.loads(text, object_pairs_hook=_fields, parse_int=_integer)
+    except json.JSONDecodeError as exc:
         raise CourseError(f"{path}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise CourseError(f"{path}: not a course: its JSON is nested too deeply") from None
+    except _RepeatedField as exc:
+        raise CourseError(f"{path}: field '{exc}' is given twice in one object") from None
     return parse_course(data, source=str(path), base=path.parent)
+
+
+def _shown(value) -> str:
+    """A number for a message."""
+    if isinstance(value, int) and abs(value) >= 10 ** 20:
+        return f"a {len(str(abs(value)))}-digit number"
+    if math.isinf(value):
+        return "an infinite number"
+    return f"{value:g}"
+
+
+def _json(value, limit: int = 40) -> str:
+    """A value for a message, as JSON, cut short."""
+    try:
+        text = json.dumps(value)
+    except (ValueError, TypeError, RecursionError):
+        text = type(value).__name__
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def parse_course(data, source: str = "<course>", base: Path | None = None, rig: Rig | None = None) -> Course:
@@ -164,10 +213,10 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
         raise CourseError(f"{source}: {where}: {problem}")
 
     def number(where, value, low, high):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            fail(where, f"must be a number in [{low:g}, {high:g}], got {json.dumps(value)}")
-        if not low <= value <= high:
-            fail(where, f"{value:g} is out of range [{low:g}, {high:g}]")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+            fail(where, f"must be a number in [{low:g}, {high:g}], got {_json(value)}")
+        if not low <= value <= high:            # exact for any integer and for infinities
+            fail(where, f"{_shown(value)} is out of range [{low:g}, {high:g}]")
         return float(value)
 
     _object(data, "course", _FIELDS, "{...}", fail)
@@ -197,7 +246,7 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
 
     def gait_name(where, value):
         if value not in cyclic:
-            fail(where, f"unknown gait {json.dumps(value)} (allowed: {', '.join(cyclic)})")
+            fail(where, f"unknown gait {_json(value)} (allowed: {', '.join(cyclic)})")
         return value
 
     def period_of(where, value, gait):
@@ -206,6 +255,10 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
 
     fps = number("fps", data.get("fps", 30), *FPS_RANGE)
     duration = number("duration", data.get("duration", 10.0), *DURATION_RANGE)
+    frames = math.floor(duration * fps + 1e-9) + 1
+    if frames > MAX_FRAMES:
+        fail("duration", f"{duration:g} s at {fps:g} fps is {frames} frames; a course has at most {MAX_FRAMES} "
+                         f"({MAX_FRAMES / 60 / 60:g} min at 60 fps): shorten it or lower the fps")
     gait = gait_name("gait", data.get("gait", "trot"))
     alpha = number("alpha", data.get("alpha", 1.0), *ALPHA_RANGE)
     period = period_of("period", data.get("period", gaits[gait].period), gait)
@@ -242,6 +295,9 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
         if len(key) == 1:
             fail(where, "changes nothing: give alpha, period, turn, gait or jump")
         if "jump" in key:
+            if fps < JUMP_FPS:
+                fail("fps", f"{fps:g} is too few frames a second for the jump of {where}: jumps and hurdles need "
+                            f"at least {JUMP_FPS:g} fps")
             if current["gait"] not in JUMP_APPROACH:
                 fail(f"{where}.jump", f"a jump needs a {' or '.join(JUMP_APPROACH)} approach, not a {current['gait']}")
             approach = Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, turn=0.0,
@@ -265,6 +321,8 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
         keys.append(out)
 
     hurdles = _parse_hurdles(data, gait, fail, number)
+    if hurdles and fps < JUMP_FPS:
+        fail("fps", f"{fps:g} is too few frames a second for hurdles: jumps and hurdles need at least {JUMP_FPS:g} fps")
 
     return Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, gait=gait, alpha=alpha,
                   period=period, turn=turn, start_position=position, start_heading=heading, keys=tuple(keys),

@@ -10,7 +10,7 @@ a gait file like the built-in ones, with where it came from.
 from __future__ import annotations
 
 import math
-import tomllib
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,12 +18,16 @@ import numpy as np
 
 from .bvh import rest_positions
 from .contact import rotation
+from .files import read_toml
 from .gait import MIN_SAMPLES
 from .retarget import LEGS, missing
 from .rigspec import PAW_ORDER, Rig
 from .skeleton import Skeleton
 
 SAMPLES = 24            # per stride, as the built-in gaits
+SAMPLES_RANGE = (MIN_SAMPLES, 240)   # more than 240 points per stride say nothing a clip can tell
+GAIT_NAME = r"[A-Za-z][A-Za-z0-9_-]{0,31}"   # a gait's name, as courses and files give it
+_MIN_FRAMES = 3
 OUTLIER = 0.25          # a stride this far from the median duration or speed is dropped
 _GLITCH = 2             # frames: a contact or swing this short is a glitch, if the clip's are 3 times longer
 _LOW = 0.06             # of a paw's lift above its ground: below this it may be down
@@ -69,12 +73,7 @@ class Extraction:
 def read_map(path) -> dict:
     """A map file: ``[map]`` with one ``"<joint>" = "<clip joint>"`` per canonical joint."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ExtractError(f"{path}: cannot read map file ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ExtractError(f"{path}: not valid TOML ({exc})") from None
+    _, data = read_toml(path, "map file", ExtractError)
     bone_map = data.get("map")
     if not isinstance(bone_map, dict) or not all(isinstance(v, str) for v in bone_map.values()):
         raise ExtractError(f"{path}: [map] must give each joint's clip joint as a string")
@@ -130,8 +129,14 @@ def extract(clip: Clip, base: Rig, bone_map: dict, name: str, samples: int = SAM
     """The gait ``name`` measured from ``clip`` through ``bone_map`` (canonical joint -> clip
     joint), in the convention of ``base``'s bones."""
     where = f"{clip.source}"
-    if samples < MIN_SAMPLES:
-        raise ExtractError(f"{where}: samples: {samples} per stride; the sampling-theorem curves need at least {MIN_SAMPLES}")
+    if not SAMPLES_RANGE[0] <= samples <= SAMPLES_RANGE[1]:
+        raise ExtractError(f"{where}: samples: {samples} per stride; the sampling-theorem curves take "
+                           f"{SAMPLES_RANGE[0]} to {SAMPLES_RANGE[1]}")
+    if not re.fullmatch(GAIT_NAME, name):
+        raise ExtractError(f"{where}: gait name {name[:40]!r}: 1 to 32 letters, digits, '_' or '-', beginning "
+                           "with a letter")
+    if len(clip.positions) < _MIN_FRAMES:
+        raise ExtractError(f"{where}: no usable strides: the clip has {len(clip.positions)} frame(s)")
     unknown = sorted(set(bone_map) - set(base.names))
     if unknown:
         raise ExtractError(f"{where}: map: '{unknown[0]}' is not a joint of rig '{base.name}'")
@@ -150,7 +155,7 @@ def extract(clip: Clip, base: Rig, bone_map: dict, name: str, samples: int = SAM
     F, fps = len(positions), clip.fps
     body = positions[:, index["pelvis"], :2]
     body_speed = float(np.median(np.linalg.norm(np.diff(body, axis=0), axis=1))) * fps
-    if F < 3 or body_speed < 0.05:
+    if body_speed < 0.05:
         raise ExtractError(f"{where}: no usable strides: the dog does not travel (speed {body_speed:.2f} m/s)")
     contact = detect_contacts(paws, body_speed, fps)
     # Touch-downs and lift-offs between frames: half a frame before the first frame down or up.

@@ -25,14 +25,14 @@ from __future__ import annotations
 
 import hashlib
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from .rigspec import AXES, PAW_ORDER, Rig
+from .files import read_toml
+from .rigspec import AXES, PAW_ORDER, Rig, is_number
 
 MIN_SAMPLES = 20
 G = 9.81
@@ -151,13 +151,7 @@ def load_gaits(rig: Rig) -> dict[str, Gait]:
 
 def load_gait(path: Path, rig: Rig) -> Gait:
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-        data = tomllib.loads(raw.decode("utf-8"))
-    except OSError as exc:
-        raise GaitError(f"{path}: cannot read gait file ({exc.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise GaitError(f"{path}: not valid TOML ({exc})") from None
+    raw, data = read_toml(path, "gait file", GaitError)
 
     def fail(where, problem):
         raise GaitError(f"{path}: {where}: {problem}")
@@ -171,8 +165,8 @@ def load_gait(path: Path, rig: Rig) -> Gait:
         fail("[gait]", f"field 'kind' must be 'cyclic' or 'jump', got {kind!r}")
 
     def number(where, key, value, low=None, high=None):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            fail(where, f"field '{key}' must be a number, got {value!r}")
+        if not is_number(value) or abs(value) > 1e300:
+            fail(where, f"field '{key}' must be a number, got {str(value)[:40]}")
         if (low is not None and value < low) or (high is not None and value > high):
             fail(where, f"field '{key}' = {value} is outside [{low}, {high}]")
         return float(value)
@@ -203,8 +197,7 @@ def load_gait(path: Path, rig: Rig) -> Gait:
             continue
         if bone not in rig.names:
             fail(where, f"unknown bone '{bone}' in rig '{rig.name}'")
-        if not isinstance(values, list) or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+        if not isinstance(values, list) or not all(is_number(v) and abs(v) <= 1e300 for v in values):
             fail(where, "must be a list of numbers (degrees)")
         if kind == "cyclic" and len(values) < MIN_SAMPLES:
             fail(where, f"has {len(values)} samples; a cyclic gait needs at least {MIN_SAMPLES}")

@@ -2,27 +2,67 @@
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from .contact import ballistic, before, runs
+from .files import MB, check_file, write_atomically
 from .rigspec import PAW_ORDER
 
 MOTION_FIELDS = ("fps", "time", "point_names", "points", "radii", "paws", "contact", "com", "root", "heading",
                  "phase", "gait", "alpha", "period", "turn", "hurdles", "events", "jumps")
 
 
+MOTION_BYTES = 512 * MB     # a motion file's arrays, uncompressed: a course at most (course.MAX_FRAMES)
+# Each field's shape: F frames, P points, H hurdles, N jumps; () a scalar.
+_SHAPES = {"fps": (), "time": ("F",), "point_names": ("P",), "points": ("F", "P", 3), "radii": ("P",),
+           "paws": ("F", 4, 3), "contact": ("F", 4), "com": ("F", 3), "root": ("F", 4, 4), "heading": ("F",),
+           "phase": ("F",), "gait": ("F",), "alpha": ("F",), "period": ("F",), "turn": ("F",),
+           "hurdles": ("H", 5), "events": ("H", 2), "jumps": ("N", 2)}
+
+
+class MotionError(ValueError):
+    """A file that is not a motion file this module can read; one line naming it."""
+
+
 def save_motion(path: str | Path, motion: dict) -> None:
-    np.savez_compressed(path, **motion)
+    """The motion's arrays, compressed, written whole or not at all, under exactly ``path``."""
+    write_atomically(path, lambda handle: np.savez_compressed(handle, **motion))
 
 
 def load_motion(path: str | Path) -> dict:
-    with np.load(path, allow_pickle=False) as data:
-        motion = {key: data[key] for key in data.files}
+    """A motion file's arrays, each checked against the shape the motion file has."""
+    path = Path(path)
+    check_file(path, "motion file")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            size = sum(entry.file_size for entry in archive.infolist())
+        if size > MOTION_BYTES:
+            raise MotionError(f"{path}: cannot read motion file: its arrays take {size / MB:.0f} MB; "
+                              f"a motion file's take at most {MOTION_BYTES // MB} MB")
+        with np.load(path, allow_pickle=False) as data:
+            motion = {key: data[key] for key in data.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+        if isinstance(exc, MotionError):
+            raise
+        raise MotionError(f"{path}: cannot read motion file ({str(exc).splitlines()[0][:120] or type(exc).__name__})") from None
     missing = [key for key in MOTION_FIELDS if key not in motion]
     if missing:
-        raise ValueError(f"{path}: not a dog_gait motion file (missing {', '.join(missing)})")
+        raise MotionError(f"{path}: not a dog_gait motion file (missing {', '.join(missing)})")
+    sizes = {}
+    for key, shape in _SHAPES.items():
+        array = motion[key]
+        numeric = key in ("point_names", "gait") or np.issubdtype(array.dtype, np.number) or array.dtype == bool
+        fits = numeric and array.ndim == len(shape) and all(
+            sizes.setdefault(d, n) == n if isinstance(d, str) else d == n for d, n in zip(shape, array.shape))
+        if not fits:
+            wanted = "(" + ", ".join(str(d) for d in shape) + ")"
+            raise MotionError(f"{path}: not a dog_gait motion file: '{key}' has shape {array.shape} {array.dtype}, "
+                              f"not {wanted} as the other fields have")
+    if not (np.isfinite(float(motion["fps"])) and float(motion["fps"]) > 0 and sizes["F"] >= 1):
+        raise MotionError(f"{path}: not a dog_gait motion file: 'fps' must be positive and it must have a frame")
     return motion
 
 

@@ -21,7 +21,7 @@ from scipy.optimize import brentq
 from .course import JUMP_SPEED_RANGE, CourseError
 from .gait import G
 from .rigspec import PAW_ORDER
-from .tables import TargetError, cache_dir, gait_table
+from .tables import TargetError, cache_dir, cached_arrays, gait_table
 
 MARGIN = 0.03               # m of clear air over the bar for the whole body, skin included
 ALLOWANCE = 0.07            # m the adjusted approach may cost a jump against the table's free one
@@ -128,15 +128,12 @@ def jump_table(course, jump_alpha: float = 1.0, speed: float | None = None) -> J
             f"{course.gait}:{course.alpha!r}:{course.period!r}:{course.fps!r}:{jump_alpha!r}:{speed!r}:"
             f"{FLIGHTS.tolist()}")
     path = cache_dir() / f"{course.rig.name}-jumps-{hashlib.sha256(text.encode()).hexdigest()[:20]}.npz"
-    if path.exists():
-        with np.load(path) as data:
-            return JumpTable(**{name: data[name] for name in JumpTable.__dataclass_fields__})
-    table = measure_jumps(course, jump_alpha, speed)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_suffix(".partial.npz")
-    np.savez(partial, **{name: getattr(table, name) for name in JumpTable.__dataclass_fields__})
-    partial.replace(path)
-    return table
+
+    def build():
+        table = measure_jumps(course, jump_alpha, speed)
+        return {name: getattr(table, name) for name in JumpTable.__dataclass_fields__}
+
+    return JumpTable(**cached_arrays(path, {name: FLIGHTS.shape for name in JumpTable.__dataclass_fields__}, build))
 
 
 def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -> JumpTable:
@@ -265,6 +262,8 @@ def _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, directi
     # The zone starts at the last hind step that leaves at least three strides to go, after the
     # previous jump has landed.
     settled = motion.joints.jumps[-1][1] if len(motion.joints.jumps) else 0
+    if along[-1] < ideal:
+        raise _beyond_reach(where, hurdle, along[-1], course)
     candidates = steps[(steps >= settled) & (along[steps] <= ideal - ZONE_STRIDES * free + 1e-9)]
     if not candidates.size:
         before = "the previous landing" if keys else "the start"
@@ -284,7 +283,7 @@ def _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, directi
         simulation = Simulation(_trial(course, trial))
         spans = simulation.joints.jumps
         if len(spans) < sum("jump" in key for key in keys) + 1:
-            raise PlanError(f"{where}: the course ends before this hurdle's jump")
+            raise _beyond_reach(where, hurdle, along[-1], course)
         jump_start, jump_end = spans[-1]
         motion = simulation.run()
         at = (motion["com"][jump_start, :2] - start) @ direction
@@ -311,6 +310,12 @@ def _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, directi
     after = jump_end / fps + 1.0 / fps
     trial[-1]["jump"]["end"] = after
     return trial + [{"time": after, "alpha": course.alpha, "period": course.period}], landed
+
+
+def _beyond_reach(where, hurdle, reach, course):
+    return PlanError(f"{where}: distance {hurdle['distance']:g} m is out of reach: the dog runs {reach:.1f} m in "
+                     f"the course's {course.duration:g} s, and must take off before the bar, land and run on "
+                     f"{RUN_ON:g} s after it")
 
 
 def _trial(course, keys):

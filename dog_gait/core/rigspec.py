@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import hashlib
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .files import read_toml
 
 PAW_ORDER = ("LF", "RF", "LH", "RH")
 AXES = ("x", "y", "z")
@@ -80,20 +81,20 @@ def resolve_rig_path(rig: str | Path) -> Path:
 
 def load_rig(rig: str | Path) -> Rig:
     path = resolve_rig_path(rig)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise RigError(f"{path}: cannot read rig file ({exc.strerror})") from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise RigError(f"{path}: not valid TOML ({exc})") from None
+    raw, data = read_toml(path, "rig file", RigError)
     return _parse(path, data, hashlib.sha256(raw).hexdigest())
 
 
+def is_number(value) -> bool:
+    """A finite real number, not a bool; an integer of any size."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    return isinstance(value, int) or math.isfinite(value)
+
+
 def _number(path, where, fieldname, value, *, positive=False, nonnegative=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise RigError(f"{path}: {where}: field '{fieldname}' must be a number, got {value!r}")
+    if not is_number(value) or abs(value) > 1e300:
+        raise RigError(f"{path}: {where}: field '{fieldname}' must be a number, got {str(value)[:40]}")
     if positive and value <= 0:
         raise RigError(f"{path}: {where}: field '{fieldname}' must be > 0, got {value}")
     if nonnegative and value < 0:

@@ -130,8 +130,11 @@ class Simulation:
         self._posed_blocks = np.zeros((self.frame_count + BLOCK - 1) // BLOCK, dtype=bool)
 
     def _speed_at(self, joints, frame) -> float:
-        """How fast the planted paws slide back under the body over the stride before ``frame``."""
-        frames = np.arange(max(0, frame - int(np.ceil(self.period[frame] * self.fps))), frame + 1)
+        """How fast the planted paws slide back under the body over the stride before ``frame``
+        (or the course's first, for a jump asked for within it)."""
+        cycle = int(np.ceil(self.period[frame] * self.fps))
+        first = max(0, frame - cycle)
+        frames = np.arange(first, min(max(frame, first + cycle), self.frame_count - 1) + 1)
         world = self.skeleton.forward(self.compose(joints.angles[frames], np.zeros((len(frames), 4))),
                                       np.broadcast_to(self.body_root, (len(frames), 4, 4)))
         speed = paw_speed(self.skeleton.paws(world), joints.stance[frames], 1.0 / self.fps)

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+import warnings
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +22,7 @@ import numpy as np
 from scipy.interpolate import RectBivariateSpline
 from scipy.optimize import brentq
 
+from .files import FileError, write_atomically
 from .gait import Gait
 from .rigspec import Rig
 
@@ -95,20 +98,55 @@ def table_key(rig: Rig, gait: Gait) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
+class CacheWarning(UserWarning):
+    """A cached table that could not be used or kept: it is built again, and the run goes on."""
+
+
+def cached_arrays(path: Path, shapes: dict[str, tuple[int, ...]], build) -> dict[str, np.ndarray]:
+    """The arrays of the table cached at ``path`` if it holds each of ``shapes`` (name -> shape)
+    as finite numbers, else ``build()``'s (a dict of them), cached there for the next run. A
+    cached file that is corrupt, foreign or of another shape is built again with a warning; a
+    cache that cannot be written is only warned of."""
+    if path.exists():
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {name: data[name] for name in shapes}
+            wrong = [name for name, shape in shapes.items()
+                     if arrays[name].shape != shape or not np.issubdtype(arrays[name].dtype, np.floating)
+                     or not np.isfinite(arrays[name]).all()]
+            if not wrong:
+                return arrays
+            problem = f"'{wrong[0]}' is not {shape_text(shapes[wrong[0]])} finite numbers"
+        except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+            problem = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        warnings.warn(f"{path}: a cached table that cannot be used ({problem}); building it again", CacheWarning)
+    arrays = build()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # Whole or absent, even if two builds race.
+        write_atomically(path, lambda handle: np.savez(handle, **arrays))
+    except (OSError, FileError) as exc:
+        warnings.warn(f"{path}: cannot cache the table ({exc})", CacheWarning)
+    return arrays
+
+
+def shape_text(shape) -> str:
+    return "(" + ", ".join(str(n) for n in shape) + ")"
+
+
 def gait_table(rig: Rig, gaits: dict[str, Gait], name: str) -> GaitTable:
     """The table for gait ``name``, from the cache or built (and cached) now."""
     gait = gaits[name]
     key = table_key(rig, gait)
     path = cache_dir() / f"{rig.name}-{name}-{key}.npz"
-    if path.exists():
-        with np.load(path) as data:
-            return GaitTable(gait=name, alpha=data["alpha"], period=data["period"], stride=data["stride"], key=key)
-    table = build_gait_table(rig, gaits, name, key)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_suffix(".partial.npz")
-    np.savez(partial, alpha=table.alpha, period=table.period, stride=table.stride)
-    partial.replace(path)   # whole or absent, even if two builds race
-    return table
+
+    def build():
+        table = build_gait_table(rig, gaits, name, key)
+        return {"alpha": table.alpha, "period": table.period, "stride": table.stride}
+
+    arrays = cached_arrays(path, {"alpha": ALPHA_GRID.shape, "period": (PERIOD_NODES,),
+                                  "stride": (len(ALPHA_GRID), PERIOD_NODES)}, build)
+    return GaitTable(gait=name, key=key, **arrays)
 
 
 def build_gait_table(rig: Rig, gaits: dict[str, Gait], name: str, key: str = "") -> GaitTable:
