@@ -308,6 +308,16 @@ def test_a_start_frame_the_scene_cannot_run_says_what_to_change(blender, live_do
     assert bake_report(blender) == ({"CANCELLED"}, f"Error: {message}\n")
 
 
+def test_hurdles_at_too_few_frames_a_second_name_the_scenes_frame_rate(blender, live_dog):
+    scene = hurdle_course(blender, live_dog, heights=(0.3,))
+    scene.render.fps = 12
+    assert addon_module("panel").readouts(live_dog, scene) == {
+        "error": "Labrador: the scene runs at 12 fps; hurdles need at least 20: raise its Frame Rate (Output "
+                 "Properties)"}
+    scene.render.fps = 24
+    assert "error" not in addon_module("panel").readouts(live_dog, scene)
+
+
 def test_the_dog_jumps_a_hurdle_as_it_is_drawn_scaled_or_not(blender, live_dog):
     """Issue 17: a hurdle scaled up in Z looked higher than the bar the planner jumped."""
     scene = hurdle_course(blender, live_dog, heights=(0.3,))

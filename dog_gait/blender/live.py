@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..core.course import DURATION_RANGE, MAX_FRAMES, CourseError, parse_course, with_tracks
+from ..core.course import DURATION_RANGE, JUMP_FPS, MAX_FRAMES, CourseError, parse_course, with_tracks
 from ..core.gait import GaitError, load_gaits
 from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
@@ -248,6 +248,9 @@ def build_course(obj, scene):
     start, end = _frame_range(obj, scene)
     rest_com = _start(obj)
     placed = sorted(((hurdle_size(obj, h), h) for h in hurdles_of(obj)), key=lambda item: item[0])
+    if placed and fps < JUMP_FPS:
+        raise CourseError(f"{obj.name}: the scene runs at {fps:g} fps; hurdles need at least {JUMP_FPS:g}: raise its "
+                          f"Frame Rate (Output Properties)")
     data = {"rig": s.rig or "labrador", "fps": fps, "duration": (end - start) / fps, "gait": s.gait,
             "alpha": s.alpha, "period": s.period, "turn": math.degrees(s.turn),
             "start": {"position": [float(rest_com[0]), float(rest_com[1])], "heading": 0.0}}
