@@ -14,8 +14,9 @@ import warnings
 
 from .core.bvh import BvhError, read_bvh, write_simulation
 from .core.course import CourseError, load_course
-from .core.extract import GAIT_NAME, SAMPLES_RANGE, ExtractError, clip_from_bvh, extract, read_map
+from .core.extract import SAMPLES_RANGE, ExtractError, clip_from_bvh, extract, read_map
 from .core.files import FileError, output_path, write_atomically
+from .core.gait import GAIT_NAME
 from .core.rigspec import RigError, load_rig
 from .core.metrics import MotionError, format_metrics, load_motion, metrics, save_motion
 from .core.simulation import Simulation
@@ -60,14 +61,7 @@ def _extract(args) -> int:
 
 
 def _samples(text: str) -> int:
-    try:
-        samples = int(text)
-    except ValueError:
-        samples = None
-    if samples is None or not SAMPLES_RANGE[0] <= samples <= SAMPLES_RANGE[1]:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of points per stride in "
-                                         f"[{SAMPLES_RANGE[0]}, {SAMPLES_RANGE[1]}]")
-    return samples
+    return _whole(text, SAMPLES_RANGE, "points per stride")
 
 
 def _gait_name(text: str) -> str:
@@ -82,15 +76,37 @@ def _frames(text: str):
     try:
         return int(first), int(last)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--frames: {text!r} is not A:B (first and last frame)") from None
+        raise argparse.ArgumentTypeError(f"{text!r} is not A:B (first and last frame)") from None
+
+
+RESOLUTION_RANGE = (16, 8192)    # pixels, each way
+SAMPLES_RENDER_RANGE = (1, 4096)
 
 
 def _resolution(text: str):
     width, _, height = text.lower().partition("x")
     try:
-        return int(width), int(height)
+        size = int(width), int(height)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--resolution: {text!r} is not WxH in pixels") from None
+        size = None
+    low, high = RESOLUTION_RANGE
+    if size is None or not all(low <= n <= high for n in size):
+        raise argparse.ArgumentTypeError(f"{text!r} is not WxH in pixels, each {low} to {high}")
+    return size
+
+
+def _render_samples(text: str) -> int:
+    return _whole(text, SAMPLES_RENDER_RANGE, "render samples")
+
+
+def _whole(text: str, bounds, what: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or not bounds[0] <= value <= bounds[1]:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of {what} in [{bounds[0]}, {bounds[1]}]")
+    return value
 
 
 def _render(args) -> int:
@@ -146,7 +162,7 @@ def main(argv=None) -> int:
     render.add_argument("--engine", choices=("workbench", "eevee", "cycles"), default="workbench")
     render.add_argument("--frames", type=_frames, default=None, help="A:B, first and last frame (default: all)")
     render.add_argument("--resolution", type=_resolution, default=(640, 360), help="WxH (default 640x360)")
-    render.add_argument("--samples", type=int, default=16, help="render samples (EEVEE, Cycles)")
+    render.add_argument("--samples", type=_render_samples, default=16, help="render samples (EEVEE, Cycles)")
     render.set_defaults(run=_render)
     args = parser.parse_args(argv)
     try:

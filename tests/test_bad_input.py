@@ -7,6 +7,7 @@ import json
 import os
 import re
 import resource
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -83,6 +84,11 @@ def _motion_edit(edit_header=None, edit_lines=None):
     return edit
 
 
+def _bvh(edit):
+    """The command that extracts a gait from the good clip edited by ``edit``."""
+    return lambda folder, clip: extract_args(clip, edited_clip(clip, folder, edit), folder)
+
+
 def _first_number(word):
     return lambda lines: lines[:2] + [" ".join([word] + lines[2].split()[1:])] + lines[3:]
 
@@ -131,7 +137,7 @@ CASES = {
                                 rf"fps: {fps} is too few frames a second for hurdles")
        for fps in (1, 5, 8)},
     "huge-motion": (_course({"duration": 3600, "fps": 240}),
-                    r"duration: 3600 s at 240 fps is 864001 frames; a course has at most 36000"),
+                    r"duration: 3600 s at 240 fps is 864001 frames; a course has at most 18001 \(10 min at 30 fps\)"),
     "rig-dev-zero": (_course({"rig": "/dev/zero"}), r"rig: cannot load '/dev/zero': /dev/zero: cannot read rig file: "
                                                     r"not a regular file"),
     "gait-dev-zero": (_course({"gaits": ["/dev/zero"]}), r"gaits\[0\]: /dev/zero: cannot read gait file: not a regular"),
@@ -154,7 +160,7 @@ CASES = {
     "output-missing-folder": (_simulate(lambda f: write_course(f, OK_COURSE), out="missing/out.npz"),
                               r"-o: .*missing/out\.npz: the folder .*missing does not exist"),
     "output-under-proc": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o", "/proc/out.npz"],
-                          r"-o: /proc/out\.npz: cannot write in the folder /proc \("),
+                          r"-o: /proc/out\.npz: cannot write it \("),
     "output-a-folder": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o", str(folder)],
                         r"-o: .* the file to write must end in \.npz or \.bvh"),
     "output-a-folder-npz": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o",
@@ -169,9 +175,7 @@ CASES = {
     "extract-output-npz": (lambda folder, clip: extract_args(clip, str(clip / "trot.bvh"), folder)[:-1]
                            + [str(folder / "gait.npz")], r"-o: .*gait\.npz: the file to write must end in \.toml"),
     # BVH clips.
-    **{name: ((lambda edit: lambda folder, clip: extract_args(clip, edited_clip(clip, folder, edit), folder))(edit),
-              message)
-       for name, (edit, message) in BVH_EDITS.items()},
+    **{name: (_bvh(edit), message) for name, (edit, message) in BVH_EDITS.items()},
     "samples-a-million": (lambda folder, clip: extract_args(clip, str(clip / "trot.bvh"), folder, "--samples",
                                                             "1000000"),
                           r"argument --samples: '1000000' is not a whole number of points per stride in \[20, 240\]"),
@@ -183,11 +187,170 @@ CASES = {
     "metrics-truncated": (lambda folder, clip: ["metrics", _truncated_motion(folder)],
                           r"truncated\.npz: cannot read motion file"),
     "metrics-shapes": (lambda folder, clip: ["metrics", _misshapen_motion(folder)],
-                       r"misshapen\.npz: not a dog_gait motion file: 'paws' has shape \(61, 3\) float64, "
-                       r"not \(F, 4, 3\)"),
+                       r"misshapen\.npz: not a dog_gait motion file: 'paws' has shape \(61, 3\), not \(F, 4, 3\)"),
     "metrics-dev-zero": (lambda folder, clip: ["metrics", "/dev/zero"],
                          r"/dev/zero: cannot read motion file: not a regular file"),
 }
+
+
+# Found by a wider search of bad input (917 inputs, after the cases above were fixed).
+def _rig(edit, name="myrig"):
+    """A copy of the Labrador's rig file (and its gaits) edited, named in a course."""
+    def command(folder, clip):
+        rig = folder / f"{name}.toml"
+        rig.write_text(edit((REPO / "rigs" / "labrador.toml").read_text()))
+        shutil.copytree(REPO / "rigs" / "labrador", folder / name)
+        return ["simulate", write_course(folder, {"rig": str(rig), "duration": 2}), "-o", str(folder / "out.npz")]
+    return command
+
+
+def _gait(edit, source="jump", course=None):
+    """A copy of one of the Labrador's gait files edited, added to a course."""
+    def command(folder, clip):
+        gait = folder / "g.toml"
+        gait.write_text(edit((REPO / "rigs" / "labrador" / "gaits" / f"{source}.toml").read_text()))
+        data = course or {"duration": 6, "keys": [{"time": 1, "jump": {"flight": 0.4}}]}
+        return ["simulate", write_course(folder, {**data, "gaits": [str(gait)]}), "-o", str(folder / "out.npz")]
+    return command
+
+
+def _motion(edit, name="edited.npz"):
+    """A good motion file with its arrays edited (a dict of them in, a dict out)."""
+    def command(folder, clip):
+        with np.load(_good_motion(folder)) as data:
+            motion = edit({key: data[key] for key in data.files})
+        np.savez(folder / name, **motion)
+        return ["metrics", str(folder / name)]
+    return command
+
+
+def _npz_members(members: dict, name="members.npz"):
+    """A zip of raw members (name -> bytes), as a motion file."""
+    def command(folder, clip):
+        _good_motion(folder)
+        with zipfile.ZipFile(folder / name, "w") as archive:
+            with zipfile.ZipFile(folder / "good.npz") as good:
+                for entry in good.namelist():
+                    archive.writestr(entry, members.get(entry, good.read(entry)))
+        return ["metrics", str(folder / name)]
+    return command
+
+
+def _npy_header(shape):
+    """An npy member's bytes that declare ``shape`` of float64 but hold nothing."""
+    header = repr({"descr": "<f8", "fortran_order": False, "shape": shape}).encode()
+    header += b" " * (63 - (10 + len(header)) % 64) + b"\n"
+    return b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header
+
+
+def _long_clip(frames, joints):
+    """A BVH clip of one moving root and ``joints`` End Sites under it, ``frames`` long."""
+    def command(folder, clip):
+        sites = "".join("  End Site\n  {\n    OFFSET 0 -1 0\n  }\n" for _ in range(joints))
+        text = (f"HIERARCHY\nROOT hips\n{{\n  OFFSET 0 0 0\n  CHANNELS 1 Xposition\n{sites}}}\nMOTION\n"
+                f"Frames: {frames}\nFrame Time: 0.01\n" + "0\n" * 10)
+        (folder / "long.bvh").write_text(text)
+        return extract_args(clip, str(folder / "long.bvh"), folder)
+    return command
+
+
+def _replace(old, new, count=1):
+    return lambda text: text.replace(old, new, count)
+
+
+FOUND = {
+    "output-name-too-long": (_simulate(lambda f: write_course(f, OK_COURSE), out="o" * 300 + ".npz"),
+                             r"-o: .*\.npz: cannot write it \(File name too long\)"),
+    "output-trailing-slash": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o",
+                                                    f"{folder}/out.npz/"],
+                              r"-o: .*out\.npz/: the file to write must end in \.npz or \.bvh"),
+    "output-in-a-file": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o",
+                                               write_course(folder, OK_COURSE, "plain.json") + "/x.npz"],
+                         r"-o: .*plain\.json/x\.npz: .*plain\.json is not a folder"),
+    "rig-name-too-long": (_course({"rig": "a" * 300}), r"rig: cannot load 'a+': .*cannot read rig file \(File name too long\)"),
+    "rig-name-nul": (_rig(_replace('name = "labrador"', 'name = "r\\u0000x"')),
+                     r"myrig\.toml: \[rig\]: field 'name' must be 1 to 64 printable characters"),
+    "rig-bone-not-a-table": (_rig(lambda t: "bone = [1, 2]\n" + t[t.index("[rig]"):t.index("[[bone]]")]),
+                             r"myrig\.toml: bone #1: must be a \[\[bone\]\] table"),
+    "rig-paw-bone-list": (_rig(_replace('LF = { bone = "fore_digits.L"', 'LF = { bone = ["fore_digits.L"]')),
+                          r"paw 'LF': field 'bone' names unknown bone"),
+    "rig-paw-off-its-leg": (_rig(_replace('LF = { bone = "fore_digits.L"', 'LF = { bone = "pelvis"')),
+                            r"paw 'LF': field 'bone' names 'pelvis', which is not in the leg below 'scapula\.L'"),
+    "rig-paws-swapped": (_rig(lambda t: t.replace('LF = { bone = "fore_digits.L"', 'LF = { bone = "hind_digits.L"')),
+                         r"paw 'LF': field 'bone' names 'hind_digits\.L', which is not in the leg"),
+    "rig-missing-humerus": (_rig(lambda t: t.replace('"humerus.L"', '"arm.L"')),
+                            r"myrig\.toml: bone 'humerus\.L' is missing: a dog's rig has the legs' bones"),
+    "rig-huge-coordinate": (_rig(_replace("head = [0.0, 0.01, 0.525]", "head = [1e200, 0.01, 0.525]")),
+                            r"field 'head' must be within 100 m of the origin"),
+    "jump-gait-phases-a-list": (_gait(lambda t: "phases = [1, 2]\n" + t.replace("[phases]", "[old_phases]")),
+                                r"g\.toml: \[phases\]: must be a table"),
+    "jump-gait-contact-a-list": (_gait(lambda t: "contact = [1, 2]\n" + t.replace("[contact]", "[old_contact]")),
+                                 r"g\.toml: \[contact\]: must be a table"),
+    "jump-gait-time-strings": (_gait(lambda t: t.replace("time = [0.0, 0.08", 'time = ["a", 0.08')),
+                               r"g\.toml: time: must be 13 increasing normalised times"),
+    "jump-gait-time-nan": (_gait(lambda t: t.replace("0.08, 0.16", "nan, 0.16")),
+                           r"g\.toml: time: must be 13 increasing normalised times"),
+    "jump-gait-phase-strings": (_gait(lambda t: t.replace("takeoff = [0.0, 0.30]", 'takeoff = ["a", "b"]')),
+                                r"g\.toml: phases 'takeoff': must be \[start, end\] within \[0, 1\]"),
+    "jump-gait-contact-strings": (_gait(lambda t: t.replace("LF = [[0.0, 0.1], [0.8, 1.0]]", 'LF = [["a", "b"], [0.8, 1.0]]')),
+                                  r"g\.toml: contact 'LF': must be \[start, end\] within \[0, 1\]"),
+    "jump-gait-contact-inverted": (_gait(lambda t: t.replace("LF = [[0.0, 0.1], [0.8, 1.0]]", "LF = [[0.0, 0.1], [1.0, 0.8]]")),
+                                   r"g\.toml: contact 'LF': must be \[start, end\] within \[0, 1\]"),
+    "gait-huge-list": (_gait(lambda t: re.sub(r'"femur\.L\.x" = \[[^\]]*\]', '"femur.L.x" = [' + ", ".join(["10.0"] * 200_000) + "]", t),
+                             source="trot", course={"duration": 2}),
+                       r"g\.toml: joint 'femur\.L\.x': has 200000 samples; a cyclic gait has 20 to 1000"),
+    "gait-one-period": (_gait(lambda t: re.sub(r"period_range = \[[^\]]*\]", "period_range = [0.5, 0.5]", t),
+                              source="trot", course={"duration": 2}),
+                        r"g\.toml: \[gait\]: field 'period_range' = \[0\.5, 0\.5\] must span periods"),
+    "gait-name-a-list": (_gait(lambda t: re.sub(r'name = "trot"', 'name = ["a"]', t), source="trot",
+                               course={"duration": 2}),
+                         r"g\.toml: \[gait\]: field 'name' must be 1 to 32 letters"),
+    "rig-without-gaits": (lambda folder, clip: ["simulate", write_course(folder, {"rig": _bare_rig(folder)}), "-o",
+                                                str(folder / "out.npz")],
+                          r"rig: 'labrador' has no gait files to run \(they belong in .*bare/gaits\)"),
+    "bvh-underscore-number": (_bvh(_motion_edit(edit_lines=_first_number("0_0"))), r"line 192: '0_0' is not a number"),
+    "bvh-unicode-digit": (_bvh(_motion_edit(edit_lines=_first_number("\u0661"))), r"line 192: '.' is not a number"),
+    "bvh-huge-value": (_bvh(_motion_edit(edit_lines=_first_number("1e300"))), r"line 192: frame 0 has a value beyond 1e\+07"),
+    "bvh-frame-time-tiny": (_bvh(_motion_edit(edit_lines=lambda lines: lines[:1] + ["Frame Time: 0.0001"] + lines[2:])),
+                            r"line 191: Frame Time 0\.0001 s is out of range \[0\.001, 1\]"),
+    "bvh-frame-time-1e-320": (_bvh(_motion_edit(edit_lines=lambda lines: lines[:1] + ["Frame Time: 1e-320"] + lines[2:])),
+                              r"line 191: Frame Time 9\.99989e-321 s is out of range"),
+    "bvh-root-without-a-name": (_bvh(_motion_edit(edit_header=lambda h: h.replace("ROOT pelvis", "ROOT", 1))),
+                                r"line 3: ROOT needs a name"),
+    "bvh-end-without-site": (_bvh(_motion_edit(edit_header=lambda h: h.replace("End Site", "End Place", 1))),
+                             r"'End' must be followed by 'Site'"),
+    "bvh-slow-frame-time": (_bvh(_motion_edit(edit_lines=lambda lines: lines[:1] + ["Frame Time: 0.5"] + lines[2:])),
+                            r"its strides last 15\.\d+ s; a gait's last 0\.07-7\.14 s \(is the clip's Frame Time right\?\)"),
+    "bvh-many-end-sites": (_long_clip(100_000, 4000), r"Frames: 100000 frames of 4001 joints; a clip has at most "
+                                                      r"1,000,000 joint-frames"),
+    "bvh-five-million-frames": (_long_clip(5_000_000, 1), r"Frames: 5000000 frames of 2 joints"),
+    "motion-no-points": (_motion(lambda m: {**m, "point_names": m["point_names"][:0], "points": m["points"][:, :0],
+                                            "radii": m["radii"][:0]}),
+                         r"edited\.npz: not a dog_gait motion file: it has no frames or no points"),
+    "motion-member-not-an-array": (_npz_members({"fps.npy": b"not an array"}),
+                                   r"members\.npz: cannot read motion file \(the magic string is not correct"),
+    "motion-header-huge-shape": (_npz_members({"time.npy": _npy_header((100_000_000_000,))}),
+                                 r"members\.npz: cannot read motion file: its arrays take 7629\d\d MB; a motion file's "
+                                 r"take at most 256 MB"),
+    "motion-complex-fps": (_motion(lambda m: {**m, "fps": np.array(30 + 1j)}),
+                           r"'fps' holds complex128, not real numbers"),
+    "motion-timedelta-paws": (_motion(lambda m: {**m, "paws": m["paws"].astype("m8[s]")}),
+                              r"'paws' holds timedelta64\[s\], not real numbers"),
+    "motion-inf-com": (_motion(lambda m: {**m, "com": np.where(np.arange(len(m["com"]))[:, None] == 3, np.inf, m["com"])}),
+                       r"'com' has values that are not finite"),
+    "motion-nan-paws": (_motion(lambda m: {**m, "paws": m["paws"] * np.nan}), r"'paws' has values that are not finite"),
+    "motion-fps-subnormal": (_motion(lambda m: {**m, "fps": np.float64(5e-324)}),
+                             r"'fps' is 4\.94066e-324, not within \[1, 1000\]"),
+    "motion-fps-text": (_motion(lambda m: {**m, "fps": np.array("30")}), r"'fps' holds <U2, not real numbers"),
+}
+CASES.update(FOUND)
+
+
+def _bare_rig(folder: Path) -> str:
+    """The Labrador's rig file with no gaits beside it."""
+    (folder / "bare").mkdir()
+    shutil.copy(REPO / "rigs" / "labrador.toml", folder / "bare.toml")
+    return str(folder / "bare.toml")
 
 
 def _folder(folder: Path, name: str) -> str:
@@ -319,3 +482,50 @@ def test_a_corrupt_or_foreign_table_in_the_cache_is_built_again_with_a_warning(t
     (line,) = result.stderr.splitlines()
     assert re.fullmatch(f"warning: {re.escape(str(path))}: a cached table that cannot be used \\(.+\\); building it "
                         "again", line), line
+
+
+def test_a_clip_with_a_byte_order_mark_or_old_mac_line_endings_reads_as_the_plain_one(tmp_path, clip):
+    from dog_gait.core.bvh import read_bvh
+
+    plain = read_bvh(clip / "trot.bvh")
+    text = (clip / "trot.bvh").read_text()
+    for name, edited in (("bom.bvh", "\ufeff" + text), ("mac.bvh", text.replace("\n", "\r")),
+                         ("windows.bvh", text.replace("\n", "\r\n"))):
+        (tmp_path / name).write_text(edited, newline="")
+        np.testing.assert_array_equal(read_bvh(tmp_path / name).positions, plain.positions)
+
+
+def test_a_clip_in_the_wrong_units_is_refused_not_written_as_a_gait_no_course_can_load(tmp_path, clip, capsys):
+    assert run(extract_args(clip, str(clip / "trot.bvh"), tmp_path, "--units", "m")) == 2
+    assert re.search(r"trot\.bvh: it travels 1[89]\d\.\d m/s; a gait runs at most 30 m/s \(are the clip's units right\? "
+                     r"--units\)", capsys.readouterr().err)
+    assert not (tmp_path / "out.toml").exists()
+
+
+def test_an_output_that_is_read_only_is_not_replaced_and_a_link_is_written_through(tmp_path, capsys):
+    course = write_course(tmp_path, OK_COURSE)
+    kept = tmp_path / "kept.npz"
+    kept.write_bytes(b"the user's")
+    kept.chmod(0o444)
+    assert run(["simulate", course, "-o", str(kept)]) == 2
+    assert "kept.npz is read-only; it is not replaced" in capsys.readouterr().err
+    assert kept.read_bytes() == b"the user's"
+    target = tmp_path / "real.npz"
+    target.write_bytes(b"old")
+    (tmp_path / "link.npz").symlink_to(target)
+    assert run(["simulate", course, "-o", str(tmp_path / "link.npz")]) == 0
+    assert (tmp_path / "link.npz").is_symlink() and zipfile.is_zipfile(target)
+
+
+def test_a_rig_named_like_a_path_keeps_its_tables_in_the_cache(tmp_path, monkeypatch):
+    """Found by the search: a rig called '../../escaped' wrote its table outside the cache."""
+    monkeypatch.setenv("DOG_GAIT_CACHE", str(tmp_path / "cache"))
+    rig = (REPO / "rigs" / "labrador.toml").read_text().replace('name = "labrador"', 'name = "../../escaped"')
+    (tmp_path / "deep" / "er").mkdir(parents=True)
+    (tmp_path / "deep" / "er" / "dog.toml").write_text(rig)
+    shutil.copytree(REPO / "rigs" / "labrador", tmp_path / "deep" / "er" / "dog")
+    course = write_course(tmp_path, {"rig": str(tmp_path / "deep" / "er" / "dog.toml"), "gait": "walk",
+                                     "duration": 2, "target": {"stride": 0.8}})
+    assert run(["simulate", course, "-o", str(tmp_path / "out.npz")]) == 0
+    tables = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*.npz") if p.name != "out.npz")
+    assert [p.parent for p in tables] == [Path("cache/tables")] and tables[0].name.startswith("escaped-walk-")

@@ -294,10 +294,10 @@ def test_a_fault_of_ours_is_shown_on_the_panel_and_never_leaves_a_callback_or_ha
     (200, 201, "Labrador: from Start Frame 200 to the scene's End 201 is 0.04 s; the dog needs at least 0.1 s "
                "(3 frames at 24 fps): set Start Frame 198 or earlier, or the scene's End 203 or later"),
     (1, 86412, "Labrador: from Start Frame 1 to the scene's End 86412 is 3600.46 s, 86412 frames; a dog runs at "
-               "most 1499.96 s (36000 frames at 24 fps): set Start Frame 50413 or later, or the scene's End 36000 or "
+               "most 750 s (18001 frames at 24 fps): set Start Frame 68412 or later, or the scene's End 18001 or "
                "earlier"),
-    (1, 36001, "Labrador: from Start Frame 1 to the scene's End 36001 is 1500 s, 36001 frames; a dog runs at most "
-               "1499.96 s (36000 frames at 24 fps): set Start Frame 2 or later, or the scene's End 36000 or earlier"),
+    (1, 18002, "Labrador: from Start Frame 1 to the scene's End 18002 is 750.042 s, 18002 frames; a dog runs at most "
+               "750 s (18001 frames at 24 fps): set Start Frame 2 or later, or the scene's End 18001 or earlier"),
 ], ids=["after-the-end", "at-the-end", "too-short", "too-long", "one-frame-too-many"])
 def test_a_start_frame_the_scene_cannot_run_says_what_to_change(blender, live_dog, start, end, message):
     """Issue 17: 'duration: 0.0416667 is out of range [0.1, 3600]'."""

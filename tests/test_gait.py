@@ -236,7 +236,7 @@ def test_leg_twist_turns_each_leg_in_its_own_phase(track):
 BAD_GAITS = {
     "unknown bone": (lambda t: t.replace('"tibia.L.x"', '"tibbia.L.x"'), "joint 'tibbia.L.x': unknown bone 'tibbia.L'"),
     "bad axis": (lambda t: t.replace('"tibia.L.x"', '"tibia.L.w"'), "joint 'tibia.L.w': name must be '<bone>.<axis>'"),
-    "too few samples": (lambda t: t.replace('"tibia.L.x" = [', '"tibia.L.x" = [1.0, 2.0] # ['), "has 2 samples; a cyclic gait needs at least 20"),
+    "too few samples": (lambda t: t.replace('"tibia.L.x" = [', '"tibia.L.x" = [1.0, 2.0] # ['), "has 2 samples; a cyclic gait has 20 to 1000"),
     "ragged": (lambda t: t.replace('"tibia.L.x" = [', '"tibia.L.x" = [0.0, '), "joint 'tibia.L.x': has 25 samples, the other joints have 24"),
     "outside limits": (lambda t: re.sub(r'"tibia.L.x" = \[[-\d.]+', '"tibia.L.x" = [150.0', t),
                        "joint 'tibia.L.x': angles"),

@@ -106,3 +106,29 @@ def test_make_demo_renders_a_shortened_course(tmp_path):
         assert (out / name).stat().st_size > 1000, name
     assert len(list((out / "frames").glob("*.png"))) == 109
     assert (out / "demo.mp4").read_bytes()[4:8] == b"ftyp"
+
+
+def test_bad_render_arguments_are_refused_before_anything_is_made(tmp_path):
+    """Found by a search of bad input: the output folder was made before the course was read,
+    and frames outside the course ended in an IndexError after the scene was saved."""
+    course = write_course(tmp_path, {"duration": 1.0})
+    (tmp_path / "a_file").write_text("")
+    cases = {
+        ("--frames", "5:1"): r"demo\.json: --frames 5:1: the course's frames are 1 to 31, the first no later than the last",
+        ("--frames", "1:500"): r"--frames 1:500: the course's frames are 1 to 31",
+        ("--resolution", "0x0"): r"argument --resolution: '0x0' is not WxH in pixels, each 16 to 8192",
+        ("--resolution", "100000x100000"): r"argument --resolution: '100000x100000' is not WxH in pixels",
+        ("--samples", "-1"): r"argument --samples: '-1' is not a whole number of render samples in \[1, 4096\]",
+    }
+    import re
+
+    for extra, message in cases.items():
+        result = run([sys.executable, "-m", "dog_gait", "render", str(course), "--out", str(tmp_path / "out"), *extra],
+                     tmp_path)
+        assert result.returncode == 2 and len(result.stderr.splitlines()) == 1, result.stderr[-2000:]
+        assert re.search(message, result.stderr), result.stderr
+    for course_path, out, message in ((tmp_path / "nope.json", tmp_path / "out", r"nope\.json: cannot read course file"),
+                                      (course, tmp_path / "a_file", r"--out: .*a_file is a file, not a folder")):
+        result = run([sys.executable, "-m", "dog_gait", "render", str(course_path), "--out", str(out)], tmp_path)
+        assert result.returncode == 2 and re.search(message, result.stderr), result.stderr[-2000:]
+    assert not (tmp_path / "out").exists()

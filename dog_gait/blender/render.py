@@ -12,7 +12,8 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from ..core.course import load_course
+from ..core.course import CourseError, load_course
+from ..core.files import FileError, exists
 from ..core.footfall import footfall_diagram
 from ..core.simulation import Simulation
 from .bake import assign_new_action, bake_simulation, write_keys
@@ -38,9 +39,8 @@ def engine_id(engine: str) -> str:
     return "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
 
 
-def build_scene(course_path, progress=print):
-    """A new scene for the course; returns (scene, dog, simulation)."""
-    course = load_course(course_path)
+def build_scene(course, progress=print):
+    """A new scene for the course (a loaded one); returns (scene, dog, simulation)."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scene.render.fps, scene.render.fps_base = int(round(course.fps)), round(course.fps) / course.fps
@@ -110,12 +110,22 @@ def _lights(scene):
 
 def render(course_path, out_dir, engine="workbench", frames=None, resolution=(640, 360), samples=16,
            progress=print) -> dict:
-    """Render the course into ``out_dir``; returns the paths written."""
+    """Render the course into ``out_dir``; returns the paths written. The course, the frames
+    and the folder are checked before anything is made."""
+    course = load_course(course_path)
+    first, last = frames or (1, course.frame_count)
+    if not 1 <= first <= last <= course.frame_count:
+        raise CourseError(f"{course_path}: --frames {first}:{last}: the course's frames are 1 to {course.frame_count}, "
+                          "the first no later than the last")
     out = Path(out_dir)
-    (out / "frames").mkdir(parents=True, exist_ok=True)
+    if exists(out) and not out.is_dir():
+        raise FileError(f"--out: {out} is a file, not a folder")
+    try:
+        (out / "frames").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FileError(f"--out: {out}: cannot make the folder ({exc.strerror or exc})") from None
     stem = Path(course_path).stem
-    scene, dog, simulation = build_scene(course_path, progress)
-    first, last = frames or (scene.frame_start, scene.frame_end)
+    scene, dog, simulation = build_scene(course, progress)
     scene.frame_start, scene.frame_end = first, last
     scene.render.engine = engine_id(engine)
     scene.render.resolution_x, scene.render.resolution_y = resolution

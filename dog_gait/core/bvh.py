@@ -26,6 +26,10 @@ _TO_Z_UP = {"y": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]),
 _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 _HEADER_BYTES = 4 << 20      # a HIERARCHY of a thousand joints is a few hundred kB
 _MAX_JOINTS = 4096
+JOINT_FRAMES = 1_000_000     # joints x frames a clip may have: 20,000 frames of 50 joints, arrays of ~100 MB
+FRAME_TIME_RANGE = (1e-3, 1.0)   # s: 1 to 1000 frames a second
+_VALUE_LIMIT = 1e7           # no position (cm, m, mm) or angle (degrees) of a clip is larger
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|nan|infinity)", re.IGNORECASE | re.ASCII)
 
 
 class BvhError(ValueError):
@@ -53,6 +57,7 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
         text = read_text(path, BVH_BYTES, "BVH file")
     except FileError as exc:
         raise BvhError(str(exc)) from None
+    text = text.removeprefix("\ufeff").replace("\r\n", "\n").replace("\r", "\n")
     # The HIERARCHY is read word by word; the MOTION's numbers, nearly all of the file, at once.
     split = re.search(r"^\s*MOTION\b", text, flags=re.MULTILINE)
     header_end = split.start() if split else len(text)
@@ -99,10 +104,15 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
                 fail("the HIERARCHY must begin with ROOT" if word == "JOINT" else "ROOT inside a joint")
             if len(names) >= _MAX_JOINTS:
                 fail(f"more than {_MAX_JOINTS} joints")
-            names.append(take())
+            name = take()
+            if name in ("{", "}"):
+                fail(f"{word} needs a name")
+            names.append(name)
         elif word == "End":
-            if current < 0 or take() != "Site":
+            if current < 0:
                 fail("'End Site' must be inside a joint")
+            if take() != "Site":
+                fail("'End' must be followed by 'Site'")
             names.append(f"{names[current]}.end")
         elif word == "{":
             if not pending():
@@ -124,14 +134,13 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
         elif word in ("OFFSET", "CHANNELS") and current < 0:
             fail(f"{word} outside a joint")
         elif word == "OFFSET":
-            words = tokens[at:at + 3]
+            words = [word for _, word in tokens[at:at + 3]]
             at += 3
-            try:
-                offset[current] = [float(w) for _, w in words]
-            except ValueError:
-                offset[current] = None
-            if len(words) < 3 or offset[current] is None or not np.isfinite(offset[current]).all():
+            if len(words) < 3 or not all(_NUMBER.fullmatch(word) for word in words):
                 fail("OFFSET needs three numbers")
+            offset[current] = [float(word) for word in words]
+            if not all(abs(value) <= _VALUE_LIMIT for value in offset[current]):
+                fail(f"OFFSET needs three finite numbers within {_VALUE_LIMIT:g}")
         elif word == "CHANNELS":
             count = number(take(), "the CHANNELS count", int)
             if not 0 <= count <= 6:
@@ -157,11 +166,15 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
     frame_time = number(head[1][2], "Frame Time", float, first + 2)
     if frames < 1:
         fail(f"Frames: {frames}: a clip needs at least one frame", first + 1)
-    if not frame_time > 0:
-        fail("'Frame Time' must be positive", first + 2)
+    if not FRAME_TIME_RANGE[0] <= frame_time <= FRAME_TIME_RANGE[1]:
+        fail(f"Frame Time {frame_time:g} s is out of range [{FRAME_TIME_RANGE[0]:g}, {FRAME_TIME_RANGE[1]:g}] "
+             f"(1 to 1000 frames a second)", first + 2)
     width = sum(len(c) for c in channels)
     if width == 0:
         fail("no joint has CHANNELS: nothing in the clip moves")
+    if frames * len(names) > JOINT_FRAMES:
+        fail(f"Frames: {frames} frames of {len(names)} joints; a clip has at most {JOINT_FRAMES:,} joint-frames "
+             f"(20,000 frames of 50 joints)", first + 1)
     # One frame a line, every number read strictly ('1.5e' is not 1.5).
     try:
         with warnings.catch_warnings():
@@ -172,7 +185,9 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
         if bad:
             fail(f"'{bad[1][:20]}' is not a number", first + 3 + bad[0])
         counts = [len(line.split()) for line in lines[3:] if line.strip()]
-        row = next(n for n, count in enumerate(counts) if count != counts[0])
+        row = next((n for n, count in enumerate(counts) if count != counts[0]), None)
+        if row is None:
+            fail("the MOTION's numbers cannot be read: one frame a line, numbers only", first + 3)
         fail(f"frame {row} has {counts[row]} numbers, the frames before it {counts[0]}: one frame a line",
              first + 3 + row)
     if values.size != frames * width:
@@ -180,6 +195,9 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
     if not np.isfinite(values).all():
         row = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
         fail(f"frame {row} has a value that is not finite", first + 3 + row)
+    if np.abs(values).max() > _VALUE_LIMIT:
+        row = int(np.flatnonzero(np.abs(values).max(axis=1) > _VALUE_LIMIT)[0])
+        fail(f"frame {row} has a value beyond {_VALUE_LIMIT:g}", first + 3 + row)
     values = values.reshape(frames, width)
 
     offset = np.array(offset, dtype=float)
@@ -197,12 +215,11 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
 
 
 def _first_bad_number(lines):
-    """(line index, word) of the first word among ``lines`` that is not a number, or None."""
+    """(line index, word) of the first word among ``lines`` that is not a number as a BVH
+    writes one (digits, a point, an exponent: not '1_0'), or None."""
     for n, line in enumerate(lines):
         for word in line.split():
-            try:
-                float(word)
-            except ValueError:
+            if not _NUMBER.fullmatch(word):
                 return n, word
     return None
 

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import COURSE_BYTES, FileError, read_text
-from .gait import Gait, GaitError, load_gait, load_gaits
-from .rigspec import Rig, RigError, load_rig
+from .files import COURSE_BYTES, FileError, exists, read_text
+from .gait import Gait, GaitError, gaits_dir, load_gait, load_gaits
+from .rigspec import Rig, RigError, check_drivable, load_rig
 
 ALPHA_RANGE = (0.5, 1.5)
 JUMP_ALPHA_RANGE = (0.8, 1.2)    # outside it some landings do not hold their paws yet
@@ -37,7 +37,8 @@ JUMP_APPROACH = ("trot", "gallop")
 TURN_RANGE = (-45.0, 45.0)       # degrees of heading per stride
 FPS_RANGE = (1.0, 240.0)
 DURATION_RANGE = (0.1, 3600.0)   # s
-MAX_FRAMES = 36_000              # 10 min at 60 fps: the motion's arrays stay within a few hundred MB
+MAX_FRAMES = 18_001              # 10 min at 30 fps: a run stays within a few hundred MB (about 250 MB,
+                                 # 350 MB with hurdles)
 JUMP_FPS = 20.0                  # the least frame rate for jumps and hurdles: a push and a landing
                                  # are a few frames each, and fewer do not hold the paws
 START_RANGE = 1.0e4              # m, either way along x and y
@@ -225,10 +226,11 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
     if not isinstance(rig_name, str) or not rig_name:
         fail("rig", "must be a rig name under rigs/ or a path to a rig file")
     rig_path = Path(rig_name)
-    if base is not None and rig_path.suffix == ".toml" and not rig_path.is_absolute() and (base / rig_path).exists():
+    if base is not None and rig_path.suffix == ".toml" and not rig_path.is_absolute() and exists(base / rig_path):
         rig_name = str(base / rig_path)
     try:
         rig = rig or load_rig(rig_name)
+        check_drivable(rig)
         gaits = load_gaits(rig)
     except (RigError, GaitError) as exc:
         fail("rig", f"cannot load '{data.get('rig', 'labrador')}': {exc}")
@@ -243,6 +245,8 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
             fail(f"gaits[{n}]", str(exc))
         gaits = {**gaits, own.name: own}
     cyclic = sorted(name for name, g in gaits.items() if g.kind == "cyclic")
+    if not cyclic:
+        fail("rig", f"'{rig.name}' has no gait files to run (they belong in {gaits_dir(rig)})")
 
     def gait_name(where, value):
         if value not in cyclic:
@@ -258,7 +262,7 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
     frames = math.floor(duration * fps + 1e-9) + 1
     if frames > MAX_FRAMES:
         fail("duration", f"{duration:g} s at {fps:g} fps is {frames} frames; a course has at most {MAX_FRAMES} "
-                         f"({MAX_FRAMES / 60 / 60:g} min at 60 fps): shorten it or lower the fps")
+                         f"({(MAX_FRAMES - 1) / 30 / 60:g} min at 30 fps): shorten it or lower the fps")
     gait = gait_name("gait", data.get("gait", "trot"))
     alpha = number("alpha", data.get("alpha", 1.0), *ALPHA_RANGE)
     period = period_of("period", data.get("period", gaits[gait].period), gait)

@@ -19,20 +19,18 @@ import numpy as np
 from .bvh import rest_positions
 from .contact import rotation
 from .files import read_toml
-from .gait import MIN_SAMPLES
+from .gait import DEFAULT_PERIOD_RANGE, GAIT_NAME, MIN_SAMPLES, PERIOD_BOUNDS, SPEED_BOUNDS
 from .retarget import LEGS, missing
 from .rigspec import PAW_ORDER, Rig
 from .skeleton import Skeleton
 
 SAMPLES = 24            # per stride, as the built-in gaits
 SAMPLES_RANGE = (MIN_SAMPLES, 240)   # more than 240 points per stride say nothing a clip can tell
-GAIT_NAME = r"[A-Za-z][A-Za-z0-9_-]{0,31}"   # a gait's name, as courses and files give it
 _MIN_FRAMES = 3
 OUTLIER = 0.25          # a stride this far from the median duration or speed is dropped
 _GLITCH = 2             # frames: a contact or swing this short is a glitch, if the clip's are 3 times longer
 _LOW = 0.06             # of a paw's lift above its ground: below this it may be down
 _STILL = 0.08           # of the body's speed: slower than this a paw may be down
-_PERIOD_RANGE = (0.72, 1.4)
 _SPIKE = 0.005          # m: a point that jumps this much further than its neighbours apart is a glitch
 
 
@@ -89,7 +87,7 @@ def detect_contacts(paws: np.ndarray, body_speed: float, fps: float) -> np.ndarr
     lift = np.percentile(height, 98, axis=0) - ground
     # Speed over a thirtieth of a second, so that noise counts for as little at any frame rate;
     # a paw that lands or lifts moves on one side of the frame only.
-    k = max(1, int(round(fps / 30.0)))
+    k = int(np.clip(round(fps / 30.0), 1, len(paws) - 1))
     step = np.linalg.norm(paws[k:, :, :2] - paws[:-k, :, :2], axis=2) * fps / k
     speed = np.minimum(np.r_[np.repeat(step[:1], k, 0), step], np.r_[step, np.repeat(step[-1:], k, 0)])
     down = (height - ground < _LOW * lift + 2e-3) & (speed < _STILL * body_speed)
@@ -209,6 +207,14 @@ def extract(clip: Clip, base: Rig, bone_map: dict, name: str, samples: int = SAM
     stride = float(np.mean([np.linalg.norm(lh[int(math.ceil(b))] - lh[int(math.ceil(a))]) for a, b in used]))
     period = float(np.mean([(b - a) / fps for a, b in used]))
     speed = float(np.mean(used_speeds))
+    # What a gait file may hold (gait.load_gait): a clip outside it has the wrong frame time or units.
+    shortest, longest = PERIOD_BOUNDS[0] / DEFAULT_PERIOD_RANGE[0], PERIOD_BOUNDS[1] / DEFAULT_PERIOD_RANGE[1]
+    if not shortest <= period <= longest:
+        raise ExtractError(f"{where}: its strides last {period:.3f} s; a gait's last {shortest:.2f}-{longest:.2f} s "
+                           "(is the clip's Frame Time right?)")
+    if speed > SPEED_BOUNDS[1]:
+        raise ExtractError(f"{where}: it travels {speed:.1f} m/s; a gait runs at most {SPEED_BOUNDS[1]:g} m/s "
+                           "(are the clip's units right? --units)")
 
     clamped = _clamp(base, curves)
     frame = clip.first_frame
@@ -273,7 +279,7 @@ def _clamp(base: Rig, curves: dict) -> list:
 
 
 def _gait_file(name, clip, period, speed, stride, phase, duty, curves, strides, dropped, samples) -> str:
-    low, high = (round(period * f, 3) for f in _PERIOD_RANGE)
+    low, high = (round(period * f, 3) for f in DEFAULT_PERIOD_RANGE)
     lines = [f"# Extracted by dog_gait from {clip.source}: {len(strides)} strides averaged, resampled to",
              f"# {samples} points per stride. Angle convention as the built-in gait files.", "",
              "[gait]", f'name = "{name}"', 'kind = "cyclic"', f"period = {period:.4f}  # s at alpha = 1",

@@ -34,14 +34,22 @@ def check_file(path, what: str, limit: int | None = None) -> int:
     path = Path(path)
     try:
         info = os.stat(path)
-    except OSError as exc:
-        raise FileError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    except (OSError, ValueError) as exc:
+        raise FileError(f"{_shown(path)}: cannot read {what} ({getattr(exc, 'strerror', None) or exc})") from None
     if not stat.S_ISREG(info.st_mode):
-        raise FileError(f"{path}: cannot read {what}: not a regular file")
+        raise FileError(f"{_shown(path)}: cannot read {what}: not a regular file")
     if limit is not None and info.st_size > limit:
-        raise FileError(f"{path}: cannot read {what}: {info.st_size / MB:.1f} MB; a {what} is at most "
+        raise FileError(f"{_shown(path)}: cannot read {what}: {info.st_size / MB:.1f} MB; a {what} is at most "
                         f"{limit // MB} MB")
     return info.st_size
+
+
+def exists(path) -> bool:
+    """Whether ``path`` names something, where a name too long or with a NUL byte names nothing."""
+    try:
+        return Path(path).exists()
+    except (OSError, ValueError):
+        return False
 
 
 def read_bytes(path, limit: int, what: str) -> bytes:
@@ -51,9 +59,9 @@ def read_bytes(path, limit: int, what: str) -> bytes:
         with open(path, "rb") as handle:
             data = handle.read(limit + 1)        # a file that grows as it is read is still bounded
     except OSError as exc:
-        raise FileError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+        raise FileError(f"{_shown(path)}: cannot read {what} ({exc.strerror or exc})") from None
     if len(data) > limit:
-        raise FileError(f"{path}: cannot read {what}: more than {limit // MB} MB")
+        raise FileError(f"{_shown(path)}: cannot read {what}: more than {limit // MB} MB")
     return data
 
 
@@ -62,7 +70,7 @@ def read_text(path, limit: int, what: str) -> str:
     try:
         return read_bytes(path, limit, what).decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise FileError(f"{Path(path)}: cannot read {what}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        raise FileError(f"{_shown(path)}: cannot read {what}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
 
 
 def read_toml(path, what: str, error=FileError) -> tuple[bytes, dict]:
@@ -75,28 +83,45 @@ def read_toml(path, what: str, error=FileError) -> tuple[bytes, dict]:
         raise error(str(exc)) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError, ValueError) as exc:
         # (tomllib raises a plain ValueError for an integer too long to read.)
-        raise error(f"{path}: not valid TOML ({str(exc).splitlines()[0][:200]})") from None
+        raise error(f"{_shown(path)}: not valid TOML ({str(exc).splitlines()[0][:200]})") from None
+
+
+def _shown(path) -> str:
+    """A path for a message: printable, and cut short in the middle."""
+    text = str(path)
+    if not text.isprintable():
+        text = text.encode("unicode_escape").decode("ascii")
+    return text if len(text) <= 200 else text[:100] + "..." + text[-97:]
 
 
 def output_path(path, suffixes: tuple[str, ...], option: str = "-o") -> Path:
     """``path`` checked as an output before any work is done: it names a file (not a folder)
-    with one of ``suffixes`` (any case) in a folder that exists. Returns it, exactly as given."""
+    with one of ``suffixes`` (any case) in a folder that exists and takes a new file, and not a
+    read-only file. Returns it, exactly as given (a link to a file: the file it links to)."""
     text = str(path)
+    shown = _shown(text)
     if not text:
         raise FileError(f"{option}: give the file to write ({' or '.join(suffixes)})")
     path = Path(text)
-    if path.suffix.lower() not in suffixes:
-        raise FileError(f"{option}: {text}: the file to write must end in {' or '.join(suffixes)}")
-    if path.is_dir():
-        raise FileError(f"{option}: {text} is a folder; give the file to write in it")
-    folder = path.parent
-    if not folder.is_dir():
-        raise FileError(f"{option}: {text}: the folder {folder} does not exist")
-    try:     # a file of its own made and dropped there, as the output will be
-        with tempfile.TemporaryFile(dir=folder):
+    if text.endswith(("/", os.sep)) or path.suffix.lower() not in suffixes:
+        raise FileError(f"{option}: {shown}: the file to write must end in {' or '.join(suffixes)}")
+    try:
+        if path.is_dir():
+            raise FileError(f"{option}: {shown} is a folder; give the file to write in it")
+        if path.is_symlink() and path.resolve().is_file():
+            path = path.resolve()
+        folder = path.parent
+        if not folder.is_dir():
+            raise FileError(f"{option}: {shown}: {_shown(folder)} is not a folder" if exists(folder) else
+                            f"{option}: {shown}: the folder {_shown(folder)} does not exist")
+        if path.is_file() and not os.stat(path).st_mode & stat.S_IWUSR:
+            raise FileError(f"{option}: {shown} is read-only; it is not replaced")
+        # A file of its own made and dropped there, as the output will be: a name too long or a
+        # folder that takes no new file shows now, not after the work.
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=f".{path.name}.", suffix=".partial"):
             pass
-    except OSError as exc:
-        raise FileError(f"{option}: {text}: cannot write in the folder {folder} ({exc.strerror or exc})") from None
+    except (OSError, ValueError) as exc:
+        raise FileError(f"{option}: {shown}: cannot write it ({getattr(exc, 'strerror', None) or exc})") from None
     return path
 
 
@@ -107,8 +132,8 @@ def write_atomically(path, write) -> None:
     try:
         handle = tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".partial",
                                              delete=False)
-    except OSError as exc:
-        raise FileError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    except (OSError, ValueError) as exc:
+        raise FileError(f"{_shown(path)}: cannot write ({getattr(exc, 'strerror', None) or exc})") from None
     try:
         with handle:
             write(handle)
@@ -116,7 +141,7 @@ def write_atomically(path, write) -> None:
         os.replace(handle.name, path)
     except OSError as exc:
         Path(handle.name).unlink(missing_ok=True)
-        raise FileError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        raise FileError(f"{_shown(path)}: cannot write ({exc.strerror or exc})") from None
     except BaseException:
         Path(handle.name).unlink(missing_ok=True)
         raise

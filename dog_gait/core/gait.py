@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +36,11 @@ from .files import read_toml
 from .rigspec import AXES, PAW_ORDER, Rig, is_number
 
 MIN_SAMPLES = 20
+MAX_SAMPLES = 1000      # per channel: a stride or a jump needs no more postures than this
+GAIT_NAME = r"[A-Za-z][A-Za-z0-9_-]{0,31}"   # a gait's name, as courses and files give it
+DEFAULT_PERIOD_RANGE = (0.72, 1.4)          # of its period, where a cyclic gait file gives none
+PERIOD_BOUNDS = (0.05, 10.0)                # s, any gait's period
+SPEED_BOUNDS = (0.0, 30.0)                  # m/s, any gait's speed
 G = 9.81
 _SLOPE_ALPHAS = np.linspace(0.5, 1.5, 21)   # where a gait's largest rates are tabulated
 _SLOPE_RESOLUTION = 512                     # phases per stride they are measured at
@@ -160,6 +166,9 @@ def load_gait(path: Path, rig: Rig) -> Gait:
     if not isinstance(header, dict):
         fail("[gait]", "missing table")
     name = header.get("name", path.stem)
+    if not isinstance(name, str) or not re.fullmatch(GAIT_NAME, name):
+        fail("[gait]", f"field 'name' must be 1 to 32 letters, digits, '_' or '-', beginning with a letter, got "
+                       f"{str(name)[:40]!r}")
     kind = header.get("kind", "cyclic")
     if kind not in ("cyclic", "jump"):
         fail("[gait]", f"field 'kind' must be 'cyclic' or 'jump', got {kind!r}")
@@ -171,14 +180,17 @@ def load_gait(path: Path, rig: Rig) -> Gait:
             fail(where, f"field '{key}' = {value} is outside [{low}, {high}]")
         return float(value)
 
-    period = number("[gait]", "period", header.get("period"), 0.05, 10.0)
-    period_range = header.get("period_range", [period, period])
+    period = number("[gait]", "period", header.get("period"), *PERIOD_BOUNDS)
+    period_range = header.get("period_range", [round(period * f, 3) for f in DEFAULT_PERIOD_RANGE])
     if not (isinstance(period_range, list) and len(period_range) == 2):
         fail("[gait]", "field 'period_range' must be [min, max] in seconds")
-    period_range = tuple(number("[gait]", "period_range", v, 0.05, 10.0) for v in period_range)
+    period_range = tuple(number("[gait]", "period_range", v, *PERIOD_BOUNDS) for v in period_range)
     if not period_range[0] <= period <= period_range[1]:
         fail("[gait]", f"field 'period' = {period} is outside its period_range {list(period_range)}")
-    speed = number("[gait]", "speed", header.get("speed", 0.0), 0.0, 30.0)
+    if kind == "cyclic" and not period_range[0] < period_range[1]:
+        fail("[gait]", f"field 'period_range' = {list(period_range)} must span periods, min < max: the lookup "
+                       "tables measure the gait across it")
+    speed = number("[gait]", "speed", header.get("speed", 0.0), *SPEED_BOUNDS)
     froude = header.get("froude", [0.0, 0.0])
     if not (isinstance(froude, list) and len(froude) == 2):
         fail("[gait]", "field 'froude' must be [min, max]")
@@ -199,8 +211,9 @@ def load_gait(path: Path, rig: Rig) -> Gait:
             fail(where, f"unknown bone '{bone}' in rig '{rig.name}'")
         if not isinstance(values, list) or not all(is_number(v) and abs(v) <= 1e300 for v in values):
             fail(where, "must be a list of numbers (degrees)")
-        if kind == "cyclic" and len(values) < MIN_SAMPLES:
-            fail(where, f"has {len(values)} samples; a cyclic gait needs at least {MIN_SAMPLES}")
+        least = MIN_SAMPLES if kind == "cyclic" else 2
+        if not least <= len(values) <= MAX_SAMPLES:
+            fail(where, f"has {len(values)} samples; a {kind} gait has {least} to {MAX_SAMPLES}")
         if columns and len(values) != len(columns[0]):
             fail(where, f"has {len(values)} samples, the other joints have {len(columns[0])}")
         channel_bone.append(rig.index(bone))
@@ -235,19 +248,31 @@ def load_gait(path: Path, rig: Rig) -> Gait:
         if offsets[PAW_ORDER.index("LH")] != 0.0:
             fail("footfall 'LH'", "field 'phase' must be 0: phases are measured from the left hind touchdown")
     else:
-        knots = np.array(data.get("time", []), dtype=float)
-        if knots.shape != (n,) or np.any(np.diff(knots) <= 0) or knots[0] != 0.0 or knots[-1] != 1.0:
+        knots = data.get("time", [])
+        if (not isinstance(knots, list) or len(knots) != n or not all(is_number(t) for t in knots)
+                or np.any(np.diff(knots) <= 0) or knots[0] != 0.0 or knots[-1] != 1.0):
             fail("time", f"must be {n} increasing normalised times from 0 to 1, one per posture")
+        knots = np.array(knots, dtype=float)
+
+        def span_of(where, span):
+            if not (isinstance(span, list) and len(span) == 2 and all(is_number(v) for v in span)
+                    and 0 <= span[0] < span[1] <= 1):
+                fail(where, "must be [start, end] within [0, 1]")
+            return tuple(float(v) for v in span)
+
+        for table in ("phases", "contact"):
+            if not isinstance(data.get(table, {}), dict):
+                fail(f"[{table}]", "must be a table")
         for key in ("takeoff", "flight", "landing"):
-            span = data.get("phases", {}).get(key)
-            if not (isinstance(span, list) and len(span) == 2 and 0 <= span[0] < span[1] <= 1):
-                fail(f"phases '{key}'", "must be [start, end] within [0, 1]")
-            phases[key] = tuple(float(v) for v in span)
+            phases[key] = span_of(f"phases '{key}'", data.get("phases", {}).get(key))
         for paw in PAW_ORDER:
             spans = data.get("contact", {}).get(paw)
-            if not isinstance(spans, list) or not all(isinstance(s, list) and len(s) == 2 for s in spans):
-                fail(f"contact '{paw}'", "must be a list of [start, end] normalised times")
-            contact[paw] = [tuple(float(v) for v in span) for span in spans]
+            # A jump's paw is down twice: pushing off from the start, and landing until the end.
+            if not isinstance(spans, list) or len(spans) != 2:
+                fail(f"contact '{paw}'", "must be two [start, end] normalised times: the push from 0, the landing to 1")
+            contact[paw] = [span_of(f"contact '{paw}'", span) for span in spans]
+            if contact[paw][0][0] != 0.0 or contact[paw][1][1] != 1.0 or contact[paw][0][1] >= contact[paw][1][0]:
+                fail(f"contact '{paw}'", "must be two [start, end] normalised times: the push from 0, the landing to 1")
 
     return Gait(
         name=str(name), kind=kind, path=path, digest=hashlib.sha256(raw).hexdigest(), period=period,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import zipfile
 from pathlib import Path
 
@@ -15,12 +16,15 @@ MOTION_FIELDS = ("fps", "time", "point_names", "points", "radii", "paws", "conta
                  "phase", "gait", "alpha", "period", "turn", "hurdles", "events", "jumps")
 
 
-MOTION_BYTES = 512 * MB     # a motion file's arrays, uncompressed: a course at most (course.MAX_FRAMES)
-# Each field's shape: F frames, P points, H hurdles, N jumps; () a scalar.
+MOTION_BYTES = 256 * MB     # a motion file's arrays, uncompressed: a course's at most (course.MAX_FRAMES)
+FPS_BOUNDS = (1.0, 1000.0)
+# Each field's shape: F frames, P points, H hurdles, N jumps; () a scalar. All are real numbers
+# (or bools) but the names, which are text.
 _SHAPES = {"fps": (), "time": ("F",), "point_names": ("P",), "points": ("F", "P", 3), "radii": ("P",),
            "paws": ("F", 4, 3), "contact": ("F", 4), "com": ("F", 3), "root": ("F", 4, 4), "heading": ("F",),
            "phase": ("F",), "gait": ("F",), "alpha": ("F",), "period": ("F",), "turn": ("F",),
            "hurdles": ("H", 5), "events": ("H", 2), "jumps": ("N", 2)}
+_TEXT = ("point_names", "gait", "bone_names", "rig")
 
 
 class MotionError(ValueError):
@@ -32,16 +36,42 @@ def save_motion(path: str | Path, motion: dict) -> None:
     write_atomically(path, lambda handle: np.savez_compressed(handle, **motion))
 
 
+def _array_headers(archive: zipfile.ZipFile) -> dict:
+    """Each member's (shape, dtype), from its header alone, so that nothing is read that the
+    motion file could not hold."""
+    headers = {}
+    for entry in archive.infolist():
+        if not entry.filename.endswith(".npy"):
+            raise ValueError(f"'{entry.filename[:60]}' is not an array")
+        with archive.open(entry) as member:
+            version = np.lib.format.read_magic(member)
+            read = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+            if read is None:
+                raise ValueError(f"'{entry.filename[:60]}' is an array of format {version}, not 1.0 or 2.0")
+            shape, _, dtype = read(member)
+        headers[entry.filename[:-4]] = (shape, dtype)
+    return headers
+
+
 def load_motion(path: str | Path) -> dict:
-    """A motion file's arrays, each checked against the shape the motion file has."""
+    """A motion file's arrays, each checked against the shape and kind the motion file has,
+    without reading more than a motion file holds."""
     path = Path(path)
     check_file(path, "motion file")
+
+    def refuse(problem):
+        raise MotionError(f"{path}: not a dog_gait motion file: {problem}")
+
     try:
         with zipfile.ZipFile(path) as archive:
-            size = sum(entry.file_size for entry in archive.infolist())
+            headers = _array_headers(archive)
+        size = sum(math.prod(shape) * dtype.itemsize for shape, dtype in headers.values())
         if size > MOTION_BYTES:
             raise MotionError(f"{path}: cannot read motion file: its arrays take {size / MB:.0f} MB; "
                               f"a motion file's take at most {MOTION_BYTES // MB} MB")
+        for key, (shape, dtype) in headers.items():
+            if dtype.kind not in ("U" if key in _TEXT else "biuf"):
+                refuse(f"'{key}' holds {dtype}, not {'text' if key in _TEXT else 'real numbers'}")
         with np.load(path, allow_pickle=False) as data:
             motion = {key: data[key] for key in data.files}
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
@@ -54,15 +84,17 @@ def load_motion(path: str | Path) -> dict:
     sizes = {}
     for key, shape in _SHAPES.items():
         array = motion[key]
-        numeric = key in ("point_names", "gait") or np.issubdtype(array.dtype, np.number) or array.dtype == bool
-        fits = numeric and array.ndim == len(shape) and all(
+        fits = array.ndim == len(shape) and all(
             sizes.setdefault(d, n) == n if isinstance(d, str) else d == n for d, n in zip(shape, array.shape))
         if not fits:
             wanted = "(" + ", ".join(str(d) for d in shape) + ")"
-            raise MotionError(f"{path}: not a dog_gait motion file: '{key}' has shape {array.shape} {array.dtype}, "
-                              f"not {wanted} as the other fields have")
-    if not (np.isfinite(float(motion["fps"])) and float(motion["fps"]) > 0 and sizes["F"] >= 1):
-        raise MotionError(f"{path}: not a dog_gait motion file: 'fps' must be positive and it must have a frame")
+            refuse(f"'{key}' has shape {array.shape}, not {wanted} as the other fields have")
+        if array.dtype.kind == "f" and not np.isfinite(array).all():
+            refuse(f"'{key}' has values that are not finite")
+    if sizes["F"] < 1 or sizes["P"] < 1:
+        refuse("it has no frames or no points")
+    if not FPS_BOUNDS[0] <= float(motion["fps"]) <= FPS_BOUNDS[1]:
+        refuse(f"'fps' is {float(motion['fps']):g}, not within [{FPS_BOUNDS[0]:g}, {FPS_BOUNDS[1]:g}]")
     return motion
 
 

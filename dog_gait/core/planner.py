@@ -21,7 +21,7 @@ from scipy.optimize import brentq
 from .course import JUMP_SPEED_RANGE, CourseError
 from .gait import G
 from .rigspec import PAW_ORDER
-from .tables import TargetError, cache_dir, cached_arrays, gait_table
+from .tables import TargetError, cache_path, cached_arrays, gait_table
 
 MARGIN = 0.03               # m of clear air over the bar for the whole body, skin included
 ALLOWANCE = 0.07            # m the adjusted approach may cost a jump against the table's free one
@@ -127,7 +127,7 @@ def jump_table(course, jump_alpha: float = 1.0, speed: float | None = None) -> J
     text = (f"{JUMP_TABLE_VERSION}:{course.rig.digest}:{sorted(g.digest for g in course.gaits.values())}:"
             f"{course.gait}:{course.alpha!r}:{course.period!r}:{course.fps!r}:{jump_alpha!r}:{speed!r}:"
             f"{FLIGHTS.tolist()}")
-    path = cache_dir() / f"{course.rig.name}-jumps-{hashlib.sha256(text.encode()).hexdigest()[:20]}.npz"
+    path = cache_path(f"{course.rig.name}-jumps", hashlib.sha256(text.encode()).hexdigest()[:20])
 
     def build():
         table = measure_jumps(course, jump_alpha, speed)

@@ -14,10 +14,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import read_toml
+from .files import exists, read_toml
 
 PAW_ORDER = ("LF", "RF", "LH", "RH")
 AXES = ("x", "y", "z")
+# The bones the engine drives by name: each leg's, from its root down (".L" and ".R"), and the
+# spine that bends into a turn.
+LEG_BONES = {"F": ("scapula", "humerus", "radius", "metacarpus", "fore_digits"),
+             "H": ("femur", "tibia", "metatarsus", "hind_digits")}
+SPINE_BONES = ("spine.001", "spine.002", "spine.003")
+_EXTENT = 100.0     # m: no coordinate of a dog's rig is further from its origin
 RIGS_DIR = Path(__file__).resolve().parents[2] / "rigs"
 
 _BONE_FIELDS = {"name", "parent", "head", "tail", "roll", "mass", "weight", "radius", "limits", "anatomical"}
@@ -74,7 +80,7 @@ class Rig:
 def resolve_rig_path(rig: str | Path) -> Path:
     """A rig name under ``rigs/`` (``"labrador"``) or a path to a rig file."""
     candidate = Path(rig)
-    if candidate.suffix == ".toml" or candidate.exists():
+    if candidate.suffix == ".toml" or exists(candidate):
         return candidate
     return RIGS_DIR / f"{rig}.toml"
 
@@ -104,8 +110,12 @@ def _number(path, where, fieldname, value, *, positive=False, nonnegative=False)
 
 def _vector(path, where, fieldname, value) -> np.ndarray:
     if not isinstance(value, list) or len(value) != 3:
-        raise RigError(f"{path}: {where}: field '{fieldname}' must be a list of 3 numbers, got {value!r}")
-    return np.array([_number(path, where, fieldname, v) for v in value])
+        raise RigError(f"{path}: {where}: field '{fieldname}' must be a list of 3 numbers, got {str(value)[:60]}")
+    vector = np.array([_number(path, where, fieldname, v) for v in value])
+    if np.abs(vector).max() > _EXTENT:
+        raise RigError(f"{path}: {where}: field '{fieldname}' must be within {_EXTENT:g} m of the origin, "
+                       f"got {str(value)[:60]}")
+    return vector
 
 
 def _limits(path, where, value) -> np.ndarray:
@@ -133,7 +143,9 @@ def _parse(path: Path, data: dict, digest: str) -> Rig:
     header = data.get("rig", {})
     if not isinstance(header, dict):
         raise RigError(f"{path}: [rig] must be a table")
-    rig_name = str(header.get("name", path.stem))
+    rig_name = header.get("name", path.stem)
+    if not isinstance(rig_name, str) or not 1 <= len(rig_name) <= 64 or not rig_name.isprintable():
+        raise RigError(f"{path}: [rig]: field 'name' must be 1 to 64 printable characters, got {str(rig_name)[:40]!r}")
     body_mass = _number(path, "[rig]", "mass", header.get("mass", 30.0), positive=True)
     withers = _number(path, "[rig]", "withers_height", header.get("withers_height", 0.58), positive=True)
 
@@ -143,6 +155,8 @@ def _parse(path: Path, data: dict, digest: str) -> Rig:
 
     entries: dict[str, dict] = {}
     for k, bone in enumerate(bones):
+        if not isinstance(bone, dict):
+            raise RigError(f"{path}: bone #{k + 1}: must be a [[bone]] table, got {str(bone)[:40]}")
         name = bone.get("name")
         if not isinstance(name, str) or not name:
             raise RigError(f"{path}: bone #{k + 1}: field 'name' is missing or empty")
@@ -208,8 +222,8 @@ def _parse(path: Path, data: dict, digest: str) -> Rig:
         spec = paws.get(paw)
         if not isinstance(spec, dict) or "bone" not in spec:
             raise RigError(f"{path}: paw '{paw}': field 'bone' is missing (allowed paws: {', '.join(PAW_ORDER)})")
-        if spec["bone"] not in index:
-            raise RigError(f"{path}: paw '{paw}': field 'bone' names unknown bone '{spec['bone']}'")
+        if not isinstance(spec["bone"], str) or spec["bone"] not in index:
+            raise RigError(f"{path}: paw '{paw}': field 'bone' names unknown bone '{str(spec['bone'])[:60]}'")
         paw_bone[k] = index[spec["bone"]]
         paw_offset[k] = _vector(path, f"paw '{paw}'", "offset", spec.get("offset", [0.0, 0.0, 0.0]))
     unknown_paws = set(paws) - set(PAW_ORDER)
@@ -222,6 +236,38 @@ def _parse(path: Path, data: dict, digest: str) -> Rig:
         weight=weight, radius=radius, limits=limits, paw_bone=paw_bone, paw_offset=paw_offset,
         anatomical=anatomical,
     )
+
+
+def leg_bone_names(paw: str) -> tuple[str, ...]:
+    """The bones of paw ``paw``'s leg ("LF", ...), from its root down."""
+    return tuple(f"{bone}.{paw[0]}" for bone in LEG_BONES[paw[1]])
+
+
+def _below(parent: np.ndarray, bone: int, root: int) -> bool:
+    """Whether ``bone`` is ``root`` or hangs below it."""
+    while bone >= 0 and bone != root:
+        bone = parent[bone]
+    return bone == root
+
+
+def check_drivable(rig: Rig) -> None:
+    """Refuse a rig the engine cannot drive as a dog (a rig file may hold any skeleton; a course
+    needs these): the bones it drives by name, each leg's hanging from its root, each paw in
+    its own leg."""
+    names, parent = rig.names, rig.parent
+    for name in SPINE_BONES + tuple(bone for paw in PAW_ORDER for bone in leg_bone_names(paw)):
+        if name not in names:
+            raise RigError(f"{rig.path}: bone '{name}' is missing: a dog's rig has the legs' bones "
+                           f"({', '.join(LEG_BONES['F'] + LEG_BONES['H'])}, each .L and .R) and {', '.join(SPINE_BONES)}")
+    for k, paw in enumerate(PAW_ORDER):
+        root, *rest = (names.index(bone) for bone in leg_bone_names(paw))
+        for bone in rest:
+            if not _below(parent, bone, root):
+                raise RigError(f"{rig.path}: bone '{names[bone]}': field 'parent' must lead to '{names[root]}', the "
+                               "root of its leg")
+        if not _below(parent, rig.paw_bone[k], root):
+            raise RigError(f"{rig.path}: paw '{paw}': field 'bone' names '{names[rig.paw_bone[k]]}', which is not in "
+                           f"the leg below '{names[root]}'")
 
 
 def _anatomical(path, where, value) -> tuple[str, float, float]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import warnings
 import zipfile
 from dataclasses import dataclass
@@ -93,6 +94,13 @@ def cache_dir() -> Path:
     return Path(os.environ.get("DOG_GAIT_CACHE") or Path.home() / ".cache" / "dog_gait") / "tables"
 
 
+def cache_path(label: str, key: str) -> Path:
+    """Where a table of ``key`` is cached: a file in :func:`cache_dir` named after ``label`` (the
+    rig's and the gait's names, which files give, made safe for a file name and cut short)."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", label).strip("._")[:48] or "table"
+    return cache_dir() / f"{safe}-{key}.npz"
+
+
 def table_key(rig: Rig, gait: Gait) -> str:
     text = f"{TABLE_VERSION}:{rig.digest}:{gait.digest}:{ALPHA_GRID.tolist()}:{PERIOD_NODES}:{MEASURE_FPS}"
     return hashlib.sha256(text.encode()).hexdigest()[:20]
@@ -138,7 +146,7 @@ def gait_table(rig: Rig, gaits: dict[str, Gait], name: str) -> GaitTable:
     """The table for gait ``name``, from the cache or built (and cached) now."""
     gait = gaits[name]
     key = table_key(rig, gait)
-    path = cache_dir() / f"{rig.name}-{name}-{key}.npz"
+    path = cache_path(f"{rig.name}-{name}", key)
 
     def build():
         table = build_gait_table(rig, gaits, name, key)
