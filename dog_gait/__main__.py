@@ -11,11 +11,12 @@ import json
 import re
 import sys
 import warnings
+from pathlib import Path
 
 from .core.bvh import BvhError, read_bvh, write_simulation
 from .core.course import CourseError, load_course
 from .core.extract import SAMPLES_RANGE, ExtractError, clip_from_bvh, extract, read_map
-from .core.files import FileError, output_path, write_atomically
+from .core.files import FileError, exists, output_path, write_atomically
 from .core.gait import GAIT_NAME
 from .core.rigspec import RigError, load_rig
 from .core.metrics import MotionError, format_metrics, load_motion, metrics, save_motion
@@ -110,6 +111,18 @@ def _whole(text: str, bounds, what: str) -> int:
 
 
 def _render(args) -> int:
+    """The course loaded, its frames and the folder checked and the course simulated (hurdles
+    planned) before bpy is loaded or anything made, so that bad input leaves nothing behind."""
+    course = load_course(args.course)
+    first, last = args.frames or (1, course.frame_count)
+    if not 1 <= first <= last <= course.frame_count:
+        raise CourseError(f"{args.course}: --frames {first}:{last}: the course's frames are 1 to {course.frame_count}, "
+                          "the first no later than the last")
+    out = Path(args.out)
+    if exists(out) and not out.is_dir():
+        raise FileError(f"--out: {out} is a file, not a folder")
+    simulation = Simulation(course)
+
     from .blender import register, unregister   # needs bpy: the bpy module, or Blender running this
     from .blender.render import render
 
@@ -120,8 +133,12 @@ def _render(args) -> int:
     except (ValueError, RuntimeError):
         pass   # inside a Blender with the extension enabled: its classes serve
     try:
-        render(args.course, args.out, engine=args.engine, frames=args.frames, resolution=args.resolution,
-               samples=args.samples, progress=lambda line: print(line, flush=True))
+        try:
+            (out / "frames").mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise FileError(f"--out: {out}: cannot make the folder ({exc.strerror or exc})") from None
+        render(simulation, out, Path(args.course).stem, engine=args.engine, frames=(first, last),
+               resolution=args.resolution, samples=args.samples, progress=lambda line: print(line, flush=True))
     finally:
         if registered:
             unregister()
@@ -132,7 +149,7 @@ class _Parser(argparse.ArgumentParser):
     """Bad arguments in one line, with exit code 2, as every other bad input."""
 
     def error(self, message):
-        self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
+        self.exit(2, f"error: {self.prog}: {one_line(message)} (see --help)\n")
 
 
 def main(argv=None) -> int:
@@ -168,11 +185,16 @@ def main(argv=None) -> int:
     try:
         return args.run(args)
     except (CourseError, BvhError, ExtractError, RigError, FileError, MotionError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {one_line(str(exc))}", file=sys.stderr)
         return 2
+
+
+def one_line(text: str) -> str:
+    """``text`` with what would break it or garble it (a newline in a file's name) escaped."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
 if __name__ == "__main__":
     # A warning (a cached table built again, say) is one line too.
-    warnings.formatwarning = lambda message, *_args, **_kwargs: f"warning: {message}\n"
+    warnings.formatwarning = lambda message, *_args, **_kwargs: f"warning: {one_line(str(message))}\n"
     sys.exit(main())

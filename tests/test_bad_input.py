@@ -160,7 +160,7 @@ CASES = {
     "output-missing-folder": (_simulate(lambda f: write_course(f, OK_COURSE), out="missing/out.npz"),
                               r"-o: .*missing/out\.npz: the folder .*missing does not exist"),
     "output-under-proc": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o", "/proc/out.npz"],
-                          r"-o: /proc/out\.npz: cannot write it \("),
+                          r"/proc/out\.npz: (the folder /proc )?cannot (write|be written)"),
     "output-a-folder": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o", str(folder)],
                         r"-o: .* the file to write must end in \.npz or \.bvh"),
     "output-a-folder-npz": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o",
@@ -258,6 +258,32 @@ def _replace(old, new, count=1):
     return lambda text: text.replace(old, new, count)
 
 
+def _longer(motion, frames=20_000):
+    """The motion made ``frames`` long, its first frame held (in small types: only its length counts)."""
+    count = len(motion["time"])
+    return {key: (np.repeat(value[:1], frames, axis=0).astype(np.float16 if value.dtype.kind == "f" else value.dtype)
+                  if value.ndim and len(value) == count else value) for key, value in motion.items()}
+
+
+def _loop(folder: Path) -> str:
+    (folder / "loop.npz").symlink_to(folder / "loop.npz")
+    return str(folder / "loop.npz")
+
+
+def _npz_flag(flag):
+    """A good motion file whose members carry zip flag bits ``flag`` (1: encrypted)."""
+    def command(folder, clip):
+        data = bytearray(_good_motion(folder).read_bytes())
+        for signature, at in ((b"PK\x03\x04", 6), (b"PK\x01\x02", 8)):
+            start = 0
+            while (start := data.find(signature, start)) >= 0:
+                data[start + at] |= flag
+                start += 4
+        (folder / "flagged.npz").write_bytes(bytes(data))
+        return ["metrics", str(folder / "flagged.npz")]
+    return command
+
+
 FOUND = {
     "output-name-too-long": (_simulate(lambda f: write_course(f, OK_COURSE), out="o" * 300 + ".npz"),
                              r"-o: .*\.npz: cannot write it \(File name too long\)"),
@@ -342,8 +368,29 @@ FOUND = {
     "motion-fps-subnormal": (_motion(lambda m: {**m, "fps": np.float64(5e-324)}),
                              r"'fps' is 4\.94066e-324, not within \[1, 1000\]"),
     "motion-fps-text": (_motion(lambda m: {**m, "fps": np.array("30")}), r"'fps' holds <U2, not real numbers"),
+    # And by a second search, after those were fixed.
+    "output-newline-in-name": (_simulate(lambda f: write_course(f, {"duration": -1}), out="a\nb.npz"),
+                               r"course\.json: duration: -1 is out of range"),
+    "course-newline-in-name": (_simulate(lambda f: write_course(f, {"duration": -1}, "a\nb.json")),
+                               r"a\\nb\.json: duration: -1 is out of range \[0\.1, 3600\]"),
+    "output-link-loop": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o", _loop(folder)],
+                         r"-o: .*loop\.npz: cannot write it"),
+    "output-slash-dot": (lambda folder, clip: ["simulate", write_course(folder, OK_COURSE), "-o", f"{folder}/o.npz/."],
+                         r"-o: .*o\.npz/\.: the file to write must end in \.npz or \.bvh"),
+    "bvh-motion-and-more": (_bvh(_motion_edit(edit_header=lambda h: h + "MOTION extra\n")),
+                            r"unexpected 'extra' after MOTION"),
+    "bvh-more-lines-than-frames": (_bvh(_motion_edit(edit_lines=lambda lines: ["Frames: 1"] + lines[1:3] + ["0"] * 5000)),
+                                   r"line 190: Frames: 1, but the MOTION has 5002 lines: one frame a line"),
+    "motion-bool-paws": (_motion(lambda m: {**m, "paws": m["paws"] > 0}), r"'paws' holds bool, not real numbers"),
+    "motion-huge-paws": (_motion(lambda m: {**m, "paws": m["paws"] * 1e300}),
+                         r"'paws' has values that are not finite numbers within 1e\+07"),
+    "motion-too-many-frames": (_motion(_longer), r"edited\.npz: not a dog_gait motion file: it has 20000 frames; a "
+                                                 r"course has at most 18001"),
+    "motion-encrypted": (_npz_flag(0x1), r"cannot read motion file \(File <ZipInfo"),
 }
 CASES.update(FOUND)
+
+
 
 
 def _bare_rig(folder: Path) -> str:
@@ -428,9 +475,10 @@ def test_bad_input_that_ran_away_stays_within_a_minute_and_a_gigabyte(tmp_path, 
 
 def test_an_output_is_written_under_exactly_the_name_given(tmp_path, capsys):
     course = write_course(tmp_path, OK_COURSE)
-    for name in ("x.NPZ", "y.npz", "clip.BVH"):
+    longest = "n" * 251 + ".npz"            # as long as the folder takes
+    for name in ("x.NPZ", "y.npz", "clip.BVH", longest):
         assert main(["simulate", course, "-o", str(tmp_path / name)]) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.BVH", "course.json", "x.NPZ", "y.npz"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.BVH", "course.json", longest, "x.NPZ", "y.npz"]
     assert zipfile.is_zipfile(tmp_path / "x.NPZ")
     assert capsys.readouterr().out.splitlines()[0] == f"wrote {tmp_path / 'x.NPZ'}: 61 frames at 30 fps"
 

@@ -69,8 +69,8 @@ def test_cycles_renders_a_tiny_frame_in_process(blender, tmp_path):
     from importlib import import_module
 
     render = import_module("bl_ext.user_default.dog_gait.dog_gait.blender.render")
-    course = write_course(tmp_path, {**SHORT, "duration": 1.0, "hurdles": []}, "tiny")
-    written = render.render(str(course), str(tmp_path / "out"), engine="cycles", frames=(10, 10),
+    course = parse_course({**SHORT, "duration": 1.0, "hurdles": []})
+    written = render.render(Simulation(course), str(tmp_path / "out"), "tiny", engine="cycles", frames=(10, 10),
                             resolution=(64, 36), samples=2, progress=lambda line: None)
     pixels = render.read_png(written["frames"][0])
     assert pixels.shape == (36, 64, 4)
@@ -127,8 +127,11 @@ def test_bad_render_arguments_are_refused_before_anything_is_made(tmp_path):
                      tmp_path)
         assert result.returncode == 2 and len(result.stderr.splitlines()) == 1, result.stderr[-2000:]
         assert re.search(message, result.stderr), result.stderr
+    far = write_course(tmp_path, {"duration": 3.0, "hurdles": [{"distance": 50.0, "height": 0.3}]}, "far")
     for course_path, out, message in ((tmp_path / "nope.json", tmp_path / "out", r"nope\.json: cannot read course file"),
-                                      (course, tmp_path / "a_file", r"--out: .*a_file is a file, not a folder")):
+                                      (course, tmp_path / "a_file", r"--out: .*a_file is a file, not a folder"),
+                                      (far, tmp_path / "out", r"far\.json: hurdles\[0\]: distance 50 m is out of reach")):
         result = run([sys.executable, "-m", "dog_gait", "render", str(course_path), "--out", str(out)], tmp_path)
         assert result.returncode == 2 and re.search(message, result.stderr), result.stderr[-2000:]
+        assert result.stdout == ""
     assert not (tmp_path / "out").exists()

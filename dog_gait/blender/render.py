@@ -12,10 +12,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from ..core.course import CourseError, load_course
-from ..core.files import FileError, exists
 from ..core.footfall import footfall_diagram
-from ..core.simulation import Simulation
 from .bake import assign_new_action, bake_simulation, write_keys
 from .hurdle_build import add_hurdle
 from .materials import plain_material
@@ -39,15 +36,14 @@ def engine_id(engine: str) -> str:
     return "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
 
 
-def build_scene(course, progress=print):
-    """A new scene for the course (a loaded one); returns (scene, dog, simulation)."""
+def build_scene(simulation, progress=print):
+    """A new scene for a simulated course; returns (scene, dog)."""
+    course = simulation.course
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scene.render.fps, scene.render.fps_base = int(round(course.fps)), round(course.fps) / course.fps
     scene.frame_start, scene.frame_end = 1, course.frame_count
 
-    progress(f"render: simulating {course.frame_count} frames")
-    simulation = Simulation(course)
     motion_com = np.stack([simulation.pose(f).com for f in range(course.frame_count)])
 
     dog = build_dog(bpy.context, course.rig)
@@ -63,7 +59,7 @@ def build_scene(course, progress=print):
     _ground(scene, motion_com)
     _camera(scene, motion_com, course.fps)
     _lights(scene)
-    return scene, dog, simulation
+    return scene, dog
 
 
 def _ground(scene, com):
@@ -108,24 +104,15 @@ def _lights(scene):
     scene.world = world
 
 
-def render(course_path, out_dir, engine="workbench", frames=None, resolution=(640, 360), samples=16,
+def render(simulation, out_dir, stem, engine="workbench", frames=None, resolution=(640, 360), samples=16,
            progress=print) -> dict:
-    """Render the course into ``out_dir``; returns the paths written. The course, the frames
-    and the folder are checked before anything is made."""
-    course = load_course(course_path)
-    first, last = frames or (1, course.frame_count)
-    if not 1 <= first <= last <= course.frame_count:
-        raise CourseError(f"{course_path}: --frames {first}:{last}: the course's frames are 1 to {course.frame_count}, "
-                          "the first no later than the last")
+    """Render a simulated course into ``out_dir`` (files named after ``stem``, the course's);
+    returns the paths written. ``frames`` (first, last), 1 to the course's frame count, are
+    the caller's to check, as the folder is (the command line checks them before it loads bpy)."""
     out = Path(out_dir)
-    if exists(out) and not out.is_dir():
-        raise FileError(f"--out: {out} is a file, not a folder")
-    try:
-        (out / "frames").mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise FileError(f"--out: {out}: cannot make the folder ({exc.strerror or exc})") from None
-    stem = Path(course_path).stem
-    scene, dog, simulation = build_scene(course, progress)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    scene, dog = build_scene(simulation, progress)
+    first, last = frames or (scene.frame_start, scene.frame_end)
     scene.frame_start, scene.frame_end = first, last
     scene.render.engine = engine_id(engine)
     scene.render.resolution_x, scene.render.resolution_y = resolution

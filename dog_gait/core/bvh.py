@@ -26,6 +26,7 @@ _TO_Z_UP = {"y": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]),
 _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 _HEADER_BYTES = 4 << 20      # a HIERARCHY of a thousand joints is a few hundred kB
 _MAX_JOINTS = 4096
+_SPARE_LINES = 1000          # blank lines a clip's MOTION may have beyond one a frame
 JOINT_FRAMES = 1_000_000     # joints x frames a clip may have: 20,000 frames of 50 joints, arrays of ~100 MB
 FRAME_TIME_RANGE = (1e-3, 1.0)   # s: 1 to 1000 frames a second
 _VALUE_LIMIT = 1e7           # no position (cm, m, mm) or angle (degrees) of a clip is larger
@@ -155,9 +156,11 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
         fail(f"unexpected '{tokens[at][1][:20]}' after the HIERARCHY", tokens[at][0])
     if not split:
         fail("MOTION must follow the HIERARCHY")
-    lines = text[split.end():].splitlines()
     first = text[:split.end()].count("\n") + 1                  # the MOTION line's number
-    head = [line.split() for line in lines[1:3]] + [[], []]
+    after, *lines = text[split.end():].split("\n", 3)
+    if after.strip():
+        fail(f"unexpected '{after.split()[0][:20]}' after MOTION", first)
+    head = [line.split() for line in lines[:2]] + [[], []]
     if head[0][:1] != ["Frames:"] or len(head[0]) != 2:
         fail("'Frames: N' must follow MOTION", first + 1)
     if head[1][:2] != ["Frame", "Time:"] or len(head[1]) != 3:
@@ -175,6 +178,10 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
     if frames * len(names) > JOINT_FRAMES:
         fail(f"Frames: {frames} frames of {len(names)} joints; a clip has at most {JOINT_FRAMES:,} joint-frames "
              f"(20,000 frames of 50 joints)", first + 1)
+    data = lines[2] if len(lines) > 2 else ""
+    if data.count("\n") > frames + _SPARE_LINES:      # counted before anything is made of them
+        fail(f"Frames: {frames}, but the MOTION has {data.count(chr(10)) + 1} lines: one frame a line", first + 1)
+    lines = ["", "", ""] + data.split("\n")      # (numbered as the file: MOTION, Frames, Frame Time, then the frames)
     # One frame a line, every number read strictly ('1.5e' is not 1.5).
     try:
         with warnings.catch_warnings():

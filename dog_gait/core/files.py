@@ -95,34 +95,44 @@ def _shown(path) -> str:
 
 
 def output_path(path, suffixes: tuple[str, ...], option: str = "-o") -> Path:
-    """``path`` checked as an output before any work is done: it names a file (not a folder)
-    with one of ``suffixes`` (any case) in a folder that exists and takes a new file, and not a
-    read-only file. Returns it, exactly as given (a link to a file: the file it links to)."""
+    """``path`` checked as an output before any work is done, without making anything: it names
+    a file (not a folder) with one of ``suffixes`` (any case), in a folder that exists and can be
+    written, and is not a read-only file. Returns it, exactly as given (a link: the file it
+    links to)."""
     text = str(path)
     shown = _shown(text)
     if not text:
         raise FileError(f"{option}: give the file to write ({' or '.join(suffixes)})")
     path = Path(text)
-    if text.endswith(("/", os.sep)) or path.suffix.lower() not in suffixes:
+    if os.path.basename(text) != path.name or path.suffix.lower() not in suffixes:
         raise FileError(f"{option}: {shown}: the file to write must end in {' or '.join(suffixes)}")
     try:
         if path.is_dir():
             raise FileError(f"{option}: {shown} is a folder; give the file to write in it")
-        if path.is_symlink() and path.resolve().is_file():
+        if path.is_symlink():          # written through, as a link to a file is
             path = path.resolve()
         folder = path.parent
         if not folder.is_dir():
             raise FileError(f"{option}: {shown}: {_shown(folder)} is not a folder" if exists(folder) else
                             f"{option}: {shown}: the folder {_shown(folder)} does not exist")
+        if len(os.fsencode(path.name)) > _name_max(folder):
+            raise FileError(f"{option}: {shown}: the name is longer than its folder takes")
         if path.is_file() and not os.stat(path).st_mode & stat.S_IWUSR:
             raise FileError(f"{option}: {shown} is read-only; it is not replaced")
-        # A file of its own made and dropped there, as the output will be: a name too long or a
-        # folder that takes no new file shows now, not after the work.
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=f".{path.name}.", suffix=".partial"):
-            pass
-    except (OSError, ValueError) as exc:
+        if not os.access(folder, os.W_OK):
+            raise FileError(f"{option}: {shown}: the folder {_shown(folder)} cannot be written")
+    except FileError:
+        raise
+    except (OSError, ValueError, RuntimeError) as exc:      # (RuntimeError: a loop of links)
         raise FileError(f"{option}: {shown}: cannot write it ({getattr(exc, 'strerror', None) or exc})") from None
     return path
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
 
 
 def write_atomically(path, write) -> None:
@@ -130,8 +140,8 @@ def write_atomically(path, write) -> None:
     ``path``: the file appears whole, under exactly that name, or not at all."""
     path = Path(path)
     try:
-        handle = tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".partial",
-                                             delete=False)
+        # A short name of its own, so that any name the folder takes for the output fits.
+        handle = tempfile.NamedTemporaryFile(dir=path.parent, prefix=".dog_gait-", suffix=".partial", delete=False)
     except (OSError, ValueError) as exc:
         raise FileError(f"{_shown(path)}: cannot write ({getattr(exc, 'strerror', None) or exc})") from None
     try:

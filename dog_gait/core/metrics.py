@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .contact import ballistic, before, runs
+from .course import MAX_FRAMES
 from .files import MB, check_file, write_atomically
 from .rigspec import PAW_ORDER
 
@@ -25,6 +26,9 @@ _SHAPES = {"fps": (), "time": ("F",), "point_names": ("P",), "points": ("F", "P"
            "phase": ("F",), "gait": ("F",), "alpha": ("F",), "period": ("F",), "turn": ("F",),
            "hurdles": ("H", 5), "events": ("H", 2), "jumps": ("N", 2)}
 _TEXT = ("point_names", "gait", "bone_names", "rig")
+_FLAGS = ("contact",)                       # bools
+_COUNTS = ("events",)                       # frame numbers
+_EXTENT = 1.0e7                             # no number of a motion is larger (m, s, degrees)
 
 
 class MotionError(ValueError):
@@ -70,11 +74,14 @@ def load_motion(path: str | Path) -> dict:
             raise MotionError(f"{path}: cannot read motion file: its arrays take {size / MB:.0f} MB; "
                               f"a motion file's take at most {MOTION_BYTES // MB} MB")
         for key, (shape, dtype) in headers.items():
-            if dtype.kind not in ("U" if key in _TEXT else "biuf"):
-                refuse(f"'{key}' holds {dtype}, not {'text' if key in _TEXT else 'real numbers'}")
+            kinds, what = (("U", "text") if key in _TEXT else ("b", "bools") if key in _FLAGS else
+                           ("iu", "whole numbers") if key in _COUNTS else ("iuf", "real numbers"))
+            if dtype.kind not in kinds:
+                refuse(f"'{key}' holds {dtype}, not {what}")
         with np.load(path, allow_pickle=False) as data:
             motion = {key: data[key] for key in data.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, RuntimeError, NotImplementedError) as exc:
+        # (RuntimeError: an encrypted member; NotImplementedError: a compression zipfile has not.)
         if isinstance(exc, MotionError):
             raise
         raise MotionError(f"{path}: cannot read motion file ({str(exc).splitlines()[0][:120] or type(exc).__name__})") from None
@@ -89,10 +96,14 @@ def load_motion(path: str | Path) -> dict:
         if not fits:
             wanted = "(" + ", ".join(str(d) for d in shape) + ")"
             refuse(f"'{key}' has shape {array.shape}, not {wanted} as the other fields have")
-        if array.dtype.kind == "f" and not np.isfinite(array).all():
-            refuse(f"'{key}' has values that are not finite")
+        if array.dtype.kind in "iuf" and key not in _COUNTS:
+            array = motion[key] = array.astype(float)       # float64 whatever it was stored as
+            if not np.isfinite(array).all() or np.abs(array).max(initial=0.0) > _EXTENT:
+                refuse(f"'{key}' has values that are not finite numbers within {_EXTENT:g}")
     if sizes["F"] < 1 or sizes["P"] < 1:
         refuse("it has no frames or no points")
+    if sizes["F"] > MAX_FRAMES:
+        refuse(f"it has {sizes['F']} frames; a course has at most {MAX_FRAMES}")
     if not FPS_BOUNDS[0] <= float(motion["fps"]) <= FPS_BOUNDS[1]:
         refuse(f"'fps' is {float(motion['fps']):g}, not within [{FPS_BOUNDS[0]:g}, {FPS_BOUNDS[1]:g}]")
     return motion
