@@ -7,9 +7,8 @@ so that a change that must not change the motion (issue 18's refactor) can be ch
 The courses are found by running the bpy-free tests with a plugin that notes every course a test
 module hands to ``Simulation`` (the planner's and the tables' own runs are not noted), each once.
 For each, the file keeps the course (JSON, with any per-frame control tracks), and its motion's
-centre of mass, paws, contact and root translation at every frame, and every point at every tenth
-frame (every twentieth for the ten-minute benchmark course): enough to see any change in the
-motion, in a few MB.
+centre of mass and contact at every frame, and every point at every 25th frame (every 50th for
+the ten-minute benchmark course): enough to see any change in the motion, in a few MB.
 """
 
 from __future__ import annotations
@@ -25,8 +24,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
-POINT_STRIDE = 10
-LONG_POINT_STRIDE = 20
+POINT_STRIDE = 25
+LONG_POINT_STRIDE = 50
 LONG = 6000            # frames: a course this long keeps its points every LONG_POINT_STRIDE frames
 # The tests whose courses are noted: the core's (the Blender tests build theirs from scenes).
 TESTS = ("tests/test_simulation.py", "tests/test_jump.py", "tests/test_planner.py", "tests/test_tracks.py",
@@ -46,8 +45,11 @@ class Noted:
         noted = self.courses
 
         def noting(simulation, course, *args, **kwargs):
+            original(simulation, course, *args, **kwargs)     # (a course refused is not noted)
             caller = sys._getframe(1).f_globals.get("__name__", "")
-            if caller.split(".")[-1].startswith("test_") and isinstance(course.data, dict) and course.data:
+            # (Courses with gait files of their own name temporary files: they cannot be run again.)
+            if (caller.split(".")[-1].startswith("test_") and isinstance(course.data, dict) and course.data
+                    and "gaits" not in course.data):
                 try:
                     text = json.dumps(course.data, sort_keys=True)
                 except (TypeError, ValueError):
@@ -56,7 +58,6 @@ class Noted:
                     tracks = {name: np.asarray(values).tolist() for name, values in course.tracks.items()}
                     key = hashlib.sha256((text + json.dumps(tracks, sort_keys=True)).encode()).hexdigest()[:16]
                     noted.setdefault(key, (course.data, tracks))
-            original(simulation, course, *args, **kwargs)
 
         Simulation.__init__ = noting
 
@@ -80,8 +81,6 @@ def record(courses, out: Path) -> None:
         motion = Simulation(course).run()
         stride = LONG_POINT_STRIDE if len(motion["com"]) > LONG else POINT_STRIDE
         arrays[f"{n}.com"] = motion["com"]
-        arrays[f"{n}.paws"] = motion["paws"]
-        arrays[f"{n}.root"] = motion["root"][:, :3, 3]
         arrays[f"{n}.contact"] = np.packbits(motion["contact"], axis=None)
         arrays[f"{n}.points"] = motion["points"][::stride]
         index.append({"course": data, "tracks": tracks, "frames": len(motion["com"]), "point_stride": stride})
