@@ -30,6 +30,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 from dog_gait.core.course import load_course  # noqa: E402
+from dog_gait.core.prepare import prepare  # noqa: E402
 from dog_gait.core.simulation import BLOCK, Simulation  # noqa: E402
 
 
@@ -65,7 +66,7 @@ def write_course(course: dict, folder: Path) -> Path:
 
 def bench_core(path: Path, runs: int) -> dict:
     course = load_course(path)
-    result = timed(lambda: Simulation(load_course(path)).run(), runs)
+    result = timed(lambda: Simulation(prepare(load_course(path))).run(), runs)
     result["frames"] = course.frame_count
     result["frames_per_second"] = course.frame_count / result["median"]
     result["times_real_time"] = course.duration / result["median"]
@@ -73,7 +74,7 @@ def bench_core(path: Path, runs: int) -> dict:
 
 
 def bench_seek(path: Path, runs: int, samples: int = 200) -> dict:
-    simulation = Simulation(load_course(path))
+    simulation = Simulation(prepare(load_course(path)))
     frames = np.random.default_rng(1).integers(0, simulation.frame_count, samples)
     uncached, cached = [], []
     for _ in range(runs):
@@ -112,8 +113,9 @@ _MEMORY = """
 import resource, sys
 sys.path.insert(0, {repo!r})
 from dog_gait.core.course import load_course
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
-Simulation(load_course({path!r})).run()
+Simulation(prepare(load_course({path!r}))).run()
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 

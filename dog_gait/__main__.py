@@ -20,6 +20,7 @@ from .core.files import FileError, exists, output_path, write_atomically
 from .core.gait import GAIT_NAME
 from .core.rigspec import RigError, load_rig
 from .core.metrics import MotionError, format_metrics, load_motion, metrics, save_motion
+from .core.prepare import prepare
 from .core.simulation import Simulation
 
 _PROGRESS_FRAMES = 3000   # courses longer than this print progress
@@ -28,7 +29,7 @@ _PROGRESS_FRAMES = 3000   # courses longer than this print progress
 def _simulate(args) -> int:
     output = output_path(args.output, (".npz", ".bvh"))
     course = load_course(args.course)
-    simulation = Simulation(course)
+    simulation = Simulation(prepare(course))
 
     def progress(done, total):
         if done == total or done % (32 * 64) == 0:
@@ -121,7 +122,7 @@ def _render(args) -> int:
     out = Path(args.out)
     if exists(out) and not out.is_dir():
         raise FileError(f"--out: {out} is a file, not a folder")
-    simulation = Simulation(course)
+    simulation = Simulation(prepare(course))
 
     from .blender import register, unregister   # needs bpy: the bpy module, or Blender running this
     from .blender.render import render

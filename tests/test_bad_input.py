@@ -20,6 +20,7 @@ from dog_gait.__main__ import main
 from dog_gait.core.bvh import write_simulation
 from dog_gait.core.course import parse_course
 from dog_gait.core.rigspec import load_rig
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from support import REPO
 
@@ -31,7 +32,7 @@ OK_COURSE = {"gait": "trot", "duration": 2.0}
 def clip(tmp_path_factory):
     """A good BVH clip of a trot and its map: the bad ones are edits of it."""
     folder = tmp_path_factory.mktemp("clip")
-    write_simulation(folder / "trot.bvh", Simulation(parse_course({"gait": "trot", "duration": 3, "fps": 60})))
+    write_simulation(folder / "trot.bvh", Simulation(prepare(parse_course({"gait": "trot", "duration": 3, "fps": 60}))))
     (folder / "map.toml").write_text("[map]\n" + "".join(f'"{j}" = "{j}"\n' for j in RIG.names))
     return folder
 
@@ -485,7 +486,7 @@ def test_an_output_is_written_under_exactly_the_name_given(tmp_path, capsys):
 
 def test_a_jump_asked_for_at_time_zero_runs():
     """Issue 17: a NaN approach speed, cast to int. It takes off from the first hind step."""
-    motion = Simulation(parse_course({"gait": "trot", "duration": 6, "keys": [{"time": 0, "jump": {"flight": 0.4}}]})).run()
+    motion = Simulation(prepare(parse_course({"gait": "trot", "duration": 6, "keys": [{"time": 0, "jump": {"flight": 0.4}}]}))).run()
     takeoff, touchdown = motion["jumps"][0]
     assert 0.0 < takeoff < 1.0 and touchdown - takeoff == pytest.approx(0.4, abs=0.02)
 
@@ -495,7 +496,7 @@ def test_jumps_and_hurdles_run_from_the_least_frame_rate_on():
 
     for course in ({"fps": 20, "duration": 6, "keys": [{"time": 1.5, "jump": {"flight": 0.4}}]},
                    {"fps": 20, "duration": 10, "hurdles": [{"distance": 8, "height": 0.4}]}):
-        figures = assert_planted_paws_hold(Simulation(parse_course(course)).run())
+        figures = assert_planted_paws_hold(Simulation(prepare(parse_course(course))).run())
         assert figures["flight_com_error_mm"] <= 1.0
 
 

@@ -73,9 +73,10 @@ def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender,
     # Well before the key the dog moves as it would without it.
     from dataclasses import replace
 
+    from dog_gait.core.prepare import prepare
     from dog_gait.core.simulation import Simulation
 
-    free = Simulation(replace(simulation.course, tracks={}))
+    free = Simulation(prepare(replace(simulation.course, tracks={})))
     np.testing.assert_allclose(np.stack([free.pose(f).points for f in range(60)]),
                                np.stack([simulation.pose(f).points for f in range(60)]), atol=1e-5)
     # Editing a key replans; playing the keys does not.

@@ -233,10 +233,11 @@ def test_a_gait_extracted_from_an_action_runs_like_the_gait_it_came_from(blender
 def test_a_bvh_through_blenders_own_importer_gives_back_its_gait(blender, empty_scene, tmp_path):
     from dog_gait.core.bvh import write_simulation
     from dog_gait.core.course import parse_course
+    from dog_gait.core.prepare import prepare
     from dog_gait.core.simulation import Simulation
 
     clip = tmp_path / "pace.bvh"
-    write_simulation(clip, Simulation(parse_course({"gait": "pace", "duration": 6, "fps": 120, "period": 0.515})))
+    write_simulation(clip, Simulation(prepare(parse_course({"gait": "pace", "duration": 6, "fps": 120, "period": 0.515}))))
     assert blender.ops.import_anim.bvh(filepath=str(clip), global_scale=0.01, update_scene_fps=True,
                                        update_scene_duration=True) == {"FINISHED"}
     imported = blender.context.active_object

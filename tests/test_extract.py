@@ -10,6 +10,7 @@ from dog_gait.core.extract import ExtractError, clip_from_bvh, detect_contacts, 
 from dog_gait.core.gait import load_gait, load_gaits
 from dog_gait.core.metrics import metrics
 from dog_gait.core.rigspec import PAW_ORDER, load_rig
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from support import assert_planted_paws_hold, lowest_crossings
 
@@ -25,7 +26,7 @@ OFF_GRID = 1.03
 def simulated_clip(tmp_path, gait, fps=120.0, duration=8.0):
     """The gait at a mocap frame rate and a period of ``OFF_GRID`` its own, through a BVH file."""
     course = {"gait": gait, "duration": duration, "fps": fps, "period": OFF_GRID * GAITS[gait].period}
-    simulation = Simulation(parse_course(course))
+    simulation = Simulation(prepare(parse_course(course)))
     path = tmp_path / f"{gait}.bvh"
     write_simulation(path, simulation)
     return simulation, clip_from_bvh(read_bvh(path))
@@ -43,7 +44,7 @@ def reference_curves(simulation, strides, samples=24):
 
 
 def test_a_bvh_written_and_read_back_is_the_motion(tmp_path):
-    simulation = Simulation(parse_course({"gait": "trot", "duration": 2, "turn": 15}))
+    simulation = Simulation(prepare(parse_course({"gait": "trot", "duration": 2, "turn": 15})))
     write_simulation(tmp_path / "clip.bvh", simulation)
     clip = read_bvh(tmp_path / "clip.bvh")
     assert (clip.up, clip.units, round(clip.fps, 6)) == ("y", "cm", 30.0)
@@ -100,7 +101,7 @@ def test_noise_and_single_frame_glitches_move_no_contact_by_more_than_a_frame(tm
 
 def test_strides_off_the_median_are_rejected_and_reported(tmp_path):
     course = {"gait": "trot", "duration": 8, "fps": 120, "keys": [{"time": 3.0, "period": 0.66}, {"time": 4.5, "period": 0.5}]}
-    simulation = Simulation(parse_course(course))
+    simulation = Simulation(prepare(parse_course(course)))
     write_simulation(tmp_path / "clip.bvh", simulation)
     result = extract(clip_from_bvh(read_bvh(tmp_path / "clip.bvh")), RIG, IDENTITY, "trot")
     assert result.rejected and all("duration" in why for _, _, why in result.rejected)
@@ -116,14 +117,14 @@ def test_an_extracted_trot_drives_a_hurdle_course(tmp_path):
                            "hurdles": [{"distance": 7, "height": 0.35}, {"distance": 14.5, "height": 0.45}]},
                           base=tmp_path)
     assert course.gaits["trot"].path == gait_file
-    motion = Simulation(course).run()
+    motion = Simulation(prepare(course)).run()
     figures = assert_planted_paws_hold(motion)
     assert figures["flight_com_error_mm"] <= 1.0
     assert all(clear > 0.0 for clear in lowest_crossings(motion))
 
 
 def test_a_clip_that_stands_still_has_no_usable_strides(tmp_path):
-    simulation = Simulation(parse_course({"gait": "trot", "duration": 1}))
+    simulation = Simulation(prepare(parse_course({"gait": "trot", "duration": 1})))
     write_simulation(tmp_path / "clip.bvh", simulation)
     motion = read_bvh(tmp_path / "clip.bvh")
     still = clip_from_bvh(motion)

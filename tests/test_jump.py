@@ -6,6 +6,7 @@ import pytest
 from dog_gait.core.course import CourseError, parse_course
 from dog_gait.core.metrics import metrics
 from dog_gait.core.rigspec import PAW_ORDER
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 
 G = 9.81
@@ -14,7 +15,7 @@ G = 9.81
 def jump(gait, period, flight, alpha, speed=None):
     spec = {"flight": flight, "alpha": alpha, **({"speed": speed} if speed else {})}
     course = parse_course({"gait": gait, "period": period, "duration": 5, "keys": [{"time": 2.0, "jump": spec}]})
-    return course, Simulation(course).run()
+    return course, Simulation(prepare(course)).run()
 
 
 @pytest.mark.parametrize("alpha", [0.8, 1.0, 1.2])
@@ -58,7 +59,7 @@ def test_a_jump_off_the_left_or_the_right_hind_paw_is_the_same_jump():
     for time in (1.3, 1.6, 1.75):        # LH, RH and RH half a frame later
         course = parse_course({"gait": "trot", "period": 0.5, "duration": 5,
                                "keys": [{"time": time, "jump": {"flight": 0.4}}]})
-        sizes.append(measured_size(Simulation(course).run()))
+        sizes.append(measured_size(Simulation(prepare(course)).run()))
     np.testing.assert_allclose(sizes, [sizes[0]] * 3, rtol=0.01)
 
 
@@ -127,7 +128,7 @@ def test_a_jump_flies_at_the_speed_asked_for_and_lands_back_at_the_approach_spee
                                    {"height": 0.7, "length": 2.2}, {"flight": 0.4, "length": 1.6}])
 def test_a_jump_sized_by_height_or_length_comes_out_within_2_percent(gait, period, alpha, asked):
     """A height or a length alone is a fraction of the way through what the table reaches."""
-    from dog_gait.core.planner import jump_table
+    from dog_gait.core.tables import jump_table
 
     base = {"gait": gait, "period": period, "alpha": alpha, "duration": 6}
     table = jump_table(parse_course(base))
@@ -137,7 +138,7 @@ def test_a_jump_sized_by_height_or_length_comes_out_within_2_percent(gait, perio
         reach = table.length if size == "length" else table.apex
         spec[size] = round(float(reach.min() + fraction * (reach.max() - reach.min())), 3)
     course = parse_course({**base, "keys": [{"time": 0.5, "turn": 0.0}, {"time": 2.3, "jump": spec}]})
-    length, apex = measured_size(Simulation(course).run())
+    length, apex = measured_size(Simulation(prepare(course)).run())
     for size, got in (("length", length), ("height", apex)):
         if size in spec:
             assert abs(got - spec[size]) <= 0.02 * spec[size], (size, spec, got)
@@ -147,4 +148,4 @@ def test_a_jump_size_out_of_reach_states_the_range():
     with pytest.raises(CourseError, match=r"^<course>: keys\[0\]\.jump\.length: 9 m is out of reach: reachable "
                                           r"\d\.\d{3}-\d\.\d{3} m for a jump at alpha 1 from a trot at alpha 1, "
                                           r"period 0\.5 s$"):
-        parse_course({"duration": 6, "keys": [{"time": 2, "jump": {"length": 9}}]})
+        prepare(parse_course({"duration": 6, "keys": [{"time": 2, "jump": {"length": 9}}]}))

@@ -7,10 +7,11 @@ import pytest
 
 from dog_gait.core.course import parse_course
 from dog_gait.core.metrics import metrics
-from dog_gait.core.planner import HURDLE_SPEED, PlanError, jump_table
+from dog_gait.core.planner import HURDLE_SPEED, PlanError, highest
 from dog_gait.core.rigspec import PAW_ORDER
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
-from dog_gait.core.tables import gait_table
+from dog_gait.core.tables import gait_table, jump_table
 from support import lowest_crossings
 
 
@@ -20,7 +21,7 @@ def approach(gait):
     course = parse_course({"gait": gait})
     stride = gait_table(course.rig, course.gaits, gait).stride_at(course.alpha, course.period)
     speed = stride / course.period
-    return stride, speed, jump_table(course, 1.0, max(speed, HURDLE_SPEED)).highest
+    return stride, speed, highest(jump_table(course, 1.0, max(speed, HURDLE_SPEED)))
 
 
 def random_course(rng):
@@ -36,7 +37,7 @@ def random_course(rng):
 @pytest.mark.parametrize("seed", range(50))
 def test_every_body_point_clears_the_bar_and_no_paw_skates(seed):
     course = random_course(np.random.default_rng(seed))
-    motion = Simulation(parse_course(course)).run()
+    motion = Simulation(prepare(parse_course(course))).run()
     assert all(clear > 0.0 for clear in lowest_crossings(motion)), (course, lowest_crossings(motion))
     figures = metrics(motion)
     for paw in PAW_ORDER:
@@ -53,14 +54,14 @@ def _takeoff_distance(motion):
 
 def test_stride_adjustment_brings_the_dog_to_the_same_take_off_point():
     distances = np.linspace(6.0, 8.0, 20)
-    planned = [_takeoff_distance(Simulation(parse_course(
-        {"gait": "trot", "duration": 7.0, "hurdles": [{"distance": float(d), "height": 0.2}]})).run())
+    planned = [_takeoff_distance(Simulation(prepare(parse_course(
+        {"gait": "trot", "duration": 7.0, "hurdles": [{"distance": float(d), "height": 0.2}]}))).run())
         for d in distances]
     assert np.std(planned) <= 0.1
     # Without adjustment the dog would take off from whichever hind step came nearest, so the
     # take-off distance would spread over the half stride between hind steps.
     free = []
-    simulation = Simulation(parse_course({"gait": "trot", "duration": 5.0}), legs=False)
+    simulation = Simulation(prepare(parse_course({"gait": "trot", "duration": 5.0})), legs=False)
     ahead = -simulation.run()["com"][:, 1]
     hind = simulation.joints.stance[:, [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]]
     steps = ahead[np.flatnonzero((hind[1:] & ~hind[:-1]).any(axis=1)) + 1]
@@ -72,7 +73,7 @@ def test_stride_adjustment_brings_the_dog_to_the_same_take_off_point():
 
 def test_strides_change_only_in_the_adjustment_zone_and_the_jump():
     course = parse_course({"gait": "trot", "duration": 9.0, "hurdles": [{"distance": 7.3, "height": 0.2}]})
-    simulation = Simulation(course)
+    simulation = Simulation(prepare(course))
     motion = simulation.run()
     alpha, period = simulation.alpha, simulation.period
     adjusted = (np.abs(alpha - course.alpha) > 1e-9) | (np.abs(period - course.period) > 1e-9)
@@ -88,20 +89,20 @@ def test_strides_change_only_in_the_adjustment_zone_and_the_jump():
 def test_a_walk_approach_is_refused():
     with pytest.raises(PlanError, match=r"^<course>: gait: a hurdle course needs a trot or gallop approach, "
                                         r"not a walk$"):
-        Simulation(parse_course({"gait": "walk", "duration": 8, "hurdles": [{"distance": 12, "height": 0.2}]}))
+        Simulation(prepare(parse_course({"gait": "walk", "duration": 8, "hurdles": [{"distance": 12, "height": 0.2}]})))
 
 
 def test_a_hurdle_too_high_for_this_dog_is_refused():
     course = {"gait": "trot", "duration": 8, "hurdles": [{"distance": 6, "height": 0.9}]}
     with pytest.raises(PlanError, match=r"^<course>: hurdles\[0\]: height 0.9 m is more than this dog clears "
                                         r"at a trot \(up to 0\.\d\d m\)$"):
-        Simulation(parse_course(course))
+        Simulation(prepare(parse_course(course)))
 
 
 def test_a_hurdle_too_close_to_the_previous_landing_is_refused():
     course = {"gait": "trot", "duration": 10, "hurdles": [{"distance": 6, "height": 0.2}, {"distance": 9.7, "height": 0.2}]}
     with pytest.raises(PlanError, match=r"^<course>: hurdles\[1\]: too close to the previous landing to adjust for"):
-        Simulation(parse_course(course))
+        Simulation(prepare(parse_course(course)))
 
 
 def test_a_course_that_ends_at_a_hurdles_landing_is_refused():
@@ -109,7 +110,7 @@ def test_a_course_that_ends_at_a_hurdles_landing_is_refused():
     course = {"gait": "trot", "fps": 24, "duration": 3.5, "hurdles": [{"distance": 5.0, "height": 0.35}]}
     with pytest.raises(PlanError, match=r"^<course>: hurdles\[0\]: the course ends 0\.\d\d s after this hurdle's "
                                         r"landing; it needs 1 s to run on$"):
-        Simulation(parse_course(course))
+        Simulation(prepare(parse_course(course)))
 
 
 @pytest.mark.parametrize("gait", ["trot", "gallop"])
@@ -118,16 +119,16 @@ def test_the_jump_table_clears_more_with_a_longer_flight(gait):
     assert np.all(np.diff(table.clearance) > 0) and np.all(np.diff(table.length) > 0)
     assert np.all(np.diff(table.apex) > 0)
     # The large-dog agility bar, 0.65 m, is within this dog's reach from either approach.
-    assert table.highest >= 0.65
+    assert highest(table) >= 0.65
 
 
 def test_the_jump_table_is_cached_and_rebuilt_when_the_approach_changes(tmp_path, monkeypatch):
-    from dog_gait.core import planner
+    from dog_gait.core import tables
 
     monkeypatch.setenv("DOG_GAIT_CACHE", str(tmp_path))
     measured = []
-    real = planner.measure_jumps
-    monkeypatch.setattr(planner, "measure_jumps",
+    real = tables.measure_jumps
+    monkeypatch.setattr(tables, "measure_jumps",
                         lambda course, *jump: measured.append(course.alpha) or real(course, *jump))
     first = jump_table(parse_course({"gait": "trot"}))
     again = jump_table(parse_course({"gait": "trot"}))

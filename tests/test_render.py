@@ -11,6 +11,7 @@ import numpy as np
 from support import REPO
 from dog_gait.core.course import parse_course
 from dog_gait.core.footfall import column_of, footfall_diagram, row_span
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 
 SHORT = {"fps": 24, "duration": 5.0, "gait": "trot", "hurdles": [{"distance": 5.0, "height": 0.35}]}
@@ -70,7 +71,7 @@ def test_cycles_renders_a_tiny_frame_in_process(blender, tmp_path):
 
     render = import_module("bl_ext.user_default.dog_gait.dog_gait.blender.render")
     course = parse_course({**SHORT, "duration": 1.0, "hurdles": []})
-    written = render.render(Simulation(course), str(tmp_path / "out"), "tiny", engine="cycles", frames=(10, 10),
+    written = render.render(Simulation(prepare(course)), str(tmp_path / "out"), "tiny", engine="cycles", frames=(10, 10),
                             resolution=(64, 36), samples=2, progress=lambda line: None)
     pixels = render.read_png(written["frames"][0])
     assert pixels.shape == (36, 64, 4)
@@ -79,7 +80,7 @@ def test_cycles_renders_a_tiny_frame_in_process(blender, tmp_path):
 
 
 def test_the_gait_diagram_draws_the_motions_contacts(tmp_path):
-    motion = Simulation(parse_course(SHORT)).run()
+    motion = Simulation(prepare(parse_course(SHORT))).run()
     image = footfall_diagram(motion["contact"], 24.0, motion["jumps"], scale=3)
     from dog_gait.core.footfall import PAW_COLOURS
 

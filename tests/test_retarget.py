@@ -9,9 +9,10 @@ import pytest
 from dog_gait.core.automap import RIGIFY_WOLF, auto_map, split_side
 from dog_gait.core.course import parse_course
 from dog_gait.core.metrics import metrics
-from dog_gait.core.planner import jump_table
+from dog_gait.core.tables import jump_table
 from dog_gait.core.retarget import Armature, MapError, retarget
 from dog_gait.core.rigspec import load_rig
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from dog_gait.core.skeleton import bone_rest_matrix
 from support import REPO, assert_planted_paws_hold, lowest_crossings
@@ -68,7 +69,7 @@ def test_a_rig_of_this_add_on_maps_to_itself_and_runs_exactly_as_its_rig_file():
     assert found.mapping == {joint: joint for joint in BASE.names} and found.how["pelvis"] == "canonical names"
     rig = retarget(BASE, armature(), found.mapping).rig
     course = {"gait": "trot", "duration": 4, "turn": 10, "keys": [{"time": 1.5, "jump": {"flight": 0.4}}]}
-    ours, theirs = Simulation(parse_course(course, rig=rig)).run(), Simulation(parse_course(course)).run()
+    ours, theirs = Simulation(prepare(parse_course(course, rig=rig))).run(), Simulation(prepare(parse_course(course))).run()
     np.testing.assert_allclose(ours["paws"], theirs["paws"], atol=1e-12)
 
 
@@ -79,10 +80,10 @@ def test_renamed_bones_with_other_rolls_map_by_name_and_move_exactly_as_the_orig
     assert set(found.how.values()) == {"names"}
     mapped = retarget(BASE, arm, found.mapping)
     course = {"gait": "trot", "duration": 4, "turn": 12}
-    simulation = Simulation(parse_course(course, rig=mapped.rig))
+    simulation = Simulation(prepare(parse_course(course, rig=mapped.rig)))
     frames = np.arange(0, simulation.frame_count, 3)
     world = armature_pose(arm, mapped, simulation, frames)
-    original = Simulation(parse_course(course)).run()
+    original = Simulation(prepare(parse_course(course))).run()
     # Every bone's head where the original's is, and its axes the original's turned by its own roll.
     np.testing.assert_allclose(world[..., :3, 3], original["points"][frames][:, : BASE.bone_count], atol=1e-9)
     tails = world[..., :3, 3] + world[..., :3, 1] * arm.length[None, :, None]
@@ -104,8 +105,8 @@ def test_a_bigger_dog_strides_in_proportion():
     arm = armature(renamed, roll=1.0, scale=scale)
     mapped = retarget(BASE, arm, auto_map(arm).mapping)
     course = {"gait": "walk", "duration": 6}
-    big = Simulation(parse_course(course, rig=mapped.rig)).run()
-    small = Simulation(parse_course(course)).run()
+    big = Simulation(prepare(parse_course(course, rig=mapped.rig))).run()
+    small = Simulation(prepare(parse_course(course))).run()
     np.testing.assert_array_equal(big["contact"], small["contact"])
     planted = small["contact"]
     np.testing.assert_allclose(big["paws"][planted], scale * small["paws"][planted], atol=1e-3)
@@ -136,7 +137,7 @@ def test_the_wolf_maps_by_its_table_and_runs_a_hurdle_course():
     assert "~f_middle.03.L" in mapped.rig.names and mapped.driven[arm.index("f_middle.03.L")] == -1
     course = {"gait": "trot", "fps": 24, "duration": 13.7,
               "hurdles": [{"distance": 9.3, "height": 0.35}, {"distance": 20.2, "height": 0.45}]}
-    simulation = Simulation(parse_course(course, rig=mapped.rig))
+    simulation = Simulation(prepare(parse_course(course, rig=mapped.rig)))
     motion = simulation.run()
     figures = assert_planted_paws_hold(motion)
     assert figures["flight_com_error_mm"] <= 1.0
@@ -163,7 +164,7 @@ def test_a_leg_without_a_metacarpus_turns_as_the_segments_it_spans():
     assert "metacarpus.L" not in found.mapping and not found.missing
     mapped = retarget(BASE, arm, found.mapping)
     assert "metacarpus.L" in mapped.rig.held and mapped.rig.length[mapped.rig.index("metacarpus.L")] < 0.01
-    simulation = Simulation(parse_course({"gait": "trot", "duration": 4, "turn": 8}, rig=mapped.rig))
+    simulation = Simulation(prepare(parse_course({"gait": "trot", "duration": 4, "turn": 8}, rig=mapped.rig)))
     motion = simulation.run()
     assert_planted_paws_hold(motion)
     # The armature posed from the rig is the rig: its forearm carries the paw where the core put it.
@@ -182,7 +183,7 @@ def test_a_leg_whose_metacarpus_is_left_unmapped_below_an_unmapped_bone_runs():
     bone_map = {joint: joint for joint in BASE.names if not joint.startswith("metacarpus")}
     mapped = retarget(BASE, arm, bone_map)
     assert {"metacarpus.L", "~forefoot.L"} <= set(mapped.rig.names)
-    simulation = Simulation(parse_course({"gait": "trot", "duration": 4, "turn": 8}, rig=mapped.rig))
+    simulation = Simulation(prepare(parse_course({"gait": "trot", "duration": 4, "turn": 8}, rig=mapped.rig)))
     motion = simulation.run()
     assert_planted_paws_hold(motion)
     assert np.ptp(motion["com"][:, 1]) > 6.0

@@ -9,14 +9,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dog_gait.__main__ import main
-from dog_gait.core.course import CourseError, parse_course
+from dog_gait.core.course import CourseError, jump_end, parse_course
 from dog_gait.core.metrics import MOTION_FIELDS, flight_error, load_motion, metrics
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from support import assert_planted_paws_hold
 
 
 def run(course: dict):
-    return Simulation(parse_course(course)).run()
+    return Simulation(prepare(parse_course(course))).run()
 
 
 def test_walk_with_three_paws_down_has_zero_skate():
@@ -122,7 +123,7 @@ def test_trot_suspension_is_a_ballistic_flight():
     {"gait": "trot", "duration": 8, "turn": 19, "keys": [{"time": 1, "jump": {"flight": 0.625, "alpha": 0.80078125}}]},
 ], ids=["trot-suspensions", "gallop-jump", "jump-out-of-reach"])
 def test_a_run_is_the_forward_kinematics_of_its_angles(course):
-    simulation = Simulation(parse_course(course))
+    simulation = Simulation(prepare(parse_course(course)))
     motion = simulation.run()
     skeleton, track = simulation.skeleton, simulation.track
     world = skeleton.forward(simulation.compose(simulation.angles, simulation.joints.yaw), simulation.root)
@@ -136,14 +137,14 @@ def test_a_run_is_the_forward_kinematics_of_its_angles(course):
 
 def test_seek_equals_sequential():
     course = parse_course({"gait": "trot", "duration": 3, "turn": 8, "keys": [{"time": 1.2, "alpha": 1.2}]})
-    sequential = Simulation(course).run()
-    backwards = Simulation(course)
+    sequential = Simulation(prepare(course)).run()
+    backwards = Simulation(prepare(course))
     frames = range(sequential["points"].shape[0] - 1, -1, -1)
     for frame in frames:
         pose = backwards.pose(frame)
         np.testing.assert_allclose(pose.points, sequential["points"][frame], atol=1e-9, rtol=0)
         np.testing.assert_allclose(pose.rotations, sequential["rotations"][frame], atol=1e-9, rtol=0)
-    alone = Simulation(course).pose(47)
+    alone = Simulation(prepare(course)).pose(47)
     np.testing.assert_allclose(alone.points, sequential["points"][47], atol=1e-9, rtol=0)
     np.testing.assert_allclose(alone.root, sequential["root"][47], atol=1e-9, rtol=0)
 
@@ -290,7 +291,8 @@ def courses(draw):
                 jump["speed"] = draw(st.floats(1.0, 5.5))
             course["keys"].append({"time": round(time, 3), "jump": jump})
             # The next key comes after the jump, which lasts as long as its approach makes it.
-            time = parse_course(course).keys[-1]["jump"]["end"]
+            parsed = parse_course(course)
+            time = jump_end(parsed, parsed.keys[-1])
             continue
         if control == "jump":
             continue
@@ -310,11 +312,11 @@ def courses(draw):
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(courses(), st.integers(0, 90))
 def test_any_course_holds_its_paws_flies_ballistically_and_seeks(course, frame):
-    simulation = Simulation(parse_course(course))
+    simulation = Simulation(prepare(parse_course(course)))
     motion = simulation.run()
     figures = assert_planted_paws_hold(motion)
     assert figures["flight_com_error_mm"] <= 1.0
-    alone = Simulation(parse_course(course)).pose(frame)
+    alone = Simulation(prepare(parse_course(course))).pose(frame)
     np.testing.assert_allclose(alone.points, motion["points"][frame], atol=1e-9, rtol=0)
 
 
@@ -339,7 +341,7 @@ def test_a_control_track_runs_like_the_keys_it_stands_for():
     alpha = np.where(np.arange(plain.frame_count) / plain.fps >= 2.0 - 1e-9, 1.3, 1.0)
     tracked = with_tracks(plain, alpha=alpha)
     np.testing.assert_array_equal(tracked.controls()[1], keyed.controls()[1])
-    np.testing.assert_allclose(Simulation(tracked).run()["points"], Simulation(keyed).run()["points"], atol=1e-12)
+    np.testing.assert_allclose(Simulation(prepare(tracked)).run()["points"], Simulation(prepare(keyed)).run()["points"], atol=1e-12)
 
 
 @pytest.mark.parametrize("tracks, expected", [

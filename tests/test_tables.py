@@ -11,12 +11,13 @@ from dog_gait.core import tables
 from dog_gait.core.course import CourseError, parse_course
 from dog_gait.core.gait import load_gaits
 from dog_gait.core.rigspec import RIGS_DIR, load_rig
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 
 
 def achieved_stride(course):
     """Ground the centre of mass covers per stride over whole strides after the first second."""
-    simulation = Simulation(course)
+    simulation = Simulation(prepare(course))
     com = simulation.run()["com"][:, :2]
     strides = int((course.duration - 1.5) / course.period)
     start, stop = 1.0, 1.0 + strides * course.period
@@ -30,7 +31,7 @@ def achieved_stride(course):
     ("gallop", {"speed": 4.2}, 60), ("gallop", {"stride": 2.4, "speed": 5.2}, 30),
 ])
 def test_a_target_stride_or_speed_is_achieved_within_2_percent(gait, target, fps):
-    course = parse_course({"gait": gait, "target": target, "fps": fps, "duration": 6})
+    course = prepare(parse_course({"gait": gait, "target": target, "fps": fps, "duration": 6}))
     stride = achieved_stride(course)
     if "stride" in target:
         assert stride == pytest.approx(target["stride"], rel=0.02)

@@ -7,6 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dog_gait.core.course import parse_course, with_tracks
+from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from support import assert_planted_paws_hold
 from test_simulation import courses
@@ -18,7 +19,7 @@ def ground_path(motion) -> float:
 
 
 def run_tracked(course, **tracks):
-    return Simulation(with_tracks(course, **tracks)).run()
+    return Simulation(prepare(with_tracks(course, **tracks))).run()
 
 
 def test_the_issues_alpha_ramp_travels_as_far_as_the_dog_runs():
@@ -69,12 +70,12 @@ def test_a_ramp_is_followed_exactly_and_a_step_is_rate_limited():
     the motion is limited to the new setting's own per-frame changes, as before."""
     course = parse_course({"gait": "trot", "duration": 8.0, "fps": 30})
     F = course.frame_count
-    smooth = Simulation(with_tracks(course, alpha=np.interp(np.arange(F), [30, 150], [1.0, 1.3])))
+    smooth = Simulation(prepare(with_tracks(course, alpha=np.interp(np.arange(F), [30, 150], [1.0, 1.3]))))
     track = smooth.track
     gait, alpha, period, turn, _ = smooth.course.controls()
     exact = track._steady("trot", smooth.joints.phase, alpha, turn)[0]
     np.testing.assert_allclose(smooth.joints.angles, exact, atol=1e-12)
-    stepped = Simulation(with_tracks(course, alpha=np.where(np.arange(F) < 100, 1.0, 1.4)))
+    stepped = Simulation(prepare(with_tracks(course, alpha=np.where(np.arange(F) < 100, 1.0, 1.4))))
     values = np.concatenate([stepped.joints.angles.reshape(F, -1), stepped.joints.yaw], axis=1)
     steps = np.abs(np.diff(values, axis=0)).max(axis=1)
     assert steps[99:130].max() <= steps[160:].max() + 1e-12

@@ -71,6 +71,7 @@ def demo_and_bench() -> list[tuple[dict, dict]]:
 
 def record(courses, out: Path) -> None:
     from dog_gait.core.course import parse_course, with_tracks
+    from dog_gait.core.prepare import prepare
     from dog_gait.core.simulation import Simulation
 
     arrays, index = {}, []
@@ -78,7 +79,7 @@ def record(courses, out: Path) -> None:
         course = parse_course(data)
         if tracks:
             course = with_tracks(course, **{name: np.array(values) for name, values in tracks.items()})
-        motion = Simulation(course).run()
+        motion = Simulation(prepare(course)).run()
         stride = LONG_POINT_STRIDE if len(motion["com"]) > LONG else POINT_STRIDE
         arrays[f"{n}.com"] = motion["com"]
         arrays[f"{n}.contact"] = np.packbits(motion["contact"], axis=None)

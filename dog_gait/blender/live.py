@@ -18,6 +18,7 @@ from ..core.course import DURATION_RANGE, JUMP_FPS, MAX_FRAMES, CourseError, par
 from ..core.gait import GaitError, load_gaits
 from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
+from ..core.prepare import prepare
 from ..core.simulation import Simulation
 from ..core.skeleton import Skeleton, matrix_to_quaternion
 from .hurdle_build import drawn
@@ -312,7 +313,7 @@ def entry(obj, scene) -> Entry:
     hurdles, mapped = [], None
     try:
         course, hurdles = build_course(obj, scene)
-        simulation, error, mapped = Simulation(course), "", retarget_of(obj)
+        simulation, error, mapped = Simulation(prepare(course)), "", retarget_of(obj)
     except (CourseError, RigError, GaitError, MapError) as exc:
         simulation, error = None, _name_hurdles(str(exc), [name for name, _ in hurdles])
     except Exception as exc:    # a fault of ours: on the panel, never out of a handler or a callback

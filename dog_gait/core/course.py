@@ -7,10 +7,13 @@ A course is JSON::
      "start": {"position": [0.0, 0.0], "heading": 0.0},
      "keys": [{"time": 4.0, "turn": 15.0}, {"time": 8.0, "gait": "walk"}]}
 
-``"target": {"stride": m, "speed": m/s}`` (either or both) sets the starting alpha and period
-through the gait's lookup table instead (see :mod:`dog_gait.core.tables`). ``"gaits": [path, ...]``
-adds gait files (``python -m dog_gait extract`` makes them from motion capture) to the rig's own,
-replacing a gait of the same name; relative paths are from the course file.
+``"target": {"stride": m, "speed": m/s}`` (either or both) asks for the starting alpha and period
+that give them; ``"hurdles"`` asks for jumps over bars; a jump may ask for a ``height`` or a
+``length``. This module only records what is asked: turning those into controls, keys and
+flights is :mod:`dog_gait.core.prepare`'s (a course is then :attr:`Course.resolved`).
+``"gaits": [path, ...]`` adds gait files (``python -m dog_gait extract`` makes them from motion
+capture) to the rig's own, replacing a gait of the same name; relative paths are from the course
+file.
 
 Heading 0 faces -Y; positive headings and turns are counter-clockwise seen from above. A key
 changes the listed controls from its time on; a key that changes the gait without a period
@@ -87,14 +90,35 @@ class Course:
     start_heading: float         # degrees
     keys: tuple[dict, ...] = ()
     hurdles: tuple[dict, ...] = ()     # {"distance", "height", "width"}, m, in distance order
-    planned: bool = False              # the hurdle planner has turned the hurdles into keys
-    sized: bool = False                # jumps asked for by length or height have their flights
+    target: dict | None = None         # {"stride": m or None, "speed": m/s or None}, not yet resolved
     tracks: dict = field(default_factory=dict)   # alpha, period, turn given per frame (F,), see with_tracks
     data: dict = field(default_factory=dict)
 
     @property
     def frame_count(self) -> int:
         return int(math.floor(self.duration * self.fps + 1e-9)) + 1
+
+    @property
+    def resolved(self) -> bool:
+        """Whether the course is all controls, keys and flights, ready to simulate: no target,
+        every jump's flight known (and the speed of one whose length sets it), and its hurdles
+        (if any) planned into keys (a hurdle course has no keys of its own)."""
+        jumps = [key["jump"] for key in self.keys if "jump" in key]
+        return (self.target is None and all(j["flight"] is not None and j.get("speed", 0.0) is not None for j in jumps)
+                and not (self.hurdles and not self.keys))
+
+    def jump_approaches(self):
+        """For each jump key, (its index among the keys, the course's gait and controls in effect
+        when it is asked for, as a course of its own without keys)."""
+        current = {"gait": self.gait, "alpha": self.alpha, "period": self.period}
+        out = []
+        for n, key in enumerate(self.keys):
+            if "jump" in key:
+                out.append((n, replace(self, **current, turn=0.0, start_position=(0.0, 0.0), start_heading=0.0,
+                                       keys=(), hurdles=(), target=None, tracks={})))
+                continue
+            current.update((name, key[name]) for name in ("gait", "alpha", "period") if name in key)
+        return out
 
     def controls(self):
         """Per-frame controls: gait names (F,) and alpha, period, turn (F,) in effect at each frame,
@@ -276,15 +300,14 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
     position = tuple(number(f"start.position[{i}]", v, -START_RANGE, START_RANGE) for i, v in enumerate(position))
     heading = number("start.heading", start.get("heading", 0.0), -360.0, 360.0)
 
-    if "target" in data:
-        alpha, period = _solve_target(data, rig, gaits, gait, alpha, period, fail, number)
+    target = _parse_target(data, fail, number) if "target" in data else None
 
     keys_in = data.get("keys", [])
     if not isinstance(keys_in, list):
         fail("keys", 'must be a list of {"time": s, ...}')
     keys = []
     current = {"gait": gait, "alpha": alpha, "period": period}
-    previous_time, jump_end = -math.inf, -math.inf
+    previous_time = -math.inf
     for i, key in enumerate(keys_in):
         where = f"keys[{i}]"
         _object(key, where, _KEY_FIELDS, '{"time": s, ...}', fail)
@@ -294,8 +317,6 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
         if time <= previous_time:
             fail(f"{where}.time", f"{time:g} is not after the previous key's {previous_time:g}: keys must be in time order")
         previous_time = time
-        if time < jump_end - 1e-9:
-            fail(f"{where}.time", f"{time:g} falls inside the jump that ends at {jump_end:g} s")
         if len(key) == 1:
             fail(where, "changes nothing: give alpha, period, turn, gait or jump")
         if "jump" in key:
@@ -304,11 +325,7 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
                             f"at least {JUMP_FPS:g} fps")
             if current["gait"] not in JUMP_APPROACH:
                 fail(f"{where}.jump", f"a jump needs a {' or '.join(JUMP_APPROACH)} approach, not a {current['gait']}")
-            approach = Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, turn=0.0,
-                              start_position=(0.0, 0.0), start_heading=0.0, **current)
-            jump = _parse_jump(key, where, time, approach, fail, number)
-            jump_end = jump["end"]
-            keys.append({"time": time, "jump": jump})
+            keys.append({"time": time, "jump": _parse_jump(key, where, gaits, fail, number)})
             continue
         out = {"time": time}
         if "gait" in key:
@@ -328,16 +345,40 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
     if hurdles and fps < JUMP_FPS:
         fail("fps", f"{fps:g} is too few frames a second for hurdles: jumps and hurdles need at least {JUMP_FPS:g} fps")
 
-    return Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, gait=gait, alpha=alpha,
-                  period=period, turn=turn, start_position=position, start_heading=heading, keys=tuple(keys),
-                  hurdles=hurdles, data=data)
+    course = Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, gait=gait, alpha=alpha,
+                    period=period, turn=turn, start_position=position, start_heading=heading, keys=tuple(keys),
+                    hurdles=hurdles, target=target, data=data)
+    check_jumps(course)
+    return course
 
 
-def _solve_target(data, rig, gaits, gait, alpha, period, fail, number):
-    """Alpha and period for a ``{"stride": m, "speed": m/s}`` target, from the gait's table: a
-    stride sets alpha, a speed sets the period (stride / speed when both are given)."""
-    from .tables import TargetError, gait_table   # the tables run courses of their own
+def jump_end(course: Course, key: dict) -> float | None:
+    """The latest a jump key's jump may last until, s (None while its flight is not known): it
+    may wait up to a stride for a hind step, then takes its push, flight and landing."""
+    flight = key["jump"]["flight"]
+    if flight is None:
+        return None
+    return key["time"] + max(g.period_range[1] for g in course.gaits.values() if g.kind == "cyclic") + flight + JUMP_SPAN
 
+
+def check_jumps(course: Course) -> None:
+    """Refuse a jump whose flight is known that may last past the course's end, or a key that
+    falls inside it (a jump sized by its height or length is checked once its flight is known)."""
+    last_end = -math.inf
+    for n, key in enumerate(course.keys):
+        where = f"{course.source}: keys[{n}]"
+        if key["time"] < last_end - 1e-9:
+            raise CourseError(f"{where}.time: {key['time']:g} falls inside the jump that ends at {last_end:g} s")
+        end = jump_end(course, key) if "jump" in key else None
+        if end is not None:
+            last_end = end
+            if end > course.duration + 1e-9:
+                raise CourseError(f"{where}.jump: may last until {end:g} s, after the course's {course.duration:g} s")
+
+
+def _parse_target(data, fail, number) -> dict:
+    """``{"stride": m, "speed": m/s}``, one or both: what the starting alpha and period are to
+    give (a stride sets alpha, a speed the period; :func:`prepare.resolve_target`)."""
     target = data["target"]
     _object(target, "target", _TARGET_FIELDS, '{"stride": m, "speed": m/s} with one or both', fail)
     if not target:
@@ -345,21 +386,17 @@ def _solve_target(data, rig, gaits, gait, alpha, period, fail, number):
     for wanted, control in (("stride", "alpha"), ("speed", "period")):
         if wanted in target and control in data:
             fail(f"target.{wanted}", f"sets the {control}, so the course must not give '{control}' too")
-    stride = number("target.stride", target["stride"], 0.01, 20.0) if "stride" in target else None
-    speed = number("target.speed", target["speed"], 0.01, 30.0) if "speed" in target else None
-    try:
-        return gait_table(rig, gaits, gait).solve(stride=stride, speed=speed, alpha=alpha, period=period)
-    except TargetError as exc:
-        fail("target", str(exc))
+    return {"stride": number("target.stride", target["stride"], 0.01, 20.0) if "stride" in target else None,
+            "speed": number("target.speed", target["speed"], 0.01, 30.0) if "speed" in target else None}
 
 
-def _parse_jump(key, where, time, approach, fail, number):
+def _parse_jump(key, where, gaits, fail, number):
     """``{"time": s, "jump": {...}}``: a jump from the next hind step after ``time``. Its size:
     ``flight`` (s in the air) or ``height`` (m, the top of the centre of mass's parabola above
     the ground), and ``length`` (m the centre of mass travels in the air) or ``speed`` (m/s over
     the ground in the air; the approach's if neither is given). A length alone sets the flight
-    at that speed; with a flight or a height it sets the speed. A height is turned into a flight
-    through the jump table of ``approach``, the gait and controls in effect at ``time``."""
+    at that speed; with a flight or a height it sets the speed. What a height or a length sets
+    (the flight, or the speed) is left None here, for :mod:`.prepare` to fit."""
     if len(key) != 2:
         fail(where, "a jump key takes only 'time' and 'jump'")
     spec = key["jump"]
@@ -368,46 +405,35 @@ def _parse_jump(key, where, time, approach, fail, number):
     for pair in (("flight", "height"), ("length", "speed")):
         if all(name in spec for name in pair):
             fail(f"{where}.jump.{pair[1]}", f"give {pair[0]} or {pair[1]}, not both: each sets the other")
-    jumps = [g for g in approach.gaits.values() if g.kind == "jump"]
-    if not jumps:
+    if not any(g.kind == "jump" for g in gaits.values()):
         fail(f"{where}.jump", "this rig has no jump gait file")
     alpha = number(f"{where}.jump.alpha", spec.get("alpha", 1.0), *JUMP_ALPHA_RANGE)
     speed = number(f"{where}.jump.speed", spec["speed"], *JUMP_SPEED_RANGE) if "speed" in spec else None
     length = number(f"{where}.jump.length", spec["length"], 0.05, 10.0) if "length" in spec else None
     height = number(f"{where}.jump.height", spec["height"], 0.0, 10.0) if "height" in spec else None
-
-    def from_table(field, wanted, name):
-        from .planner import jump_table    # the planner runs courses of its own
-        from .tables import TargetError
-
-        try:
-            return jump_table(approach, alpha, speed).flight_giving(field, wanted)
-        except TargetError as exc:
-            fail(f"{where}.jump.{name}", f"{exc} for a jump at alpha {alpha:g} from a {approach.gait} at "
-                                          f"alpha {approach.alpha:g}, period {approach.period:g} s")
-
-    if height is not None:
-        flight = from_table("apex", height, "height")
-    elif "flight" in spec or length is None:
+    flight = None
+    if height is None and ("flight" in spec or length is None):
         flight = number(f"{where}.jump.flight", spec.get("flight", 0.45), *JUMP_FLIGHT_RANGE)
-    else:
-        flight = from_table("length", length, "length")
-    if length is not None and ("flight" in spec or height is not None):
-        speed = length / flight
-        if not JUMP_SPEED_RANGE[0] <= speed <= JUMP_SPEED_RANGE[1]:
-            fail(f"{where}.jump.length", f"{length:g} m in {flight:.3f} s needs {speed:.2f} m/s in the air; "
-                                          f"a jump flies at {JUMP_SPEED_RANGE[0]:g}-{JUMP_SPEED_RANGE[1]:g} m/s")
-    cyclic_periods = [g.period_range[1] for g in approach.gaits.values() if g.kind == "cyclic"]
-    # It may wait up to a stride for a hind step, then takes its push, flight and landing.
-    end = time + max(cyclic_periods) + flight + JUMP_SPAN
-    if end > approach.duration + 1e-9:
-        fail(f"{where}.jump", f"may last until {end:g} s, after the course's {approach.duration:g} s")
-    out = {"gait": jumps[0].name, "flight": flight, "alpha": alpha, "end": end}
+    out = {"flight": flight, "alpha": alpha}
     out.update((name, value) for name, value in (("speed", speed), ("length", length), ("height", height))
                if value is not None)
     if length is not None:
         out["length_sets"] = "speed" if "flight" in spec or height is not None else "flight"
+        if out["length_sets"] == "speed":
+            out["speed"] = None           # fitted to the length once the flight is known
+            if flight is not None:
+                length_speed(length, flight, f"{where}.jump.length", fail)
     return out
+
+
+def length_speed(length: float, flight: float, where: str, fail) -> float:
+    """The speed in the air a jump of ``length`` in ``flight`` seconds needs, refused outside
+    the jumps' speeds."""
+    speed = length / flight
+    if not JUMP_SPEED_RANGE[0] <= speed <= JUMP_SPEED_RANGE[1]:
+        fail(where, f"{length:g} m in {flight:.3f} s needs {speed:.2f} m/s in the air; "
+                    f"a jump flies at {JUMP_SPEED_RANGE[0]:g}-{JUMP_SPEED_RANGE[1]:g} m/s")
+    return speed
 
 
 def _parse_hurdles(data, gait, fail, number):

@@ -16,7 +16,6 @@ import numpy as np
 
 from .contact import IK_TOLERANCE, LANDING_TIME, LegIK, curvature, paw_speed, place_body, runs, smoothstep
 from .course import Course
-from .planner import plan, size_jumps
 from .motion import JointTrack
 from .skeleton import Skeleton
 
@@ -49,13 +48,13 @@ class Pose:
 
 
 class Simulation:
-    """``legs=False`` places the body and stops there (no leg IK): enough to measure strides."""
+    """A resolved course (:func:`.prepare.prepare`) run as motion. ``legs=False`` places the body
+    and stops there (no leg IK): enough to measure strides."""
 
     def __init__(self, course: Course, legs: bool = True):
-        if course.hurdles and not course.planned:
-            course = plan(course)
-        if not course.sized and any({"length", "height"} & set(key.get("jump", ())) for key in course.keys):
-            course = size_jumps(course)
+        if not course.resolved:
+            raise ValueError(f"{course.source}: the course asks for a target, hurdles or sized jumps: "
+                             "prepare.prepare(course) resolves them before it is simulated")
         self.course = course
         self.rig = course.rig
         self.skeleton = Skeleton(self.rig)

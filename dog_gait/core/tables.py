@@ -1,12 +1,14 @@
 """Lookup tables: what each control setting does, measured by running the engine (no bpy).
 
-The paper's section 4.2.1: the stride and speed that a gait gives at each (alpha, period) are not
-guessed from the data but measured, by simulating a straight run at every node of a grid without
-rendering. At run time a wanted stride or speed is turned back into controls by interpolating
-the table (bicubic, then a root find), not by picking the nearest node.
+The paper's section 4.2.1: the stride and speed that a gait gives at each (alpha, period), and
+the clearance, length and height that a jump gives at each flight, are not guessed from the data
+but measured, by simulating a straight run at every node of a grid without rendering. At run
+time a wanted stride, speed or jump size is turned back into controls by interpolating the
+table (bicubic or monotone cubic, then a root find), not by picking the nearest node.
 
-Tables are cached on disk (``$DOG_GAIT_CACHE``, else ``~/.cache/dog_gait``), keyed by a hash of
-the rig file, the gait file and this module's table version, so editing either rebuilds them.
+Tables are cached on disk (``$DOG_GAIT_CACHE``, else ``~/.cache/dog_gait``) through one helper,
+:func:`cached_arrays`, keyed by a hash of the rig's and gaits' files and this module's table
+versions (and a jump table's approach), so editing either rebuilds them.
 """
 
 from __future__ import annotations
@@ -16,18 +18,23 @@ import os
 import re
 import warnings
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import RectBivariateSpline
+from scipy.interpolate import PchipInterpolator, RectBivariateSpline
 from scipy.optimize import brentq
 
+from .course import Course
 from .files import FileError, write_atomically
-from .gait import Gait
+from .gait import G, Gait
 from .rigspec import Rig
+from .simulation import Simulation
 
 TABLE_VERSION = 1
+JUMP_TABLE_VERSION = 6
+FLIGHTS = np.linspace(0.2, 0.75, 12)  # s, the jump table's grid (the jump's own range)
+_PROFILE_STEP = 0.01        # m between the bar positions the clearance is measured at
 ALPHA_GRID = np.linspace(0.5, 1.5, 11)
 PERIOD_NODES = 7
 MEASURE_FPS = 60.0
@@ -159,9 +166,6 @@ def gait_table(rig: Rig, gaits: dict[str, Gait], name: str) -> GaitTable:
 
 def build_gait_table(rig: Rig, gaits: dict[str, Gait], name: str, key: str = "") -> GaitTable:
     """Run a straight course at every (alpha, period) node and measure its stride."""
-    from .course import Course           # the course module loads tables for its targets
-    from .simulation import Simulation
-
     gait = gaits[name]
     periods = np.linspace(*gait.period_range, PERIOD_NODES)
     stride = np.empty((len(ALPHA_GRID), len(periods)))
@@ -181,3 +185,109 @@ def measured_stride(simulation, period: float) -> float:
     start, stop = SETTLE_STRIDES * period, (SETTLE_STRIDES + MEASURED_STRIDES) * period
     at = [np.array([np.interp(t, simulation.time, com[:, axis]) for axis in (0, 1)]) for t in (start, stop)]
     return float(np.linalg.norm(at[1] - at[0]) / MEASURED_STRIDES)
+
+
+# --- jump tables: what each flight of the jump gives, from an approach ----------------------------
+
+@dataclass(frozen=True)
+class JumpTable:
+    flight: np.ndarray      # (N,) s in the air
+    clearance: np.ndarray   # (N,) m, the lowest body point's height over the best bar position
+    takeoff: np.ndarray     # (N,) m, that bar position ahead of the centre of mass at take-off
+    length: np.ndarray      # (N,) m the centre of mass travels from take-off to touchdown
+    apex: np.ndarray        # (N,) m, the top of the centre of mass's parabola above the ground
+
+    def flight_giving(self, field: str, wanted: float) -> float:
+        """The shortest flight whose jump ``field`` ("length" or "apex") is ``wanted``, from the
+        table's monotone cubic interpolant; a TargetError states the reachable range."""
+        curve = PchipInterpolator(self.flight, getattr(self, field))
+        fine = np.linspace(self.flight[0], self.flight[-1], 200)
+        values = curve(fine)
+        if not values.min() <= wanted <= values.max():
+            raise TargetError(f"{wanted:g} m is out of reach: reachable {values.min():.3f}-{values.max():.3f} m")
+        crossing = np.flatnonzero(np.diff(np.sign(values - wanted)) != 0)
+        if not crossing.size:                    # wanted is exactly a sampled value
+            return float(fine[np.argmin(np.abs(values - wanted))])
+        return float(brentq(lambda f: curve(f) - wanted, fine[crossing[0]], fine[crossing[0] + 1], xtol=1e-10))
+
+    def slope(self, flight: float) -> float:
+        """d clearance / d flight near ``flight``, m/s."""
+        return float(np.interp(flight, 0.5 * (self.flight[1:] + self.flight[:-1]),
+                               np.diff(self.clearance) / np.diff(self.flight)))
+
+    def at(self, flight: float, field: str) -> float:
+        return float(np.interp(flight, self.flight, getattr(self, field)))
+
+
+def jump_size(motion: dict, n: int) -> tuple[float, float]:
+    """(length, apex) of jump ``n``: how far the centre of mass travels over the ground from the
+    take-off instant to the touchdown instant, and the height of its parabola's top."""
+    fps = float(motion["fps"])
+    takeoff, touchdown = motion["jumps"][n]
+    frame = int(np.ceil(takeoff * fps - 1e-9)) - 1          # the last frame on the ground
+    com = motion["com"]
+    velocity = (com[frame] - com[frame - 1]) * fps
+    length = float(np.linalg.norm(velocity[:2]) * (touchdown - takeoff))
+    return length, float(com[frame, 2] + max(velocity[2], 0.0) ** 2 / (2 * G))
+
+
+def clearance_profile(motion: dict, start: int, direction: np.ndarray, distances: np.ndarray) -> np.ndarray:
+    """(D,) for a bar at each of ``distances`` ahead of the centre of mass at frame ``start``
+    (along the unit ``direction``), the lowest height, skin included, at which any body point
+    crosses its vertical plane, the crossing interpolated between frames."""
+    ahead = (motion["points"][..., :2] - motion["com"][start, :2]) @ direction          # (F, P)
+    height = motion["points"][..., 2] - motion["radii"][None, :]
+    d0, d1, h0, h1 = ahead[:-1].ravel(), ahead[1:].ravel(), height[:-1].ravel(), height[1:].ravel()
+    low, high = np.minimum(d0, d1), np.maximum(d0, d1)
+    out = np.full(len(distances), np.inf)
+    for i, x in enumerate(distances):
+        crossing = (low <= x) & (high > x)
+        if crossing.any():
+            t = (x - d0[crossing]) / (d1[crossing] - d0[crossing])
+            out[i] = (h0[crossing] + t * (h1[crossing] - h0[crossing])).min()
+    return out
+
+
+def jump_table(course, jump_alpha: float = 1.0, speed: float | None = None) -> JumpTable:
+    """Jumps of every flight on the grid at ``jump_alpha`` and air ``speed`` (m/s; None: the
+    approach's), from the course's approach gait and controls: from the cache (keyed by the
+    rig's and gaits' data, the approach, the jump and the frame rate) or measured."""
+    text = (f"{JUMP_TABLE_VERSION}:{course.rig.digest}:{sorted(g.digest for g in course.gaits.values())}:"
+            f"{course.gait}:{course.alpha!r}:{course.period!r}:{course.fps!r}:{jump_alpha!r}:{speed!r}:"
+            f"{FLIGHTS.tolist()}")
+    path = cache_path(f"{course.rig.name}-jumps", hashlib.sha256(text.encode()).hexdigest()[:20])
+
+    def build():
+        table = measure_jumps(course, jump_alpha, speed)
+        return {name: getattr(table, name) for name in JumpTable.__dataclass_fields__}
+
+    return JumpTable(**cached_arrays(path, {name: FLIGHTS.shape for name in JumpTable.__dataclass_fields__}, build))
+
+
+def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -> JumpTable:
+    """Run a jump of every flight on the grid from the course's approach and measure it."""
+    distances = np.arange(0.0, 4.0, _PROFILE_STEP)
+    direction = np.array([0.0, -1.0])
+    measured = {name: [] for name in ("clearance", "takeoff", "length", "apex")}
+    for flight in FLIGHTS:
+        trial = replace(course, keys=({"time": 1.0, "jump": jump_key(flight, jump_alpha, speed)},), hurdles=(),
+                        duration=4.0, start_position=(0.0, 0.0), start_heading=0.0, turn=0.0)
+        simulation = Simulation(trial)
+        motion = simulation.run()
+        start, _ = simulation.joints.jumps[0]
+        profile = clearance_profile(motion, start, direction, distances)
+        best = int(np.argmax(np.where(np.isfinite(profile), profile, -np.inf)))
+        length, apex = jump_size(motion, 0)
+        for name, value in (("clearance", profile[best]), ("takeoff", distances[best]), ("length", length),
+                            ("apex", apex)):
+            measured[name].append(value)
+    return JumpTable(flight=FLIGHTS.copy(), **{name: np.array(values) for name, values in measured.items()})
+
+
+def jump_key(flight, alpha=1.0, speed=None) -> dict:
+    """A jump key's request, its flight known: ``flight`` s in the air at ``alpha``, at ``speed``
+    m/s over the ground (None: the approach's)."""
+    jump = {"flight": float(flight), "alpha": float(alpha)}
+    if speed is not None:
+        jump["speed"] = float(speed)
+    return jump

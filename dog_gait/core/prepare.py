@@ -1,0 +1,124 @@
+"""From what a course asks for to what the engine runs (no bpy): the stage between the course
+file and the simulation.
+
+A course file may ask for results rather than controls: a ``target`` stride or speed, jumps of a
+``height`` or a ``length``, ``hurdles`` to clear. :func:`prepare` turns them into controls, keys
+and flights through the lookup tables (the paper's section 4.2.1) and the hurdle planner (its
+figure 2), checking each against the engine's own runs, and returns a course that is
+:attr:`~.course.Course.resolved`: the only kind :class:`~.simulation.Simulation` takes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from .course import JUMP_SPEED_RANGE, Course, CourseError, check_jumps, length_speed
+from .planner import plan
+from .simulation import Simulation
+from .tables import TargetError, gait_table, jump_size, jump_table
+
+SIZE_TOLERANCE = 0.002      # of the wanted size: how close a jump sized by length or height must come
+SIZE_PASSES = 4
+
+
+def prepare(course: Course) -> Course:
+    """The course, resolved: its target turned into alpha and period, its jumps' flights and
+    speeds found for the heights and lengths asked for, its hurdles planned into keys. A course
+    that asks for none of these is returned as it is. Anything out of reach is a
+    :class:`~.course.CourseError` naming the field and the reachable range."""
+    if course.resolved:
+        return course
+    course = resolve_target(course)
+    course = _first_flights(course)
+    check_jumps(course)
+    if course.hurdles:
+        course = plan(course)
+    if any({"length", "height"} & set(key["jump"]) for key in course.keys if "jump" in key):
+        course = size_jumps(course)
+    return course
+
+
+def resolve_target(course: Course) -> Course:
+    """The course with its target ``{"stride", "speed"}`` turned into alpha and period from the
+    gait's table: a stride sets alpha, a speed the period (stride / speed when both are given)."""
+    if course.target is None:
+        return course
+    try:
+        alpha, period = gait_table(course.rig, course.gaits, course.gait).solve(
+            stride=course.target["stride"], speed=course.target["speed"], alpha=course.alpha, period=course.period)
+    except TargetError as exc:
+        raise CourseError(f"{course.source}: target: {exc}") from None
+    return replace(course, alpha=alpha, period=period, target=None)
+
+
+def _first_flights(course: Course) -> Course:
+    """The course with each jump sized by a height or a length given its first flight from the
+    jump table of its approach (the gait and controls in effect when it is asked for) and, where
+    the length sets the speed, that speed: what :func:`size_jumps` starts from."""
+    keys = list(course.keys)
+    for n, approach in course.jump_approaches():
+        jump = dict(keys[n]["jump"])
+        where = f"keys[{n}].jump"
+
+        def fail(field, problem):
+            raise CourseError(f"{course.source}: {field}: {problem}")
+
+        if jump["flight"] is None:
+            table = jump_table(approach, jump["alpha"],
+                               None if jump.get("length_sets") == "speed" else jump.get("speed"))
+            field, name = ("apex", "height") if "height" in jump else ("length", "length")
+            try:
+                jump["flight"] = table.flight_giving(field, jump[name])
+            except TargetError as exc:
+                fail(f"{where}.{name}", f"{exc} for a jump at alpha {jump['alpha']:g} from a {approach.gait} at "
+                                        f"alpha {approach.alpha:g}, period {approach.period:g} s")
+        if jump.get("length_sets") == "speed":
+            jump["speed"] = length_speed(jump["length"], jump["flight"], f"{where}.length", fail)
+        keys[n] = {**keys[n], "jump": jump}
+    return replace(course, keys=tuple(keys))
+
+
+def size_jumps(course: Course) -> Course:
+    """The course with each jump that asks for a height or a length given the flight and the
+    speed that achieve it. The table's inverse is the first guess; the jump as it comes out of
+    its own approach (the hind step it leaves from, where that paw was planted) then corrects it,
+    the flight through the table's slope and the speed in proportion, until each size is within
+    ``SIZE_TOLERANCE``."""
+    keys = [dict(key, jump=dict(key["jump"])) if "jump" in key else key for key in course.keys]
+    jump_keys = [key for key in keys if "jump" in key]
+    sized = [(n, key["jump"]) for n, key in enumerate(jump_keys) if {"length", "height"} & set(key["jump"])]
+    # The tables the course was parsed with: at the speed asked for, or at the approach's.
+    tables = {n: jump_table(_approach(course, jump_keys[n]["time"]), jump["alpha"],
+                            None if jump.get("length_sets") == "speed" else jump.get("speed"))
+              for n, jump in sized}
+    for _ in range(SIZE_PASSES):
+        motion = Simulation(replace(course, keys=tuple(keys))).run()
+        worst = 0.0
+        for n, jump in sized:
+            length, apex = jump_size(motion, n)
+            if "height" in jump:
+                worst = max(worst, abs(apex - jump["height"]) / jump["height"])
+                slope = PchipInterpolator(tables[n].flight, tables[n].apex).derivative()(jump["flight"])
+                jump["flight"] = float(np.clip(jump["flight"] + (jump["height"] - apex) / max(slope, 1e-3),
+                                               tables[n].flight[0], tables[n].flight[-1]))
+            if "length" in jump:
+                worst = max(worst, abs(length - jump["length"]) / jump["length"])
+                if jump["length_sets"] == "flight":
+                    jump["flight"] = float(np.clip(jump["flight"] * jump["length"] / length,
+                                                   tables[n].flight[0], tables[n].flight[-1]))
+                else:
+                    jump["speed"] = float(np.clip(jump["speed"] * jump["length"] / length, *JUMP_SPEED_RANGE))
+        if worst <= SIZE_TOLERANCE:
+            break
+    return replace(course, keys=tuple(keys))
+
+
+def _approach(course: Course, time: float) -> Course:
+    """The course's gait and controls in effect at the frame of ``time``, as a course of their own."""
+    gait, alpha, period, _, _ = course.controls()
+    frame = min(int(round(time * course.fps)), course.frame_count - 1)
+    return replace(course, gait=str(gait[frame]), alpha=float(alpha[frame]), period=float(period[frame]),
+                   keys=(), hurdles=())
