@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from dog_gait.core.metrics import metrics
-from dog_gait.core.rigspec import PAW_ORDER
+from dog_gait.core.names import PAW_ORDER
 
 REPO = Path(__file__).resolve().parents[1]
 ADDON_MODULE = "bl_ext.user_default.dog_gait"

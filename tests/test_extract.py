@@ -9,7 +9,8 @@ from dog_gait.core.course import parse_course
 from dog_gait.core.extract import ExtractError, clip_from_bvh, detect_contacts, extract
 from dog_gait.core.gait import load_gait, load_gaits
 from dog_gait.core.metrics import metrics
-from dog_gait.core.rigspec import PAW_ORDER, load_rig
+from dog_gait.core.names import PAW_ORDER
+from dog_gait.core.rigspec import load_rig
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from support import assert_planted_paws_hold, lowest_crossings

@@ -5,7 +5,7 @@ import pytest
 
 from dog_gait.core.course import CourseError, parse_course
 from dog_gait.core.metrics import metrics
-from dog_gait.core.rigspec import PAW_ORDER
+from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 

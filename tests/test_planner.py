@@ -8,7 +8,7 @@ import pytest
 from dog_gait.core.course import parse_course
 from dog_gait.core.metrics import metrics
 from dog_gait.core.planner import HURDLE_SPEED, PlanError, highest
-from dog_gait.core.rigspec import PAW_ORDER
+from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from dog_gait.core.tables import gait_table, jump_table

@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dog_gait.core.rigspec import PAW_ORDER, RigError, load_rig
+from dog_gait.core.names import PAW_ORDER
+from dog_gait.core.rigspec import RigError, load_rig
 
 LABRADOR = Path(__file__).resolve().parents[1] / "rigs" / "labrador.toml"
 

@@ -22,7 +22,8 @@ from scipy.optimize import least_squares
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from dog_gait.core.gait import G  # noqa: E402
-from dog_gait.core.rigspec import PAW_ORDER, load_rig  # noqa: E402
+from dog_gait.core.names import PAW_ORDER, side  # noqa: E402
+from dog_gait.core.rigspec import load_rig  # noqa: E402
 from dog_gait.core.skeleton import Skeleton, euler_xyz_matrix  # noqa: E402
 
 RIG = load_rig("labrador")
@@ -306,8 +307,7 @@ def write_cyclic(gait):
     spec = GAITS[gait]
     joints = {}
     for paw in PAW_ORDER:
-        side = "L" if paw[0] == "L" else "R"
-        joints.update(limb_samples(gait, side, paw))
+        joints.update(limb_samples(gait, side(paw), paw))
     joints.update(axial_samples(gait))
     lines = [HEADER, f"# Source: {spec['source']}",
              "# Limb samples: derived (see the script); axial curves: this project's estimates [EST].", "",

@@ -3,7 +3,7 @@
 import bpy
 import numpy as np
 
-from ..core.retarget import REQUIRED
+from ..core.names import REQUIRED
 from . import live
 from .hurdle_build import BAR, drawn
 from .operators import (

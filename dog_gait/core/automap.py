@@ -12,11 +12,8 @@ import re
 from dataclasses import dataclass
 
 
-from .retarget import LEGS, REQUIRED, Armature
-
-CANONICAL = ("pelvis", "spine.001", "spine.002", "spine.003", "neck.001", "neck.002", "head", "jaw",
-             "ear.L", "ear.R", "tail.001", "tail.002", "tail.003") + tuple(
-    f"{bone}.{side}" for side in "LR" for bones in LEGS.values() for bone in bones)
+from .names import CANONICAL, FORE, LEG_BONES, PAW_ORDER, REQUIRED, girdle, side
+from .retarget import Armature
 
 # Rigify's wolf metarig (Add > Armature > Wolf); spine.007 continues spine.002 and shares it.
 RIGIFY_WOLF = {
@@ -148,7 +145,8 @@ def _by_shape(armature: Armature, known: dict) -> dict:
         return {}
     middle = 0.5 * (tail[low, 1].min() + tail[low, 1].max())
     paws = {}
-    for paw, (left, front) in {"LF": (True, True), "RF": (False, True), "LH": (True, False), "RH": (False, False)}.items():
+    for paw in PAW_ORDER:
+        left, front = side(paw) == "L", girdle(paw) == FORE
         corner = [b for b in low if (tail[b, 0] > 0) == left and (tail[b, 1] < middle) == front]
         if not corner:
             return {}
@@ -175,19 +173,20 @@ def _by_shape(armature: Armature, known: dict) -> dict:
     for paw, bone in paws.items():
         chain = [bone] + armature.ancestors(bone)
         chain = chain[:next(n for n, b in enumerate(chain) if b in trunk)][::-1]
-        segments = _segments(paw[1], len(chain))
+        segments = _segments(girdle(paw), len(chain))
         for joint, link in zip(segments, chain[len(chain) - len(segments):]):
-            found[f"{joint}.{paw[0]}"] = link
+            found[f"{joint}.{side(paw)}"] = link
     return {joint: armature.names[bone] for joint, bone in found.items()}
 
 
-def _segments(girdle: str, count: int) -> tuple:
-    """The canonical segments of a leg chain's last ``count`` bones, top to bottom: a short
-    foreleg has no scapula, and a leg shorter still no digits (its paw is made)."""
-    bones = LEGS[girdle]
+def _segments(which: str, count: int) -> tuple:
+    """The canonical segments of a leg chain's last ``count`` bones, top to bottom, for a leg of
+    the girdle ``which``: a short foreleg has no scapula, and a leg shorter still no digits (its
+    paw is made)."""
+    bones = LEG_BONES[which]
     if count >= len(bones):
         return bones
-    start = 1 if girdle == "F" else 0
+    start = 1 if which == FORE else 0
     return bones[start:start + count]
 
 

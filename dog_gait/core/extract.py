@@ -20,8 +20,9 @@ from .bvh import rest_positions
 from .contact import rotation
 from .files import read_toml
 from .gait import DEFAULT_PERIOD_RANGE, GAIT_NAME, MIN_SAMPLES, PERIOD_BOUNDS, SPEED_BOUNDS
-from .retarget import LEGS, missing
-from .rigspec import PAW_ORDER, Rig
+from .names import PAW_ORDER, leg_bone_names
+from .retarget import missing
+from .rigspec import Rig
 from .skeleton import Skeleton
 
 SAMPLES = 24            # per stride, as the built-in gaits
@@ -228,8 +229,7 @@ def extract(clip: Clip, base: Rig, bone_map: dict, name: str, samples: int = SAM
 
 def _paw_joint(paw: str, bone_map: dict) -> str:
     """The deepest mapped joint of a leg: its paw."""
-    side = paw[0]
-    return next(f"{bone}.{side}" for bone in reversed(LEGS[paw[1]]) if f"{bone}.{side}" in bone_map)
+    return next(bone for bone in reversed(leg_bone_names(paw)) if bone in bone_map)
 
 
 def _facing(clip: Clip, index: dict) -> np.ndarray:

@@ -33,7 +33,8 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from .files import read_toml
-from .rigspec import AXES, PAW_ORDER, Rig, is_number
+from .names import AXES, PAW_ORDER
+from .rigspec import Rig, is_number
 
 MIN_SAMPLES = 20
 MAX_SAMPLES = 1000      # per channel: a stride or a jump needs no more postures than this
@@ -45,7 +46,6 @@ G = 9.81
 _SLOPE_ALPHAS = np.linspace(0.5, 1.5, 21)   # where a gait's largest rates are tabulated
 _SLOPE_RESOLUTION = 512                     # phases per stride they are measured at
 SLOPE_MARGIN = 1.05                        # for the rates between those phases
-LEG_TWIST_BONES = ("humerus.L", "humerus.R", "femur.L", "femur.R")  # LF, RF, LH, RH
 
 
 class GaitError(ValueError):

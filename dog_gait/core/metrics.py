@@ -11,7 +11,7 @@ import numpy as np
 from .contact import ballistic, before, runs
 from .course import MAX_FRAMES
 from .files import MB, check_file, write_atomically
-from .rigspec import PAW_ORDER
+from .names import PAW_ORDER
 
 MOTION_FIELDS = ("fps", "time", "point_names", "points", "radii", "paws", "contact", "com", "root", "heading",
                  "phase", "gait", "alpha", "period", "turn", "hurdles", "events", "jumps")

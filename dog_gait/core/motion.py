@@ -14,9 +14,9 @@ import numpy as np
 
 from .contact import JumpTiming, smoothstep
 from .gait import (
-    LEG_TWIST_BONES, SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit,
-    stance_schedule, twist_amplitude)
-from .rigspec import PAW_ORDER, Rig
+    SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule, twist_amplitude)
+from .names import FORE, HIND, PAW_ORDER, TWIST_BONES, girdle, paws_of
+from .rigspec import Rig
 from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
 
 _STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
@@ -73,7 +73,7 @@ class JointTrack:
         self.gaits = gaits
         self.functions = {name: GaitFunction(g, rig) for name, g in gaits.items() if g.kind == "cyclic"}
         self.jumps = {name: GaitFunction(g, rig) for name, g in gaits.items() if g.kind == "jump"}
-        self.twist_bones = np.array([rig.index(b) for b in LEG_TWIST_BONES])
+        self.twist_bones = np.array([rig.index(b) for b in TWIST_BONES])
         self._skeleton = Skeleton(rig)
         self._sweeps: dict[tuple[str, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
@@ -86,7 +86,7 @@ class JointTrack:
         most) so that the jump, begun ``lag`` seconds before a frame, leaves the ground exactly on
         a frame: wherever the frames fall, the last frame down is then as far through the push."""
         gait = self.gaits[name]
-        takeoff = max(gait.contact[paw][0][1] for paw in PAW_ORDER if paw[1] == "H")
+        takeoff = max(gait.contact[paw][0][1] for paw in PAW_ORDER if girdle(paw) == HIND)
         touchdown = min(gait.contact[paw][1][0] for paw in PAW_ORDER)
         hind, fore, _ = self._sweep(name, alpha)
         grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
@@ -128,8 +128,7 @@ class JointTrack:
             # How far behind the centre of mass: a planted paw's sweep is the body's travel.
             relative = skeleton.paws(world) - skeleton.centre_of_mass(world)[:, None, :]
             back = relative[..., 1]                               # +Y is backwards: the dog faces -Y
-            pair = {girdle: [PAW_ORDER.index(paw) for paw in PAW_ORDER if paw[1] == girdle] for girdle in "HF"}
-            self._sweeps[key] = (back[:, pair["H"]].mean(axis=1), back[:, pair["F"]].mean(axis=1),
+            self._sweeps[key] = (back[:, list(paws_of(HIND))].mean(axis=1), back[:, list(paws_of(FORE))].mean(axis=1),
                                  -relative[..., 2])
         return self._sweeps[key]
 
@@ -235,7 +234,7 @@ class JointTrack:
         angles[frames] = (1.0 - w)[:, None, None] * leaving + w[:, None, None] * own
         yaw[frames] = (1.0 - w)[:, None] * leaving_yaw
         planted = leaving_stance[0]
-        girdle_push = {paw: max(gait.contact[other][0][1] for other in PAW_ORDER if other[1] == paw[1])
+        girdle_push = {paw: max(gait.contact[other][0][1] for other in PAW_ORDER if girdle(other) == girdle(paw))
                        for paw in PAW_ORDER}
         # A paw that was down before the step the jump leaves from lifts when the gait would have
         # lifted it, if that comes first: held through the whole push, it would be left behind.
@@ -267,7 +266,7 @@ class JointTrack:
         up, and how long before that frame (s) the paw touched down."""
         frames = np.arange(start - 1, F)
         stance, _ = stance_schedule(phase[frames] + offset, gait.offsets, gait.duty)
-        hind = [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]
+        hind = list(paws_of(HIND))
         down = np.flatnonzero((stance[1:, hind] & ~stance[:-1, hind]).any(axis=1))
         if not down.size:
             return F, 0.0

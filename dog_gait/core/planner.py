@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from .course import CourseError
-from .rigspec import PAW_ORDER
+from .names import HIND, paws_of
 from .simulation import Simulation
 from .tables import FLIGHTS, JumpTable, TargetError, clearance_profile, gait_table, jump_key, jump_table
 
@@ -96,7 +96,7 @@ def _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, directi
     flight = flight_for(jumps, max(hurdle["height"] + ALLOWANCE, LOWEST_AIM)) or float(FLIGHTS[-1])
     ideal = hurdle["distance"] - jumps.at(flight, "takeoff")
     motion = Simulation(_trial(course, keys), legs=False)
-    hind = [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]
+    hind = list(paws_of(HIND))
     stance = motion.joints.stance[:, hind]
     steps = np.flatnonzero((stance[1:] & ~stance[:-1]).any(axis=1)) + 1
     along = (_com_track(motion) - start) @ direction

@@ -22,18 +22,10 @@ from functools import cached_property
 
 import numpy as np
 
-from .rigspec import PAW_ORDER, Rig
+from .names import DIGITS, FORE, LEG_BONES, PAW_ORDER, REQUIRED, STUBS, digits_bone, girdle, leg_bone_names
+from .rigspec import Rig
 from .skeleton import Skeleton, bone_rest_matrix
 
-LEGS = {"F": ("scapula", "humerus", "radius", "metacarpus", "fore_digits"),
-        "H": ("femur", "tibia", "metatarsus", "hind_digits")}
-# Without these the dog cannot be driven.
-REQUIRED = ("pelvis", "spine.003") + tuple(f"{bone}.{side}" for side in "LR"
-                                          for bone in ("humerus", "radius", "femur", "tibia"))
-# Missing, these become stubs held straight: the bone below turns with the one above.
-STUBS = ("spine.001", "spine.002", "neck.001", "neck.002") + tuple(
-    f"{bone}.{side}" for side in "LR" for bone in ("scapula", "metacarpus", "metatarsus"))
-PAWS = tuple(f"{bone}.{side}" for side in "LR" for bone in ("fore_digits", "hind_digits"))
 _STUB_LENGTH = 1e-3     # m
 _PAW_LENGTH = 0.01      # m, the paw made for an armature without digits
 _STANDING = 0.05        # m, how far the rest pose's lowest paw tip may be from z = 0
@@ -169,7 +161,7 @@ class _Builder:
         self.base_rest = Skeleton(base).rest
         self.bone_of = {joint: armature.index(bone) for joint, bone in bone_map.items()}
         self.joint_of = {bone: joint for joint, bone in self.bone_of.items()}
-        legs = {self.bone_of[f"{'radius' if paw[1] == 'F' else 'tibia'}.{paw[0]}"] for paw in PAW_ORDER}
+        legs = {self.bone_of[leg_bone_names(paw)[2 if girdle(paw) == FORE else 1]] for paw in PAW_ORDER}   # radius, tibia
         below = [b for b in range(len(armature.names)) if b in legs or legs & set(armature.ancestors(b))]
         lowest = float(armature.tail[below, 2].min())
         if abs(lowest) > _STANDING:
@@ -197,9 +189,9 @@ class _Builder:
         for joint in base.names:
             if joint in self.map:
                 continue
-            if joint in STUBS and (self._carries(joint) or joint.split(".")[0] in LEGS["F"] + LEGS["H"]):
+            if joint in STUBS and (self._carries(joint) or joint.split(".")[0] in LEG_BONES["F"] + LEG_BONES["H"]):
                 self._stub(joint)
-            elif joint in PAWS:
+            elif joint in DIGITS:
                 self._paw(joint)
             self.held.add(joint)
         return self._finish()
@@ -257,7 +249,7 @@ class _Builder:
         """The unmapped bones hanging from the legs (a wolf's toes): carried along unposed, in the
         rig so that the core keeps them above the ground too."""
         armature = self.armature
-        limbs = {f"{bone}.{side}" for side in "LR" for bones in LEGS.values() for bone in bones}
+        limbs = {f"{bone}.{side}" for side in "LR" for bones in LEG_BONES.values() for bone in bones}
         for bone in range(len(armature.names)):          # parents come first
             if bone in self.joint_of or "~" + armature.names[bone] in self.nodes:
                 continue
@@ -340,7 +332,7 @@ class _Builder:
         head = np.array([b["head"] for b in bones])
         tail = np.array([b["tail"] for b in bones])
         roll = np.array([b["roll"] for b in bones])
-        paw_bone = np.array([names.index(f"{'fore' if paw[1] == 'F' else 'hind'}_digits.{paw[0]}") for paw in PAW_ORDER])
+        paw_bone = np.array([names.index(digits_bone(paw)) for paw in PAW_ORDER])
         paw_offset = np.array([self._toe(bones[j]) for j in paw_bone]) - tail[paw_bone]
         scale = _leg_length(head, tail, names) / leg_length(base)
         digest = hashlib.sha256(repr((base.digest, names, head.round(7).tolist(), tail.round(7).tolist(),
@@ -384,7 +376,7 @@ def leg_length(rig: Rig) -> float:
 
 def _leg_length(head, tail, names) -> float:
     length = np.linalg.norm(tail - head, axis=1)
-    return float(sum(length[names.index(f"{bone}.L")] for bones in LEGS.values() for bone in bones))
+    return float(sum(length[names.index(f"{bone}.L")] for bones in LEG_BONES.values() for bone in bones))
 
 
 def _safe(name: str) -> str:

@@ -15,14 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from .files import exists, read_toml
+from .names import AXES, LEG_BONES, PAW_ORDER, SPINE_BONES, leg_bone_names
 
-PAW_ORDER = ("LF", "RF", "LH", "RH")
-AXES = ("x", "y", "z")
-# The bones the engine drives by name: each leg's, from its root down (".L" and ".R"), and the
-# spine that bends into a turn.
-LEG_BONES = {"F": ("scapula", "humerus", "radius", "metacarpus", "fore_digits"),
-             "H": ("femur", "tibia", "metatarsus", "hind_digits")}
-SPINE_BONES = ("spine.001", "spine.002", "spine.003")
 _EXTENT = 100.0     # m: no coordinate of a dog's rig is further from its origin
 RIGS_DIR = Path(__file__).resolve().parents[2] / "rigs"
 
@@ -236,11 +230,6 @@ def _parse(path: Path, data: dict, digest: str) -> Rig:
         weight=weight, radius=radius, limits=limits, paw_bone=paw_bone, paw_offset=paw_offset,
         anatomical=anatomical,
     )
-
-
-def leg_bone_names(paw: str) -> tuple[str, ...]:
-    """The bones of paw ``paw``'s leg ("LF", ...), from its root down."""
-    return tuple(f"{bone}.{paw[0]}" for bone in LEG_BONES[paw[1]])
 
 
 def _below(parent: np.ndarray, bone: int, root: int) -> bool:

@@ -17,6 +17,7 @@ import numpy as np
 from .contact import IK_TOLERANCE, LANDING_TIME, LegIK, curvature, paw_speed, place_body, runs, smoothstep
 from .course import Course
 from .motion import JointTrack
+from .names import SPINE_BONES
 from .skeleton import Skeleton
 
 BLOCK = 32           # frames per cached block of world poses
@@ -24,7 +25,6 @@ _BODY_CHUNK = 1024   # frames per FK and IK chunk, to bound memory
 _FLIGHT_PASSES = 8
 _LIFT_PASSES = 3
 _LIFT_MARGIN = 2e-4     # m above the ground for a lifted leg
-SPINE = ("spine.001", "spine.002", "spine.003")   # the joints that bend into a turn
 SPINE_MARGIN = 0.9     # of their side-bend limits
 _FLIGHT_TOLERANCE = 1e-5   # m
 _FLIGHT_GAIN = (0.5, 1.5)  # the range trusted of a body shift's effect on the centre of mass
@@ -144,7 +144,7 @@ class Simulation:
         path's arc, the whole bend the curvature times the hips-to-shoulders distance, shared
         equally by the spine joints, inside their limits."""
         rig = self.rig
-        spine = np.array([rig.index(name) for name in SPINE])
+        spine = np.array([rig.index(name) for name in SPINE_BONES])
         hips = rig.head[self.ik.roots[2:]].mean(axis=0)
         shoulders = rig.head[self.ik.roots[:2]].mean(axis=0)
         span = np.linalg.norm((shoulders - hips)[:2])
