@@ -202,7 +202,7 @@ def assert_same_footfall(path, gait, period):
     """The gait file at ``path`` has the built-in ``gait``'s phases and duty factors, to 0.03."""
     from dog_gait.core.gait import load_gait, load_gaits
     from dog_gait.core.names import PAW_ORDER
-from dog_gait.core.rigspec import load_rig
+    from dog_gait.core.rigspec import load_rig
 
     rig = load_rig("labrador")
     extracted, original = load_gait(path, rig), load_gaits(rig)[gait]

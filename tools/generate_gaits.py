@@ -22,7 +22,7 @@ from scipy.optimize import least_squares
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from dog_gait.core.gait import G  # noqa: E402
-from dog_gait.core.names import PAW_ORDER, side  # noqa: E402
+from dog_gait.core.names import PAW_ORDER, SIDES, side  # noqa: E402
 from dog_gait.core.rigspec import load_rig  # noqa: E402
 from dog_gait.core.skeleton import Skeleton, euler_xyz_matrix  # noqa: E402
 
@@ -366,8 +366,8 @@ def write_jump():
     # parent, so each maps directly; the scapula follows half the forearm's turn (pantograph).
     for bone, (joint, rest, sign) in RIG.anatomical.items():
         joints[f"{bone}.x"] = np.degrees((np.radians(JUMP_ANATOMY[joint]) - rest) / sign)
-    for side in ("L", "R"):
-        joints[f"scapula.{side}.x"] = 0.5 * joints[f"radius.{side}.x"]
+    for each in SIDES:
+        joints[f"scapula.{each}.x"] = 0.5 * joints[f"radius.{each}.x"]
     joints.update({channel: np.array(values, float) for channel, values in JUMP_AXIAL.items()})
     lines = [HEADER.replace("evenly spaced over\n# one stride", "at the normalised times in 'time'"),
              "# Source: stifle and hock most flexed in flight (about 57 and 55 deg), carpus most extended on",

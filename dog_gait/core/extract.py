@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .bvh import rest_positions
-from .contact import rotation
+from .placement import rotation
 from .files import read_toml
 from .gait import DEFAULT_PERIOD_RANGE, GAIT_NAME, MIN_SAMPLES, PERIOD_BOUNDS, SPEED_BOUNDS
 from .names import PAW_ORDER, leg_bone_names

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .contact import ballistic, before, runs
+from .flight import ballistic
+from .timeline import before, runs
 from .course import MAX_FRAMES
 from .files import MB, check_file, write_atomically
 from .names import PAW_ORDER

@@ -12,12 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contact import JumpTiming, smoothstep
+from .jump import JumpTiming
 from .gait import (
     SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule, twist_amplitude)
 from .names import FORE, HIND, PAW_ORDER, TWIST_BONES, girdle, paws_of
 from .rigspec import Rig
 from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
+from .timeline import smoothstep
 
 _STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
 _ALIGNMENT_STEPS = 200

@@ -14,7 +14,10 @@ from functools import cached_property, partial
 
 import numpy as np
 
-from .contact import IK_TOLERANCE, LANDING_TIME, LegIK, curvature, paw_speed, place_body, runs, smoothstep
+from .flight import LANDING_TIME
+from .leg_ik import IK_TOLERANCE, LegIK
+from .placement import BodyShape, PawSchedule, curvature, paw_speed, place_body
+from .timeline import runs, smoothstep
 from .course import Course
 from .motion import JointTrack
 from .names import SPINE_BONES
@@ -86,10 +89,11 @@ class Simulation:
         self.curve = curvature(unbent, self.joints.stance, self.joints.yaw, self.period, dt)
         self.base_angles = self._bend_spine(self.joints.angles, self.curve)
         (straight, twisted), posed = self._body_frame(self.base_angles, hanging)
-        self.placement = place_body(straight, twisted, posed["com"], posed["hips"], self.ik.reach,
-                                    self.joints.stance, self.joints.progress, self.joints.yaw, self.period,
-                                    self.fps, course.start_position, np.radians(course.start_heading),
-                                    self.curve, posed["girdle_turn"], self.joints.timings)
+        shape = BodyShape(paws=straight, posed=twisted, com=posed["com"], hips=posed["hips"],
+                          girdle_turn=posed["girdle_turn"], reach=self.ik.reach)
+        schedule = PawSchedule(stance=self.joints.stance, progress=self.joints.progress, yaw=self.joints.yaw,
+                               period=self.period, curve=self.curve, fps=self.fps, jumps=self.joints.timings)
+        self.placement = place_body(shape, schedule, course.start_position, np.radians(course.start_heading))
         placement = self.placement.matrix()
         self.root = placement @ self.body_root
         self.angles = self.base_angles.copy()

@@ -1,0 +1,92 @@
+"""The body off the ground (no bpy): the push that launches a flight, the free fall of the centre
+of mass, and the landing that carries the fall's speed back into the supported body.
+
+The body pushes off, in the last frames before take-off, with the vertical speed whose free fall
+meets the supported height at the scheduled touchdown; the centre of mass then falls freely from
+its take-off position and velocity (the paper's section 4.2.3), and the body turns about it at
+its take-off rate; the touchdown ends it, and the difference in vertical speed is absorbed
+before the next take-off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .gait import G
+from .timeline import laid_out
+
+LANDING_TIME = 0.03        # s; a landing is absorbed within ten of these, or before the next take-off
+
+
+def ballistic(position: np.ndarray, velocity: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """(M, 3) free-fall positions ``tau`` (M,) seconds after leaving ``position`` at ``velocity``."""
+    tau = np.asarray(tau)[:, None]
+    return position + velocity * tau - 0.5 * np.array([0.0, 0.0, G]) * tau * tau
+
+
+def fall(height, com_z, lift, climb, start, end, takeoff, dt, air_end, air_step, places):
+    """The flights' free falls into ``height`` (the centre of mass leaving at ``lift`` with
+    vertical speed ``climb``); their value at the touchdown frame and their last step into it
+    into ``air_end`` and ``air_step`` at ``places``."""
+    F = len(height)
+    stop = np.minimum(end + 1, F)       # the touchdown frame too, to measure the landing's offset
+    count = stop - start
+    flight, step = laid_out(count)
+    frames = start[flight] + step
+    tau = (frames - takeoff[flight]) * dt
+    air = lift[flight] + climb[flight] * tau - 0.5 * G * tau * tau - com_z[frames]
+    inside = frames < end[flight]
+    height[frames[inside]] = air[inside]
+    last = np.cumsum(count) - 1
+    air_end[places] = air[last]
+    air_step[places] = air[last] - np.where(count > 1, air[last - 1], height[takeoff])
+
+
+def launch_bends(change, takeoff, first, chosen, dt):
+    """The supported curve's bends over frames ``first``..``takeoff`` of the ``chosen`` flights
+    (cubic Hermite, zero value and rate at the start, zero value at take-off) that make their
+    take-off rates, the backward differences at ``takeoff``, grow by ``change``: (values,
+    frames), the frames increasing."""
+    length = np.where(chosen, takeoff - first, 0)
+    single = length == 1
+    many = np.flatnonzero(length >= 2)
+    count = length[many] + 1
+    run, step = laid_out(count)
+    flight = many[run]
+    u = step / length[flight]
+    amplitude = change[flight] * length[flight] * dt / (1.0 - 1.0 / length[flight]) ** 2
+    frames = np.r_[first[flight] + step, takeoff[single] - 1]
+    values = np.r_[amplitude * (u ** 3 - u ** 2), -(change[single] * dt)]
+    order = np.argsort(frames, kind="stable")
+    return values[order], frames[order]
+
+
+def absorb_landings(curve, original, air_value, air_step, touchdown, settled, dt, floor):
+    """Carry each flight's value and rate at touchdown into the supported ``curve`` and let the
+    difference die away (cubic Hermite), so neither position nor velocity jumps. It is gone, with
+    zero rate, by frame ``settled``, so the next take-off leaves with the gait's own velocity and
+    one landing's error does not feed the next flight; and sooner, a harder landing, where a
+    longer one would fold a planted leg below ``floor``. Measured on the ``original`` curve."""
+    length = np.minimum(settled, touchdown + int(np.ceil(10 * LANDING_TIME / dt))) - touchdown
+    keep = length >= 1
+    air_value, air_step, touchdown, length = air_value[keep], air_step[keep], touchdown[keep], length[keep]
+    offset = air_value - original[touchdown]
+    rate = (air_step - (original[touchdown + 1] - original[touchdown])) / dt
+    pending = np.ones(len(touchdown), dtype=bool)
+    while True:
+        # Each landing at its current length: kept if short, or if no planted leg folds too far.
+        count = length + 1
+        landing, step = laid_out(count)
+        u = step / length[landing]
+        change = (offset[landing] * (2 * u ** 3 - 3 * u ** 2 + 1)
+                  + rate[landing] * length[landing] * dt * (u ** 3 - 2 * u ** 2 + u))
+        frames = touchdown[landing] + step
+        low = original[frames] + change < np.minimum(floor[frames], original[frames] + offset[landing])
+        folds = np.zeros(len(touchdown), dtype=bool)
+        np.logical_or.at(folds, landing, low)
+        shorten = pending & folds & (length > 2)
+        if not shorten.any():
+            break
+        pending &= shorten
+        length = np.where(shorten, length - 1, length)
+    curve[frames] += change

@@ -1,0 +1,367 @@
+"""The body placed in the world from its joint angles (no bpy).
+
+The joint angles give the body's shape; this module gives its place, the paper's way: a planted
+paw stays where it touched down and the body is placed from it. Unlike the paper, any number of
+paws may be planted at once and the period may change at any time:
+
+- heading: each planted leg's untwist turns the body about the vertical (the mean over the
+  planted legs); in flight the body keeps the turning rate it took off with. The straight-ahead
+  paw paths are bent around the turn's centre, so that all planted paws slide along arcs about
+  it at one rate (the spine, bent by the caller, puts hips and shoulders on the arc);
+- height: a weighted least-squares fit that puts the planted paws on the ground. A paw's weight
+  eases in after touchdown and out before lift-off, so the fit has no jumps when the set of
+  planted paws changes; it never stands so high that a planted leg cannot reach the ground. The
+  trunk stays level: its pitch and roll are the spine's joint angles;
+- ground track: the body moves so that the planted paws, on average, do not move (exact no-slip
+  increments, summed);
+- flight (no paw planted): :mod:`.flight`'s launch, fall and landing;
+- the leg IK's targets: each planted paw where it touched down, a swinging paw above the ground,
+  with the correction a leg carried at lift-off fading out early in its swing (:mod:`.leg_ik`
+  reaches them).
+
+Everything is vectorised over frames; the only loops run over flights and free spans.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .flight import LANDING_TIME, absorb_landings, fall, launch_bends
+from .gait import G
+from .leg_ik import IK_TOLERANCE, REACH
+from .timeline import before, hold_last, laid_out, last_index, runs, smoothstep, stride_average
+
+WEIGHT_RAMP = 0.2          # fraction of a stance over which a paw's weight eases in and out
+LIFTOFF_FADE = 0.3         # fraction of a swing over which the stance correction fades out
+HEIGHT_PRIOR = 1e-2        # weight pulling the fit towards the course's running height
+FOLD = 0.62                 # of a leg's straight length, as close as a landing may fold it [EST]
+CEILING_RATE = 0.3         # m/s, how fast the body lowers to let a leg reach
+CEILING_RANGE = 0.1        # m, the largest such lowering eased in
+_MIN_SPEED = 0.05          # m/s; slower than this a turn has no usable centre
+
+
+@dataclass
+class Placement:
+    """Where the body frame is at each frame, and what the leg IK must reach."""
+
+    heading: np.ndarray        # (F,) radians, 0 faces -Y
+    translation: np.ndarray    # (F, 3) the body frame's origin in the world
+    contact: np.ndarray        # (F, 4) bool
+    flight: np.ndarray         # (F,) bool, no paw planted
+    targets: np.ndarray        # (F, 4, 3) world targets for the paws
+    pinned: np.ndarray         # (F, 4, 3) bool, the IK must bring this paw's coordinate to its target
+
+    def matrix(self) -> np.ndarray:
+        m = np.zeros((len(self.heading), 4, 4))
+        m[:, :3, :3] = rotation(self.heading)
+        m[:, :3, 3] = self.translation
+        m[:, 3, 3] = 1.0
+        return m
+
+
+def rotation(heading: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) rotations about the world's vertical."""
+    c, s = np.cos(heading), np.sin(heading)
+    zero, one = np.zeros_like(heading), np.ones_like(heading)
+    return np.stack([
+        np.stack([c, -s, zero], -1),
+        np.stack([s, c, zero], -1),
+        np.stack([zero, zero, one], -1),
+    ], -2)
+
+
+def turn(R: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``points`` (F, K, 3) turned by the rotations about the vertical ``R`` (F, 3, 3) of
+    :func:`rotation`: only their horizontal parts mix."""
+    c, s = R[:, 0, 0, None], R[:, 1, 0, None]
+    out = points.copy()
+    out[..., 0] = c * points[..., 0] - s * points[..., 1]
+    out[..., 1] = s * points[..., 0] + c * points[..., 1]
+    return out
+
+
+def support_weights(stance: np.ndarray, progress: np.ndarray) -> np.ndarray:
+    """(F, 4) each planted paw's weight in the body fit, scaled so the heaviest is 1."""
+    ramp = smoothstep(np.minimum(progress, 1.0 - progress) / WEIGHT_RAMP)
+    weight = np.where(stance, ramp, 0.0)
+    top = weight.max(axis=1, keepdims=True)
+    return np.divide(weight, top, out=np.where(stance, 1.0, 0.0), where=top > 1e-9)
+
+
+@dataclass(frozen=True)
+class BodyShape:
+    """The body's shape at every frame in the body frame (the pose's own, pelvis level and facing
+    -Y), as its joint angles pose it."""
+
+    paws: np.ndarray          # (F, 4, 3) the paws, without the legs' turning twist
+    posed: np.ndarray         # (F, 4, 3) the paws with it
+    com: np.ndarray           # (F, 3) the centre of mass
+    hips: np.ndarray          # (F, 4, 3) where the legs hang from
+    girdle_turn: np.ndarray   # (F, 4) how far the spine turns each leg's girdle, radians
+    reach: np.ndarray         # (4,) how far each leg reaches from its hip, m
+
+
+@dataclass(frozen=True)
+class PawSchedule:
+    """What the joint motion says of the paws and the path, frame by frame."""
+
+    stance: np.ndarray        # (F, 4) bool
+    progress: np.ndarray      # (F, 4) through the current stance or swing
+    yaw: np.ndarray           # (F, 4) the legs' twists, radians
+    period: np.ndarray        # (F,) s
+    curve: np.ndarray         # (F,) the path's curvature, 1/m
+    fps: float
+    jumps: tuple = ()         # each jump's :class:`~.jump.JumpTiming`
+
+
+def place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading: float) -> Placement:
+    """Place the body frame at every frame, from the point ``start_xy`` (m) and the heading
+    ``start_heading`` (radians, 0 faces -Y)."""
+    paws, posed, com, hips, girdle_turn, reach = (shape.paws, shape.posed, shape.com, shape.hips, shape.girdle_turn,
+                                                  shape.reach)
+    stance, progress, yaw, period, curve, jumps = (schedule.stance, schedule.progress, schedule.yaw, schedule.period,
+                                                   schedule.curve, schedule.jumps)
+    F = len(paws)
+    dt = 1.0 / schedule.fps
+    weights = support_weights(stance, progress)
+    flight = ~stance.any(axis=1)
+
+    # The twist turns the path; the pelvis, behind the centre of mass, points along the path there.
+    hip_lead = com[:, 1] - hips[:, 2:, 1].mean(axis=1)
+    heading = start_heading + np.cumsum(heading_steps(stance, yaw)) + curve * hip_lead
+    paws = _bend(paws, hips, girdle_turn, curve)
+    R = rotation(heading)
+    translation = np.zeros((F, 3))
+    translation[:, :2] = _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps)
+    # The ground track does not depend on the height, so the reach is measured to where each
+    # planted paw is pinned, not to where the joint angles alone would put it.
+    on_ground = turn(R, paws)[..., :2] + translation[:, None, :2]
+    pinned_at = on_ground[np.maximum(last_index(stance & ~before(stance)), 0), np.arange(4)[None, :]]
+    hips_at = turn(R, hips)[..., :2] + translation[:, None, :2]
+    across = np.linalg.norm(pinned_at - hips_at, axis=2)
+    translation[:, 2] = _height(paws, com, weights, stance, flight, period, dt,
+                                _reachable_height(across, hips, reach, stance, dt),
+                                _foldable_height(across, hips, reach * FOLD / REACH, stance), jumps)
+
+    world = turn(R, paws) + translation[:, None, :]
+    reached = turn(R, posed) + translation[:, None, :]
+    targets, pinned = _paw_targets(world, reached, stance, progress)
+    return Placement(heading=heading, translation=translation, contact=stance.copy(),
+                     flight=flight, targets=targets, pinned=pinned)
+
+
+def _bend(paws, girdles, girdle_turn, curve):
+    """The straight-ahead paw paths bent around the turn's centre.
+
+    On a path of curvature k the ground turns about a centre 1 / k to the side, so planted paws,
+    which in the straight gait slide back along lines, must slide along arcs about that centre,
+    all at the same rate, or no body placement keeps more than one of them still. Each paw's
+    path is bent about its own girdle (``girdles`` (F, 4, 3), which the spine already turns by
+    ``girdle_turn`` (F, 4) onto the arc): a point s ahead of the girdle moves to the angle k s
+    around the centre. With no turn this is the identity."""
+    c, s = np.cos(girdle_turn), np.sin(girdle_turn)
+    dx, dy = paws[..., 0] - girdles[..., 0], paws[..., 1] - girdles[..., 1]
+    side, ahead = c * dx + s * dy, s * dx - c * dy             # in the girdle's own heading
+    angle = curve[:, None] * ahead
+    side_bent = side * np.cos(angle) + ahead * 0.5 * angle * np.sinc(angle / (2 * np.pi)) ** 2
+    ahead_bent = ahead * np.sinc(angle / np.pi) - side * np.sin(angle)
+    bent = paws.copy()
+    bent[..., 0] = girdles[..., 0] + c * side_bent + s * ahead_bent
+    bent[..., 1] = girdles[..., 1] + s * side_bent - c * ahead_bent
+    return bent
+
+
+def heading_steps(stance, yaw):
+    """(F,) heading change into each frame: a planted leg twisting by d relative to the body turns
+    the body by -d over the paw (the mean over the planted legs); unsupported frames keep the rate
+    the body had when it left the ground."""
+    planted = stance & before(stance)
+    dyaw = np.diff(yaw, axis=0, prepend=yaw[:1])
+    count = planted.sum(axis=1)
+    step = hold_last(np.where(count > 0, -(planted * dyaw).sum(axis=1) / np.maximum(count, 1), np.nan))
+    step[0] = 0.0
+    return step
+
+
+def paw_speed(paws, stance, dt):
+    """(F,) how fast the planted paws slide back under the body (the body's speed), m/s."""
+    planted = stance & before(stance)
+    count = planted.sum(axis=1)
+    back = np.diff(paws[..., 1], axis=0, prepend=paws[:1, :, 1]) / dt      # paws slide towards +Y
+    return hold_last(np.where(count > 0, (planted * back).sum(axis=1) / np.maximum(count, 1), np.nan))
+
+
+def curvature(paws, stance, yaw, period, dt):
+    """(F,) curvature of the path, 1/m, positive turning left: heading rate over speed, averaged
+    over a stride. ``paws`` are the straight-ahead paws in the body frame."""
+    speed = paw_speed(paws, stance, dt)
+    rate = heading_steps(stance, yaw) / dt
+    raw = np.where(speed > _MIN_SPEED, rate / np.maximum(speed, _MIN_SPEED), 0.0)
+    return stride_average(raw, period, dt)
+
+
+def _running_height(paws, stance, period, dt):
+    """The planted paws' mean depth below the body, averaged over a stride around each frame."""
+    depth = stride_average(-(np.where(stance, paws[..., 2], 0.0)).sum(axis=1), period, dt)
+    count = stride_average(stance.sum(axis=1).astype(float), period, dt)
+    return np.where(count > 0, depth / np.maximum(count, 1e-12), -paws[..., 2].min(axis=1))
+
+
+def _reachable_height(across, hips, reach, stance, dt):
+    """(F,) the highest body origin from which every planted leg still reaches the ground, its
+    paw ``across`` (F, 4) from the hip horizontally; the body starts lowering early, at most
+    ``CEILING_RATE``, rather than drop at a touchdown."""
+    drop = np.sqrt(np.maximum(reach[None, :] ** 2 - across ** 2, 0.0))
+    ceiling = np.where(stance, drop - hips[..., 2], np.inf).min(axis=1)
+    step = CEILING_RATE * dt
+    eased = ceiling.copy()
+    for shift in range(1, int(np.ceil(CEILING_RANGE / step)) + 1):
+        eased[:-shift] = np.minimum(eased[:-shift], ceiling[shift:] + shift * step)
+        eased[shift:] = np.minimum(eased[shift:], ceiling[:-shift] + shift * step)
+    return eased
+
+
+def _foldable_height(across, hips, fold, stance):
+    """(F,) the lowest body origin at which no planted leg folds shorter than ``fold`` (4,)."""
+    rise = np.sqrt(np.maximum(fold[None, :] ** 2 - across ** 2, 0.0))
+    return np.where(stance, rise - hips[..., 2], -np.inf).max(axis=1)
+
+
+def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jumps):
+    """Height of the body origin: the weighted fit that puts the planted paws on the ground, no
+    higher than ``ceiling``, and free fall of the centre of mass while none is planted. A jump's
+    fall brings its first landing paws to the ground at its touchdown instant, not at the
+    frame after it, so that its height grows smoothly with its flight rather than a frame at a
+    time; its landing is absorbed no lower than ``floor``.
+
+    The flights are independent (each one's launch and landing lie between it and the next)
+    and are made all at once, except a flight that takes off on the frame its previous one
+    lands, which leaves from that one's fall: those follow one by one."""
+    reference = _running_height(paws, stance, period, dt)
+    height = ((weights * -paws[..., 2]).sum(axis=1) + HEIGHT_PRIOR * reference) / (weights.sum(axis=1) + HEIGHT_PRIOR)
+    height = np.minimum(height, ceiling)
+    F = len(height)
+    com_z = com[:, 2]
+    spans = np.array(runs(flight), dtype=np.int64).reshape(-1, 2)
+    since = np.r_[0, spans[:-1, 1]]                        # the previous flight's end
+    settled = np.r_[spans[1:, 0] - 2, F - 1]               # a landing's last frame
+    flown = spans[:, 0] >= 2                               # a course cannot start in the air
+    start, end, since, settled = spans[flown, 0], spans[flown, 1], since[flown], settled[flown]
+    takeoff = start - 1
+    original = height.copy()
+    lift = height[takeoff] + com_z[takeoff]
+    climb = (lift - height[takeoff - 1] - com_z[takeoff - 1]) / dt
+    # Push off so that the free fall meets the supported height at the touchdown; a jump's
+    # first paws to land reach the ground at its touchdown instant.
+    launch = end < F
+    down = np.minimum(end, F - 1)
+    airtime, touchdown = (end - takeoff) * dt, height[down] + com_z[down]
+    matched = ~launch
+    for jump in jumps:
+        hit = ~matched & (takeoff * dt - 1e-9 < jump.takeoff) & (jump.takeoff <= start * dt + 1e-9)
+        airtime[hit], touchdown[hit] = jump.touchdown - takeoff[hit] * dt, jump.landing_height
+        matched |= hit
+    first = np.maximum(since, takeoff - int(np.ceil(10 * LANDING_TIME / dt)))
+    following = (since == takeoff) & (np.flatnonzero(flown) > 0)
+    launched = launch & ~following
+    needed = (touchdown - lift) / airtime + 0.5 * G * airtime
+    bend, bent = launch_bends(needed - climb, takeoff, first, launched, dt)
+    pushed = np.where(launched, takeoff - 1, 0)
+    before = height[pushed] + np.where(launched, bend[np.searchsorted(bent, pushed)] if bent.size else 0.0, 0.0)
+    climb = np.where(launched, (lift - before - com_z[pushed]) / dt, climb)
+    air_end, air_step = np.zeros(len(start)), np.zeros(len(start))
+    free = ~following
+    fall(height, com_z, lift[free], climb[free], start[free], end[free], takeoff[free], dt,
+          air_end, air_step, np.flatnonzero(free))
+    for n in np.flatnonzero(following):
+        # Down for one frame only, straight after a flight: that frame itself is the push,
+        # placed so that its step launches the flight to the touchdown.
+        t = takeoff[n]
+        lift_n = height[t] + com_z[t]
+        climb_n = (lift_n - height[t - 1] - com_z[t - 1]) / dt
+        if launch[n]:
+            base = lift_n - climb_n * dt
+            push = ((touchdown[n] - base) / airtime[n] + 0.5 * G * airtime[n]) / (1.0 + dt / airtime[n])
+            height[t] += base + push * dt - lift_n
+            lift_n = base + push * dt
+            climb_n = (lift_n - height[t - 1] - com_z[t - 1]) / dt
+        fall(height, com_z, np.array([lift_n]), np.array([climb_n]), start[n:n + 1], end[n:n + 1],
+              takeoff[n:n + 1], dt, air_end, air_step, np.array([n]))
+    landed = end < F - 1
+    absorb_landings(height, original, air_end[landed], air_step[landed], end[landed], settled[landed], dt, floor)
+    if bent.size:
+        height[bent] += bend
+    return height
+
+
+def _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps):
+    """Horizontal position of the body origin: no-slip steps while paws are planted, the take-off
+    velocity of the centre of mass while none is. Through a jump the centre of mass's speed over
+    the ground runs evenly from the approach's (its mean over the stride before) to the jump's
+    own by the take-off, holds in the air, and runs back to the approach's by the jump's end; the
+    planted legs follow by IK, so that neither the push nor the landing jolts the body."""
+    planted = stance & before(stance)
+    w = np.where(planted, np.maximum(weights, 1e-3), 0.0)
+    world_paws = turn(R, paws)[..., :2]
+    paw_step = np.diff(world_paws, axis=0, prepend=world_paws[:1])
+    total = w.sum(axis=1)
+    step = -(w[..., None] * paw_step).sum(axis=1) / np.maximum(total, 1e-12)[:, None]
+    world_com = np.einsum("fab,fb->fa", R, com)[:, :2]
+    com_step = np.diff(world_com, axis=0, prepend=world_com[:1])
+    free = total <= 0.0
+    free[0] = False
+    for jump in jumps:
+        first, end, air = jump.first, jump.end, jump.speed
+        approach = np.arange(max(1, first - int(np.ceil(period[first] / dt))), first)
+        approach = approach[~free[approach]]            # the suspensions' steps are not known yet
+        mean = (step[approach] + com_step[approach]).mean(axis=0) / dt
+        speed = np.linalg.norm(mean)
+        # Full speed from the last frame on the ground, whose step is the take-off velocity, to
+        # the first frame down again.
+        last, down = int(np.ceil(jump.takeoff / dt - 1e-9)) - 1, int(np.ceil(jump.touchdown / dt - 1e-9))
+        f = np.arange(first, end)
+        rise = np.clip((f - first + 1) / max(last - first + 1, 1), 0.0, 1.0)
+        fall = np.clip((f - down) / max(end - down, 1), 0.0, 1.0)
+        along = np.where(f < down, speed + (air - speed) * rise, air + (speed - air) * fall)
+        step[first:end] = along[:, None] * mean / max(speed, 1e-9) * dt - com_step[first:end]
+        free[first:end] = False
+    # In the air the centre of mass keeps its step at take-off (each run's frame before it is
+    # on the ground, so the runs are independent).
+    spans = np.array(runs(free), dtype=np.int64).reshape(-1, 2)
+    count = spans[:, 1] - spans[:, 0]
+    run, place = laid_out(count)
+    frames = spans[run, 0] + place
+    takeoff = spans[run, 0] - 1
+    step[frames] = (step[takeoff] + com_step[takeoff]) - com_step[frames]
+    step[0] = 0.0
+    return np.asarray(start_xy, dtype=float) + np.cumsum(step, axis=0)
+
+
+def _paw_targets(world, reached, stance, progress):
+    """Targets for the leg IK: planted paws where they touched down, on the ground; swinging paws
+    where the body puts them (``world``; the joint angles put them at ``reached``), above the
+    ground, with the lift-off correction fading out."""
+    touchdown = stance & ~before(stance)
+    since = last_index(touchdown)                                  # (F, 4)
+    anchors = world[np.maximum(since, 0), np.arange(4)[None, :]]
+    anchors[..., 2] = 0.0
+    targets = np.where(stance[..., None], anchors, world)
+    pinned = np.repeat(stance[..., None], 3, axis=2)
+
+    liftoff = ~stance & before(stance)
+    left = last_index(liftoff)
+    has = (~stance) & (left >= 0)
+    last_stance = np.maximum(left - 1, 0)
+    carried = targets[last_stance, np.arange(4)[None, :]] - world[last_stance, np.arange(4)[None, :]]
+    fade = np.where(has, 1.0 - smoothstep(progress / LIFTOFF_FADE), 0.0)
+    swing = ~stance
+    targets = np.where(swing[..., None], world + fade[..., None] * carried, targets)
+    below = swing & (targets[..., 2] < 0.0)
+    targets[..., 2] = np.where(below, 0.0, targets[..., 2])
+    moved = np.abs(targets - reached).max(axis=2) > IK_TOLERANCE
+    # A paw kept off the ground is only lifted: where it is off its path gives way to that.
+    pinned |= (swing & moved & ~below)[..., None]
+    pinned[..., 2] |= below
+    return targets, pinned

@@ -1,0 +1,53 @@
+"""Frame-by-frame bookkeeping shared by the placement, the flights and the leg solve (no bpy):
+eases, runs of frames, the latest frame where something held, strides' averages."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def smoothstep(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def last_index(mask: np.ndarray) -> np.ndarray:
+    """For each frame, the index of the latest frame at or before it where ``mask`` holds (-1 if none)."""
+    index = np.where(mask, np.arange(len(mask)).reshape((-1,) + (1,) * (mask.ndim - 1)), -1)
+    return np.maximum.accumulate(index, axis=0)
+
+
+def before(mask: np.ndarray) -> np.ndarray:
+    """The mask one frame earlier: ``before(m)[n] = m[n - 1]``, False at frame 0."""
+    out = np.roll(mask, 1, axis=0)
+    out[0] = False
+    return out
+
+
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) of each run of True in a 1-D mask."""
+    edges = np.diff(np.r_[0, mask.astype(np.int8), 0])
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def laid_out(count):
+    """Items laid out run after run, ``count`` (K,) of them to each run: each item's run and its
+    place in that run, both (count.sum(),)."""
+    run = np.repeat(np.arange(len(count)), count)
+    return run, np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+
+
+def hold_last(values):
+    """``values`` (F,) with each NaN replaced by the latest value before it (0 before any)."""
+    known = last_index(~np.isnan(values))
+    return np.where(known >= 0, values[np.maximum(known, 0)], 0.0)
+
+
+def stride_average(values, period, dt):
+    """Centred moving average of ``values`` (F,) over one stride around each frame."""
+    F = len(values)
+    half = np.maximum(1, np.round(0.5 * period / dt)).astype(np.int64)
+    lo = np.clip(np.arange(F) - half, 0, F)
+    hi = np.clip(np.arange(F) + half + 1, 0, F)
+    sums = np.r_[0.0, np.cumsum(values)]
+    return (sums[hi] - sums[lo]) / (hi - lo)
