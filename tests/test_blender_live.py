@@ -125,7 +125,7 @@ def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, liv
     hurdle_course(blender, dog)
     assert len(dog.dog_gait.course.objects) == 3
     entry = entry_of(dog)
-    assert entry.error == "" and len(entry.simulation.joints.jumps) == 3
+    assert entry.error == "" and len(entry.simulation.joints.jump_spans) == 3
     live_bones, _ = play_dog(blender, range(1, 331))
 
     assert blender.ops.dog_gait.bake() == {"FINISHED"}

@@ -13,7 +13,7 @@ from scipy.signal import find_peaks
 from dog_gait.core.gait import (
     GaitError, GaitFunction, PeriodicFunction, choose_gait, load_gait, load_gaits, soft_limit,
     stance_schedule)
-from dog_gait.core.motion import JointTrack
+from dog_gait.core.joints import JointTrack
 from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import Skeleton, euler_xyz_matrix

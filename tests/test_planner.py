@@ -79,7 +79,7 @@ def test_strides_change_only_in_the_adjustment_zone_and_the_jump():
     adjusted = (np.abs(alpha - course.alpha) > 1e-9) | (np.abs(period - course.period) > 1e-9)
     zone_start = np.flatnonzero(adjusted)[0]
     takeoff, landing = motion["events"][0]
-    jump_start, jump_end = simulation.joints.jumps[0]
+    jump_start, jump_end = simulation.joints.jump_spans[0]
     assert np.all(~adjusted[:zone_start]) and np.all(~adjusted[jump_end + 1:])
     # The zone is at least three strides long.
     assert (jump_start - zone_start) / course.fps >= 3 * period[zone_start] - 1.0 / course.fps

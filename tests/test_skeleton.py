@@ -172,7 +172,7 @@ def test_skin_weights_follow_the_nearest_bones():
        st.lists(st.floats(-np.pi, np.pi), min_size=4, max_size=4))
 def test_the_poses_quaternions_are_its_rotation_matrices(angles, yaw):
     from dog_gait.core.gait import load_gaits
-    from dog_gait.core.motion import JointTrack
+    from dog_gait.core.joints import JointTrack
 
     rig = load_rig("labrador")
     skeleton, track = Skeleton(rig), JointTrack(rig, load_gaits(rig))

@@ -61,6 +61,21 @@ HURDLE_HEIGHT = (0.0, 1.0)       # m; the planner refuses what this dog cannot c
 HURDLE_WIDTH = (0.3, 3.0)        # m
 
 
+@dataclass(frozen=True)
+class JumpRequest:
+    """A jump the course asks for: from ``frame`` on (it takes off from the next hind step),
+    ``flight`` seconds in the air, its postures at ``alpha``, flown at ``speed`` m/s over the
+    ground (None: the approach's). ``approach`` and ``air`` are the approach's and the air's
+    speeds over the ground, m/s, once the simulation has measured the approach."""
+
+    frame: int
+    flight: float
+    alpha: float
+    speed: float | None = None
+    approach: float | None = None
+    air: float | None = None
+
+
 class CourseError(ValueError):
     """A course that cannot be run; one line naming the file and the field."""
 
@@ -122,7 +137,7 @@ class Course:
 
     def controls(self):
         """Per-frame controls: gait names (F,) and alpha, period, turn (F,) in effect at each frame,
-        and the jumps asked for, as ``(frame, flight, alpha, speed)`` (speed None: the approach's)."""
+        and the jumps asked for (:class:`JumpRequest`, their approach and air speeds not yet known)."""
         F = self.frame_count
         time = np.arange(F) / self.fps
         gait = np.full(F, self.gait, dtype=object)
@@ -135,7 +150,8 @@ class Course:
             if "jump" in key:
                 if frames.any():      # (a jump after the last frame is never asked for)
                     jump = key["jump"]
-                    jumps.append((int(np.argmax(frames)), jump["flight"], jump["alpha"], jump.get("speed")))
+                    jumps.append(JumpRequest(frame=int(np.argmax(frames)), flight=jump["flight"], alpha=jump["alpha"],
+                                             speed=jump.get("speed")))
                 continue
             if "gait" in key:
                 gait[frames] = key["gait"]

@@ -1,8 +1,31 @@
-"""A jump: when it happens and how fast it flies (no bpy)."""
+"""A jump (no bpy): what is asked for, the clock that times its postures, its postures written
+into the joint motion, and when it leaves and meets the ground.
+
+A jump takes off from the next hind step of the gait it interrupts: the hind paws push while the
+body speeds up to its speed in the air, the postures run through the flight, and the forepaws then
+the hind paws land while it slows back to the approach's speed. The clock runs the jump's
+normalised time so that the planted paws sweep back under the centre of mass at the body's
+speed over the ground, so that the legs' postures match the body's travel.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
+
+from .gait import Gait, GaitFunction, stance_schedule
+from .names import FORE, HIND, PAW_ORDER, girdle, paws_of
+from .skeleton import Skeleton
+from .timeline import smoothstep
+
+JUMP_BLEND = 0.15    # fraction of a jump over which its postures take over from the gait
+PUSH_TIME = (0.04, 0.30)      # s, bounds on the push
+PUSH_FRAMES = 2      # frames at least that a push leaves the planted paw down, room to launch from
+LANDING_TIME_RANGE = (0.02, 0.40)  # s, bounds on the landing
+LANDING_BLEND = 0.15  # s over which the gait takes over from the landing posture
+_CLOCK_SAMPLES = 401  # normalised times at which a jump's paw sweep is measured
+_ALIGNMENT_STEPS = 200
 
 
 @dataclass(frozen=True)
@@ -15,3 +38,189 @@ class JumpTiming:
     touchdown: float       # s, the instant its first paws land
     speed: float           # m/s over the ground in the air
     landing_height: float  # m, the centre of mass above the ground when the first paws land
+
+
+@dataclass(frozen=True)
+class JumpClock:
+    """How a jump's normalised time u runs in seconds, piecewise linear through ``seconds`` and
+    ``u``. While the hind paws push and while the forepaws land, u runs so that the planted paws
+    sweep back under the centre of mass at the body's speed over the ground, so that the legs'
+    postures match the body's travel. In the air u runs evenly for the flight's length."""
+
+    seconds: np.ndarray
+    u: np.ndarray
+    touchdown: float    # u at which the first paw lands
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        return np.interp(t, self.seconds, self.u)
+
+    def at(self, u: float) -> float:
+        return float(np.interp(u, self.u, self.seconds))
+
+    @property
+    def duration(self) -> float:
+        return float(self.seconds[-1])
+
+
+class JumpPostures:
+    """The jump gait's postures on one rig, and the clock that runs them: the paper's jump,
+    timed so that the planted paws sweep under the body at its speed."""
+
+    def __init__(self, gait: Gait, function: GaitFunction, skeleton: Skeleton, compose):
+        self.gait = gait
+        self.function = function
+        self.skeleton = skeleton
+        self.compose = compose      # (angles (M, J, 3), yaw (M, 4)) -> local rotations (M, J, 3, 3)
+        self._sweeps: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def landings(self, clock: JumpClock) -> np.ndarray:
+        """(4,) s into the jump at which each paw lands."""
+        return np.array([clock.at(self.gait.contact[paw][1][0]) for paw in PAW_ORDER])
+
+    def clock(self, flight: float, alpha: float, approach: float, air: float, lag: float = 0.0,
+              dt: float = 0.0) -> JumpClock:
+        """The jump's clock at ``alpha``: a push that takes the body from the
+        ``approach`` speed to the ``air`` speed (m/s, over the ground), ``flight`` seconds in the
+        air, and a landing that brings it back to the approach speed, each speed changing evenly
+        with time. With a frame step ``dt``, the push is drawn out or cut (by half a frame at
+        most) so that the jump, begun ``lag`` seconds before a frame, leaves the ground exactly on
+        a frame: wherever the frames fall, the last frame down is then as far through the push."""
+        gait = self.gait
+        takeoff = max(gait.contact[paw][0][1] for paw in PAW_ORDER if girdle(paw) == HIND)
+        touchdown = min(gait.contact[paw][1][0] for paw in PAW_ORDER)
+        hind, fore, _ = self.sweep(alpha)
+        grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
+        approach, air = max(approach, 0.1), max(air, 0.1)
+        share = np.linspace(0.0, 1.0, 33)[1:]
+        seconds, u = [np.zeros(1)], [np.zeros(1)]
+        for sweep, (a, b), (v0, v1), bounds in ((hind, (0.0, takeoff), (approach, air), PUSH_TIME),
+                                                (fore, (touchdown, 1.0), (air, approach), LANDING_TIME_RANGE)):
+            inside = (grid >= a) & (grid <= b)
+            back = np.maximum.accumulate(sweep[inside])      # where a planted paw has swept to
+            length = float(np.clip(2.0 * (back[-1] - back[0]) / (v0 + v1), *bounds))
+            if a == 0.0 and dt > 0.0:
+                length = max(float(np.round((length - lag) / dt)), PUSH_FRAMES) * dt + lag
+            swept = v0 * share + 0.5 * (v1 - v0) * share ** 2   # the speed changes evenly with time
+            # Strictly increasing for the inverse; where the sweep stalls, u runs evenly.
+            key = back + 1e-6 * (back[-1] - back[0] + 1e-3) * np.linspace(0.0, 1.0, len(back))
+            part = np.interp(key[0] + swept / swept[-1] * (key[-1] - key[0]), key, grid[inside])
+            part[-1] = b
+            if a > 0.0:       # the flight: from the take-off to the first touchdown, evenly
+                seconds.append(seconds[-1][-1:] + flight)
+                u.append(np.array([a]))
+            seconds.append(seconds[-1][-1] + share * length)
+            u.append(part)
+        return JumpClock(seconds=np.concatenate(seconds), u=np.concatenate(u), touchdown=touchdown)
+
+    def sweep(self, alpha):
+        """(hind, fore, height): how far behind the centre of mass, in the body frame, the hind
+        paws and the forepaws are (M,), and how far below it each paw is (M, 4), at each of the
+        jump's normalised times, at ``alpha``."""
+        key = round(float(alpha), 9)
+        if key not in self._sweeps:
+            gait, function = self.gait, self.function
+            grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
+            skeleton = self.skeleton
+            angles = np.zeros((len(grid), skeleton.rig.bone_count, 3))
+            angles[:, gait.channel_bone, gait.channel_axis] = function.angles(grid, alpha)
+            world = skeleton.forward(self.compose(angles, np.zeros((len(grid), 4))),
+                                     np.broadcast_to(skeleton.rest_root(), (len(grid), 4, 4)))
+            # How far behind the centre of mass: a planted paw's sweep is the body's travel.
+            relative = skeleton.paws(world) - skeleton.centre_of_mass(world)[:, None, :]
+            back = relative[..., 1]                               # +Y is backwards: the dog faces -Y
+            self._sweeps[key] = (back[:, list(paws_of(HIND))].mean(axis=1), back[:, list(paws_of(FORE))].mean(axis=1),
+                                 -relative[..., 2])
+        return self._sweeps[key]
+
+    def write(self, arrays, start: int, end: int, leaving, leaving_duty: np.ndarray, clock: JumpClock, lag: float,
+              air: float, dt: float) -> JumpTiming:
+        """The jump into ``arrays`` (the joint motion's working arrays, :class:`.joints.JointArrays`)
+        over frames start..end, begun ``lag`` seconds before frame ``start`` (at the hind
+        touchdown it leaves from, so that its timing does not depend on where the frames fall):
+        its postures at normalised time u as ``clock`` runs it, blended in from the gait it
+        leaves (``leaving``: that gait's steady angles, yaw, stance and progress over the frames,
+        and its paws' duty factors). A paw planted when the jump begins stays planted until its girdle's take-off span
+        ends (the later of the pair's, so that a left and a right entry are mirror images) and
+        pushes; one in the air stays in the air; every paw lands at its landing span's start and
+        stays down to the end.
+        Returns its timing: the last push ends and the first paws land between frames; it flies
+        at ``air`` m/s."""
+        gait, function = self.gait, self.function
+        phase, alpha, angles, yaw, stance, progress = (arrays.phase, arrays.alpha, arrays.angles, arrays.yaw,
+                                                       arrays.stance, arrays.progress)
+        frames = slice(start, end)
+        u = clock(np.arange(end - start) * dt + lag)
+        own = np.zeros((end - start, self.skeleton.rig.bone_count, 3))
+        own[:, gait.channel_bone, gait.channel_axis] = function.angles(u, alpha[frames])
+        leaving, leaving_yaw, leaving_stance, leaving_progress = leaving
+        w = smoothstep(np.arange(end - start) / max(1, round(JUMP_BLEND * (end - start))))
+        angles[frames] = (1.0 - w)[:, None, None] * leaving + w[:, None, None] * own
+        yaw[frames] = (1.0 - w)[:, None] * leaving_yaw
+        planted = leaving_stance[0]
+        girdle_push = {paw: max(gait.contact[other][0][1] for other in PAW_ORDER if girdle(other) == girdle(paw))
+                       for paw in PAW_ORDER}
+        # A paw that was down before the step the jump leaves from lifts when the gait would have
+        # lifted it, if that comes first: held through the whole push, it would be left behind.
+        cycles = (phase[start] - phase[start - 1]) / dt                    # strides per second
+        entering = planted & ~stance[start - 1]
+        remaining = np.where(entering, np.inf,
+                             (1.0 - leaving_progress[0]) * leaving_duty / max(cycles, 1e-9))
+        elapsed = np.arange(end - start) * dt
+        for k, paw in enumerate(PAW_ORDER):
+            push_end = girdle_push[paw]
+            land_start, land_end = gait.contact[paw][1]
+            # A push that ends on a frame has left the ground by it, whatever the rounding.
+            pushing = planted[k] & (u < push_end - 1e-9) & (elapsed < remaining[k] - 1e-9)
+            landed = u >= land_start - 1e-9
+            stance[frames, k] = pushing | landed
+            progress[frames, k] = np.where(landed, 0.5 * (u - land_start) / (land_end - land_start),
+                                           0.5 + 0.5 * u / push_end)
+        began = start * dt - lag
+        lifted = max(min(clock.at(girdle_push[paw]), lag + remaining[k]) for k, paw in enumerate(PAW_ORDER)
+                     if planted[k])
+        lands = [k for k, paw in enumerate(PAW_ORDER) if gait.contact[paw][1][0] <= clock.touchdown]
+        below = self.sweep(alpha[start])[2][:, lands].mean(axis=1)
+        height = float(np.interp(clock.touchdown, np.linspace(0.0, 1.0, _CLOCK_SAMPLES), below))
+        return JumpTiming(first=start, end=end, takeoff=began + lifted,
+                          touchdown=began + clock.at(clock.touchdown), speed=float(air), landing_height=height)
+
+
+def next_hind_touchdown(gait: Gait, phase, offset, start, F, dt) -> tuple[int, float]:
+    """The first frame from ``start`` on at which a hind paw of ``gait`` is down after being
+    up, and how long before that frame (s) the paw touched down."""
+    frames = np.arange(start - 1, F)
+    stance, _ = stance_schedule(phase[frames] + offset, gait.offsets, gait.duty)
+    hind = list(paws_of(HIND))
+    down = np.flatnonzero((stance[1:, hind] & ~stance[:-1, hind]).any(axis=1))
+    if not down.size:
+        return F, 0.0
+    frame = int(frames[1 + down[0]])
+    local = np.mod(phase[frame] + offset - gait.offsets[hind], 1.0)
+    touched = stance[1 + down[0], hind] & ~stance[down[0], hind]
+    rate = (phase[frame] - phase[frame - 1]) / dt
+    return frame, float(local[touched].min() / rate)
+
+
+def alignment_after_jump(gait: Gait, phase: float, period: float, down: np.ndarray) -> float:
+    """The phase shift that starts the gait after a jump, whose paws have been on the ground
+    for ``down`` (4,) seconds at its end: each paw the gait keeps planted stays so only as long
+    as the gait's own stance, counted from its landing, so that the body does not outrun it;
+    among the shifts that manage that best, the one that keeps the most paws down."""
+    shifts = np.arange(_ALIGNMENT_STEPS) / _ALIGNMENT_STEPS
+    stance, progress = stance_schedule(phase + shifts, gait.offsets, gait.duty)
+    left = np.where(stance, (1.0 - progress) * gait.duty[None, :] * period, 0.0)   # s still to go
+    over = np.maximum(down[None, :] + left - gait.duty[None, :] * period, 0.0).max(axis=1)
+    best = np.flatnonzero(over <= over.min() + 1e-9)
+    chosen = shifts[best[np.argmax(stance[best].sum(axis=1))]]
+    return float(chosen if chosen <= 0.5 else chosen - 1.0)
+
+
+def land(arrays, start, end, dt) -> int:
+    """Blend ``arrays`` from the jump's last posture into the gait after it; return the blend's length."""
+    angles, yaw = arrays.angles, arrays.yaw
+    length = min(end - start, max(2, int(round(LANDING_BLEND / dt))))
+    frames = slice(start, start + length)
+    w = smoothstep((np.arange(length) + 1) / length)
+    angles[frames] = (1.0 - w)[:, None, None] * angles[start - 1] + w[:, None, None] * angles[frames]
+    yaw[frames] = w[:, None] * yaw[frames]
+    return length

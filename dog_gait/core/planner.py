@@ -102,7 +102,7 @@ def _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, directi
     along = (_com_track(motion) - start) @ direction
     # The zone starts at the last hind step that leaves at least three strides to go, after the
     # previous jump has landed.
-    settled = motion.joints.jumps[-1][1] if len(motion.joints.jumps) else 0
+    settled = motion.joints.jump_spans[-1][1] if len(motion.joints.jump_spans) else 0
     if along[-1] < ideal:
         raise _beyond_reach(where, hurdle, along[-1], course)
     candidates = steps[(steps >= settled) & (along[steps] <= ideal - ZONE_STRIDES * free + 1e-9)]
@@ -122,7 +122,7 @@ def _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, directi
         trial = keys + [{"time": t0, "alpha": alpha, "period": adjusted},
                         {"time": t0 + (count - 0.25) * adjusted, "jump": jump_key(flight, 1.0, air)}]
         simulation = Simulation(_trial(course, trial))
-        spans = simulation.joints.jumps
+        spans = simulation.joints.jump_spans
         if len(spans) < sum("jump" in key for key in keys) + 1:
             raise _beyond_reach(where, hurdle, along[-1], course)
         jump_start, jump_end = spans[-1]

@@ -9,7 +9,7 @@ the same whether it is computed in order, in reverse or alone, and a cached one 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property, partial
 
 import numpy as np
@@ -19,7 +19,7 @@ from .leg_ik import IK_TOLERANCE, LegIK
 from .placement import BodyShape, PawSchedule, curvature, paw_speed, place_body
 from .timeline import runs, smoothstep
 from .course import Course
-from .motion import JointTrack
+from .joints import JointTrack
 from .names import SPINE_BONES
 from .skeleton import Skeleton
 
@@ -75,10 +75,11 @@ class Simulation:
         self.body_root = self.skeleton.rest_root()
         self.body_root[:3, 3] -= origin
         if jumps:
+            # Each jump's approach speed, measured on the course run without its jumps.
             running = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps)
-            approach = [self._speed_at(running, frame) for frame, _, _, _ in jumps]
-            jumps = [(frame, flight, jump_alpha, speed, air or speed)
-                     for (frame, flight, jump_alpha, air), speed in zip(jumps, approach)]
+            approach = [self._speed_at(running, request.frame) for request in jumps]
+            jumps = [replace(request, approach=speed, air=request.speed or speed)
+                     for request, speed in zip(jumps, approach)]
         self.joints = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps, jumps=jumps)
         self.alpha = self.joints.alpha
 
@@ -559,7 +560,7 @@ class Simulation:
         """(H, 2): each hurdle's take-off frame (the last one on the ground) and landing frame."""
         airborne = self.placement.flight
         out = []
-        for start, end in self.joints.jumps[:len(self.course.hurdles)]:
+        for start, end in self.joints.jump_spans[:len(self.course.hurdles)]:
             inside = np.flatnonzero(airborne[start:end])
             out.append([start + inside[0] - 1, start + inside[-1] + 1] if inside.size else [-1, -1])
         return np.array(out, dtype=np.int64).reshape(-1, 2)

@@ -274,7 +274,7 @@ def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -
                         duration=4.0, start_position=(0.0, 0.0), start_heading=0.0, turn=0.0)
         simulation = Simulation(trial)
         motion = simulation.run()
-        start, _ = simulation.joints.jumps[0]
+        start, _ = simulation.joints.jump_spans[0]
         profile = clearance_profile(motion, start, direction, distances)
         best = int(np.argmax(np.where(np.isfinite(profile), profile, -np.inf)))
         length, apex = jump_size(motion, 0)

@@ -1,0 +1,309 @@
+"""Joint motion over time from per-frame control values (no bpy).
+
+This is the joint-angle half of the paper's motion generation: gait functions read at an
+accumulated phase, scaled by alpha, twisted for the turn, blended across gait changes, with the
+jumps asked for (:mod:`.jump`) written in, and kept free of jumps when a control value changes
+mid-cycle. Placing the body in the world from these angles is :mod:`.placement`'s job.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .gait import (
+    SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule, twist_amplitude)
+from .jump import JumpPostures, alignment_after_jump, land, next_hind_touchdown
+from .names import TWIST_BONES
+from .rigspec import Rig
+from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
+from .timeline import smoothstep
+
+_STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
+_ALIGNMENT_STEPS = 200
+_MIN_SLEW = 1e-3     # rad per frame, so that every transient ends
+
+
+@dataclass
+class JointArrays:
+    """The joint motion's working arrays over a course's F frames, as it is made."""
+
+    phase: np.ndarray      # (F,) the accumulated phase, before each gait's shift
+    shift: np.ndarray      # (F,) the phase offset of the gait in effect
+    alpha: np.ndarray      # (F,) alpha in effect, a jump's own during the jump
+    turn: np.ndarray       # (F,) radians per stride
+    angles: np.ndarray     # (F, J, 3)
+    yaw: np.ndarray        # (F, 4)
+    stance: np.ndarray     # (F, 4) bool
+    progress: np.ndarray   # (F, 4)
+    active: np.ndarray     # (F,) the gait in effect, switching mid-blend
+    asked: np.ndarray      # (F,) the gait asked for, with the jumps in it
+    jumping: np.ndarray    # (F,) bool: jump frames and the blend out of them
+    settle: np.ndarray     # (F,) frames a blend starting here takes
+
+
+@dataclass
+class JointMotion:
+    phase: np.ndarray      # (F,) phase of the gait in effect (LH touchdown = 0)
+    angles: np.ndarray     # (F, J, 3) local joint angles, radians
+    yaw: np.ndarray        # (F, 4) leg twists, LF, RF, LH, RH, radians
+    stance: np.ndarray     # (F, 4) bool
+    progress: np.ndarray   # (F, 4) progress through the current stance or swing
+    gait: np.ndarray       # (F,) gait name in effect (the new one from mid-blend on)
+    jump_spans: np.ndarray  # (N, 2) first frame and end frame of each jump
+    timings: tuple         # (N,) JumpTiming of each jump
+    alpha: np.ndarray      # (F,) alpha in effect, a jump's own during the jump
+
+
+_JUMP = object()      # in evaluate: what came before was a jump
+
+
+class JointTrack:
+    """Evaluates joint motion for one rig and its gaits."""
+
+    def __init__(self, rig: Rig, gaits: dict[str, Gait]):
+        self.rig = rig
+        self.gaits = gaits
+        self.functions = {name: GaitFunction(g, rig) for name, g in gaits.items() if g.kind == "cyclic"}
+        self.twist_bones = np.array([rig.index(b) for b in TWIST_BONES])
+        skeleton = Skeleton(rig)
+        # The rig's jump gait (the first, if it has several).
+        jump = next((g for g in gaits.values() if g.kind == "jump"), None)
+        self.jump = None if jump is None else JumpPostures(
+            jump, GaitFunction(jump, rig), skeleton, lambda angles, yaw: self.compose(skeleton, angles, yaw))
+
+    def evaluate(self, gait_names, alpha, period, turn_degrees, fps: float, start_phase: float = 0.0,
+                 jumps=()) -> JointMotion:
+        """Joint motion for per-frame controls. ``jumps`` are the jumps asked for
+        (:class:`~.course.JumpRequest`, their approach and air speeds known): each takes off from
+        the next hind-paw touchdown of the gait it interrupts, so that a planted hind leg pushes."""
+        gait_names = np.asarray(gait_names, dtype=object)
+        alpha = np.array(alpha, dtype=float)
+        period = np.asarray(period, dtype=float)
+        turn = np.radians(np.asarray(turn_degrees, dtype=float))
+        F = len(alpha)
+        J = self.rig.bone_count
+        dt = 1.0 / fps
+        phase = accumulate_phase(period, dt, start_phase)
+
+        arrays = JointArrays(phase=phase, shift=np.zeros(F), alpha=alpha, turn=turn, angles=np.zeros((F, J, 3)),
+                             yaw=np.zeros((F, 4)), stance=np.zeros((F, 4), dtype=bool), progress=np.zeros((F, 4)),
+                             active=gait_names.copy(), asked=gait_names.copy(), jumping=np.zeros(F, dtype=bool),
+                             settle=np.zeros(F, dtype=np.int64))
+        shift, angles, yaw, stance, progress = arrays.shift, arrays.angles, arrays.yaw, arrays.stance, arrays.progress
+        active, asked, jumping, settle = arrays.active, arrays.asked, arrays.jumping, arrays.settle
+        jump_spans, timings = [], []
+        pending = sorted(jumps, key=lambda request: request.frame)
+        offset = 0.0
+        down = np.zeros(4)                   # s each paw has been down at the last jump's end
+        previous = None
+        cursor = 0
+        while cursor < F:
+            name = gait_names[cursor]
+            end = cursor + 1 + int(np.argmax(np.r_[gait_names[cursor + 1:] != name, True]))
+            gait = self._gait(name)
+            if previous == _JUMP:
+                offset += alignment_after_jump(gait, phase[cursor] + offset, period[cursor], down)
+            elif previous is not None and previous != name:
+                offset += self._alignment(self.gaits[previous], gait, phase[cursor] + offset)
+            jump = None
+            if pending and pending[0].frame < end:
+                request = pending.pop(0)
+                takeoff, lag = next_hind_touchdown(gait, phase, offset, max(request.frame, cursor + 1), F, dt)
+                clock = self.jump.clock(request.flight, request.alpha, request.approach, request.air, lag, dt)
+                length = int(np.ceil((clock.duration - lag) * fps))
+                if takeoff + length <= F:
+                    end, jump = takeoff, (length, request, clock, lag)
+            frames = slice(cursor, end)
+            shift[frames] = offset
+            own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames])
+            angles[frames], yaw[frames], stance[frames], progress[frames] = own
+            if previous == _JUMP:
+                jumping[cursor:cursor + land(arrays, cursor, end, dt)] = True
+            elif previous is not None and previous != name:
+                settle[cursor] = self._blend_in(arrays, previous, cursor, end, period, dt)
+            previous, cursor = name, end
+            if jump is not None:
+                length, request, clock, lag = jump
+                frames = slice(cursor, cursor + length)
+                shift[frames] = offset
+                alpha[frames] = request.alpha
+                active[frames] = asked[frames] = self.jump.gait.name
+                jumping[frames] = True
+                # The gait it leaves, as if it went on: the jump blends in from it.
+                leaving = self._steady(name, phase[frames] + shift[cursor - 1],
+                                       alpha[cursor - 1:cursor].repeat(length), turn[frames])
+                timings.append(self.jump.write(arrays, cursor, cursor + length, leaving, self.gaits[name].duty, clock,
+                                               lag, request.air, dt))
+                jump_spans.append((cursor, cursor + length))
+                down = np.maximum(length * dt + lag - self.jump.landings(clock), 0.0)
+                previous, cursor = _JUMP, cursor + length
+
+        target = np.concatenate([angles.reshape(F, -1), yaw], axis=1)
+        limited = self._limit_transients(target, settle, alpha, turn, period, asked, dt, jumping)
+        return JointMotion(
+            phase=phase + shift, angles=limited[:, : J * 3].reshape(F, J, 3), yaw=limited[:, J * 3:],
+            stance=stance, progress=progress, gait=active,
+            jump_spans=np.array(jump_spans, dtype=np.int64).reshape(-1, 2),
+            timings=tuple(timings), alpha=alpha)
+
+    def _gait(self, name) -> Gait:
+        if name not in self.functions:
+            known = ", ".join(sorted(self.functions))
+            raise KeyError(f"unknown gait '{name}' (known: {known})")
+        return self.gaits[name]
+
+    def _steady(self, name, phase, alpha, turn):
+        """Angles (M, J, 3), yaw (M, 4), stance and progress of one gait at steady controls."""
+        gait, function = self.gaits[name], self.functions[name]
+        angles = np.zeros((len(phase), self.rig.bone_count, 3))
+        angles[:, gait.channel_bone, gait.channel_axis] = function.angles(phase, alpha)
+        stance, progress = stance_schedule(phase, gait.offsets, gait.duty)
+        yaw = leg_twist(progress, stance, twist_amplitude(turn, gait)[:, None])
+        return angles, yaw, stance, progress
+
+    def _alignment(self, old: Gait, new: Gait, phase: float) -> float:
+        """The phase shift of the new gait that best keeps each paw's stance over the next stride,
+        so that a planted paw is not dragged by the change."""
+        ahead = phase + np.linspace(0.0, 1.0, 64, endpoint=False)
+        old_stance, _ = stance_schedule(ahead, old.offsets, old.duty)
+        shifts = np.arange(_ALIGNMENT_STEPS) / _ALIGNMENT_STEPS
+        new_stance, _ = stance_schedule((ahead[None, :] + shifts[:, None]).ravel(), new.offsets, new.duty)
+        weights = np.linspace(1.0, 0.2, len(ahead))[None, :, None]   # the near future matters most
+        agreement = ((new_stance.reshape(_ALIGNMENT_STEPS, len(ahead), 4) == old_stance[None]) * weights).sum(axis=(1, 2))
+        best = shifts[np.argmax(agreement + 1e-6 * np.cos(2 * np.pi * shifts))]
+        return float(best if best <= 0.5 else best - 1.0)
+
+    def _blend_in(self, arrays: JointArrays, old: str, start: int, end: int, period, dt: float) -> int:
+        """Blend ``arrays`` from the old gait into the new over one stride of the new gait; return
+        its length."""
+        phase, shift, alpha, turn = arrays.phase, arrays.shift, arrays.alpha, arrays.turn
+        angles, yaw, stance, progress, active = arrays.angles, arrays.yaw, arrays.stance, arrays.progress, arrays.active
+        length = max(2, int(round(period[start] / dt)))
+        stop = min(end, start + length)
+        frames = slice(start, stop)
+        old_shift = shift[start - 1]
+        old_angles, old_yaw, old_stance, old_progress = self._steady(
+            old, phase[frames] + old_shift, alpha[frames], turn[frames])
+        w = smoothstep((np.arange(start, stop) - start + 1) / length)
+        angles[frames] = (1.0 - w)[:, None, None] * old_angles + w[:, None, None] * angles[frames]
+        yaw[frames] = (1.0 - w)[:, None] * old_yaw + w[:, None] * yaw[frames]
+        early = w < 0.5
+        stance[frames][early] = old_stance[early]
+        progress[frames][early] = old_progress[early]
+        active[frames][early] = old
+        shift[frames][early] = old_shift
+        return stop - start
+
+    def _limit_transients(self, target, settle, alpha, turn, period, gait_names, dt, jumping):
+        """Rate-limit the frames after a change of a control, or of the gait, where the motion
+        would otherwise jump, until the motion is back on its target; everywhere else the target is
+        returned exactly.
+
+        After a change that then holds for at least a stride, each channel's limit is the largest
+        per-frame change that channel takes in the steady motion at the new setting (and, across a
+        gait change or where it is still at the new setting, at the old one too), measured on the
+        target itself. Where the controls go on changing (a keyframed slider eased between its
+        keys changes them on every frame), there is no steady motion to measure: a change is then
+        limited only where it outruns the bound the gait's rates give at each frame's controls
+        (:meth:`_step_bound`), and followed at that bound.
+        """
+        out = target.copy()
+        F = len(target)
+        steps = np.abs(np.diff(target, axis=0))                  # steps[i]: frame i -> i + 1
+        changed = np.flatnonzero(
+            (alpha[1:] != alpha[:-1]) | (turn[1:] != turn[:-1]) | (gait_names[1:] != gait_names[:-1])) + 1
+        next_change = np.r_[changed[1:], F]
+        inside = jumping[changed] | jumping[changed - 1]                  # a jump blends itself
+        changed, next_change = changed[~inside], next_change[~inside]
+        jump_starts = np.flatnonzero(jumping & ~np.r_[False, jumping[:-1]])
+        cycles = np.ceil(period[changed] / dt).astype(np.int64)
+        held = next_change - (changed + settle[changed]) > cycles      # a stride of steady motion to measure
+        bound = self._step_bound(gait_names, alpha, turn, period, dt, jumping) if not held.all() else None
+        # Where the controls go on changing, only a change that outruns the bound, or a gait's blend.
+        attended = held | (settle[changed] > 0)
+        if bound is not None:
+            attended |= (steps[changed - 1] > bound[changed]).any(axis=1)
+        n = 0
+        for start, following, cycle, steady_after in zip(changed[attended], next_change[attended], cycles[attended],
+                                                         held[attended]):
+            if start < n:
+                continue  # inside a transient being followed
+            horizon = jump_starts[jump_starts > start][:1]
+            horizon = int(horizon[0]) if horizon.size else F
+            old = steps[max(0, start - cycle): start - 1].max(axis=0, initial=0.0)
+            if steady_after:
+                steady = slice(start + settle[start], min(following, start + settle[start] + _STEADY_CYCLES * cycle) - 1)
+                limit = steps[steady].max(axis=0, initial=0.0)
+                limit = np.maximum(limit, old) if settle[start] else np.where(limit == 0.0, old, limit)
+                limit, per_frame = np.maximum(limit, _MIN_SLEW), False
+            else:
+                # Each frame at the bound of its own controls; a channel that the new setting
+                # leaves still goes back at the old one's rate, and a gait change's blend is
+                # limited to the old gait's steps too.
+                per_frame, before, floor = True, bound[start - 1], np.maximum(old if settle[start] else 0.0, _MIN_SLEW)
+            n = start
+            current = out[n - 1]
+            length = 4          # most transients settle within a few frames; longer ones in longer blocks
+            while n < horizon:
+                stop = min(horizon, n + length)
+                if per_frame:
+                    own = bound[n:stop]
+                    limit = np.maximum(np.where(own == 0.0, before, own), floor)
+                block = slew_limit(target[n:stop], current, limit)
+                out[n:stop] = block
+                current = block[-1]
+                settled = np.flatnonzero(np.all(block == target[n:stop], axis=1))
+                if settled.size:
+                    n = n + settled[0] + 1
+                    break
+                n, length = stop, min(2 * length, 64)
+        return out
+
+    def _step_bound(self, gait_names, alpha, turn, period, dt, jumping) -> np.ndarray:
+        """(F, C) a bound on each channel's change per frame in the steady motion at each frame's
+        gait and controls, and at the frame before's (so that a step between two settings is
+        bounded by the faster): the gait's largest rates (:meth:`GaitFunction.slope_bound`) times
+        the phase a frame advances; zero in jumps."""
+        F, J = len(alpha), self.rig.bone_count
+        bound = np.zeros((F, J * 3 + 4))
+        phase_step = dt / period
+        for name, function in self.functions.items():
+            frames = np.flatnonzero((gait_names == name) & ~jumping)
+            if not frames.size:
+                continue
+            gait = self.gaits[name]
+            columns = gait.channel_bone * 3 + gait.channel_axis
+            bound[frames[:, None], columns] = function.slope_bound(alpha[frames]) * phase_step[frames, None]
+            # A leg's twist runs from +a to -a through its stance and back through its swing.
+            rate = np.maximum(2.0 / gait.duty, np.pi / (1.0 - gait.duty))
+            amplitude = np.abs(twist_amplitude(np.asarray(turn)[frames], gait))
+            bound[frames, J * 3:] = SLOPE_MARGIN * amplitude[:, None] * rate[None, :] * phase_step[frames, None]
+        bound[1:] = np.maximum(bound[1:], bound[:-1])
+        return bound
+
+    def compose(self, skeleton, angles: np.ndarray, yaw: np.ndarray, bones=None) -> np.ndarray:
+        """(F, J, 3, 3) local rotations: Euler XYZ angles, then each leg's yaw about the body's
+        vertical axis at its shoulder or hip. With ``bones``, only theirs: (F, len(bones), 3, 3)."""
+        bones = np.arange(angles.shape[1]) if bones is None else bones
+        return self.compose_bones(skeleton, angles[:, bones], yaw, bones)
+
+    def compose_bones(self, skeleton, angles: np.ndarray, yaw: np.ndarray, bones: np.ndarray) -> np.ndarray:
+        """:meth:`compose` of ``bones`` from their own angles (F, len(bones), 3)."""
+        rotations = euler_xyz_matrix(angles)
+        twisted, legs = np.nonzero(bones[:, None] == self.twist_bones[None, :])
+        up_local = skeleton.rest[bones[twisted], 2, :3]    # the world's up in each bone's rest frame
+        twist = axis_angle_matrix(up_local[None, :, :], yaw[:, legs])
+        rotations[:, twisted] = twist @ rotations[:, twisted]
+        return rotations
+
+    def compose_quaternions(self, skeleton, angles: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """:meth:`compose` as unit quaternions (F, J, 4), (w, x, y, z) with w >= 0: the same
+        rotations without the matrices."""
+        quaternions = euler_xyz_quaternion(angles)
+        up_local = skeleton.rest[self.twist_bones, 2, :3]
+        half = 0.5 * yaw[..., None]
+        twist = np.concatenate([np.cos(half), np.sin(half) * up_local], axis=-1)       # (F, 4, 4)
+        quaternions[:, self.twist_bones] = quaternion_product(twist, quaternions[:, self.twist_bones])
+        return np.where(quaternions[..., :1] < 0.0, -quaternions, quaternions)
