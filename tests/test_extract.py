@@ -49,7 +49,7 @@ def test_a_bvh_written_and_read_back_is_the_motion(tmp_path):
     write_simulation(tmp_path / "clip.bvh", simulation)
     clip = read_bvh(tmp_path / "clip.bvh")
     assert (clip.up, clip.units, round(clip.fps, 6)) == ("y", "cm", 30.0)
-    world = simulation.skeleton.forward(simulation.compose(simulation.angles, simulation.joints.yaw), simulation.root)
+    world = simulation.skeleton.forward(simulation.local_rotations(), simulation.root)
     order = [clip.names.index(name) for name in RIG.names]
     np.testing.assert_allclose(clip.positions[:, order], world[..., :3, 3], atol=1e-5)
     turned = world[..., :3, :3] @ np.swapaxes(simulation.skeleton.rest[:, :3, :3], -1, -2)[None]

@@ -50,7 +50,7 @@ def wolf() -> Armature:
 
 def armature_pose(arm, mapped, simulation, frames):
     """World matrices of the armature's bones, posed as Blender poses them from the retarget."""
-    local = simulation.compose(simulation.angles[frames], simulation.joints.yaw[frames])
+    local = simulation.local_rotations(frames)
     basis = np.linalg.inv(simulation.skeleton.rest[0]) @ simulation.root[frames]
     return arm.forward(*mapped.pose(local, basis))
 

@@ -126,7 +126,7 @@ def test_a_run_is_the_forward_kinematics_of_its_angles(course):
     simulation = Simulation(prepare(parse_course(course)))
     motion = simulation.run()
     skeleton, track = simulation.skeleton, simulation.track
-    world = skeleton.forward(simulation.compose(simulation.angles, simulation.joints.yaw), simulation.root)
+    world = skeleton.forward(simulation.local_rotations(), simulation.root)
     np.testing.assert_allclose(motion["points"], skeleton.points(world), atol=1e-9, rtol=0)
     np.testing.assert_allclose(motion["paws"], skeleton.paws(world), atol=1e-9, rtol=0)
     np.testing.assert_allclose(motion["com"], skeleton.centre_of_mass(world), atol=1e-9, rtol=0)

@@ -353,7 +353,7 @@ def pose_arrays(mapped: Retarget | None, simulation: Simulation, frames: np.ndar
     frames = np.clip(frames, 0, simulation.frame_count - 1)
     basis = _root_basis(simulation)[frames]
     if mapped is not None:
-        local = simulation.compose(simulation.angles[frames], simulation.joints.yaw[frames])
+        local = simulation.local_rotations(frames)
         matrices, locations = mapped.pose(local, basis)
         driven = mapped.driven_bones
         # Only the driven bones' rotations are made: the others are left as they are.

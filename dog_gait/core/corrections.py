@@ -1,0 +1,133 @@
+"""Corrections after the leg IK (no bpy): the IK moves the limbs and so, a little, the centre of
+mass, and where the body is out of a planted leg's reach it leaves the paw short. These move the
+body back onto each flight's parabola, and over the ground to the paws, and solve the legs again."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .flight import LANDING_TIME
+from .legs import LegSolve
+from .placement import Placement
+from .timeline import runs, smoothstep
+
+_FLIGHT_PASSES = 8
+_FLIGHT_TOLERANCE = 1e-5   # m
+_FLIGHT_GAIN = (0.5, 1.5)  # the range trusted of a body shift's effect on the centre of mass
+_REACH_PASSES = 3
+_REACH_TOLERANCE = 1e-5    # m a planted paw may be left short of where it touched down
+_REACH_EASE = 0.1          # s over which a body moved into a planted leg's reach eases in and out
+
+
+def flight_frames(placement: Placement, fps: float):
+    """The frames each flight's correction moves: ``(frames, weights, sources)``. The two
+    take-off frames and the flight move in full; the run-up before them eases in and the
+    landing after them eases out (gone before the next take-off, so that flights stay
+    independent), each by the shift of the nearest full frame, its source. None without
+    flights."""
+    fade = max(2, int(np.ceil(10 * LANDING_TIME * fps)))
+    flights = np.array([(start, end) for start, end in runs(placement.flight) if start >= 3])
+    if not flights.size:
+        return None
+    takeoff, end = flights[:, 0] - 2, flights[:, 1]
+    landing = np.clip(np.r_[takeoff[1:], len(placement.flight)] - end, 0, fade)     # frames after each
+    lead = np.minimum(np.maximum(np.r_[0, end[:-1] + landing[:-1]], takeoff - fade), takeoff)
+    # Each flight's frames run from its lead's first to its landing's last.
+    length = end + landing - lead
+    first = np.r_[0, np.cumsum(length)[:-1]]                  # each flight's place in the lists
+    flight = np.repeat(np.arange(len(flights)), length)
+    frames = lead[flight] + np.arange(length.sum()) - first[flight]
+    before, after = frames < takeoff[flight], frames >= end[flight]
+    weights = np.where(before, smoothstep((frames - lead[flight] + 1) / (takeoff - lead + 1)[flight]), 1.0)
+    weights = np.where(after, 1.0 - smoothstep((frames - end[flight] + 1) / fade), weights)
+    sources = np.where(before, (first + takeoff - lead)[flight],
+                       np.where(after, (first + end - 1 - lead)[flight], np.arange(len(frames))))
+    return frames, weights, sources
+
+
+def keep_flights_ballistic(solve: LegSolve, flights, planned, solve_eased=True):
+    """The leg IK moves the limbs and so, a little, the centre of mass: shift the body so that
+    the centre of mass, as last solved, is where the plan puts it (``planned``) at
+    the two take-off frames and through the flight; so it leaves with the planned velocity
+    and flies the planned parabola to the planned touchdown. The IK after a shift moves the
+    limbs again (a planted leg keeps part of its mass back), so this repeats, for all flights
+    at once, each frame's shift scaled by how far the last one moved its centre of mass,
+    until the shift is negligible. The frames that ease in and out take their share of
+    their flight's whole shift once, at the end: nothing is measured on them (and without
+    ``solve_eased`` they are only moved, to be solved later)."""
+    moved, weight, source = flights
+    full = weight >= 1.0
+    core, planned = moved[full], planned[full]
+    com = solve.com[core]
+    total = np.zeros((len(core), 3))     # the body's shift so far at each of the core frames
+    best, kept = np.inf, None
+    gain = np.ones((len(core), 3))
+    for n in range(_FLIGHT_PASSES + 1):
+        shift = planned - com
+        off = np.abs(shift).max()
+        if off < best:   # the legs' lifts can make the passes wander: keep the closest
+            best, kept = off, (solve.state(core), total.copy())
+        if off < _FLIGHT_TOLERANCE or n == _FLIGHT_PASSES:
+            break
+        step = shift / gain
+        # Frames already where they belong need no new IK.
+        needed = np.flatnonzero(np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE)
+        before = com[needed]
+        com[needed] = solve.shift(core[needed], step[needed])
+        total[needed] += step[needed]
+        measured = np.abs(step[needed]) > _FLIGHT_TOLERANCE
+        response = np.divide(com[needed] - before, step[needed], out=np.ones_like(before), where=measured)
+        gain[needed] = np.where(measured, np.clip(response, *_FLIGHT_GAIN), gain[needed])
+    state, total = kept
+    solve.state(core, state)
+    # Each easing frame's source is a core frame: its place among them.
+    eased = ~full
+    step = total[(np.cumsum(full) - 1)[source[eased]]] * weight[eased, None]
+    needed = np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE
+    if needed.any():
+        solve.shift(moved[eased][needed], step[needed], solve=solve_eased)
+
+
+def keep_planted_paws_in_reach(solve: LegSolve, flights, planned, fps: float):
+    """Where the placement puts the body out of a planted leg's reach (a joint at its limit),
+    the IK leaves the paw short of where it touched down, and it would slide: move the body
+    over the ground by the planted paws' shortfall there, eased in and out over the frames
+    around, and solve the legs again. A flight's take-off and time in the air move together,
+    and its planned parabola (``planned``, at ``flights``' frames) with them, kept to again."""
+    F = len(solve.angles)
+    ease = max(2, int(round(_REACH_EASE * fps)))
+    number = np.zeros(F, dtype=int)                  # each frame's flight, from 1
+    place = np.full(F, -1)                           # and its place in ``planned``
+    if flights is not None:
+        core = np.flatnonzero(flights[1] >= 1.0)
+        place[flights[0][core]] = core
+        for n, (start, end) in enumerate(runs(place >= 0)):
+            number[start:end] = n + 1
+    frames = np.arange(F)
+    for _ in range(_REACH_PASSES):
+        off = np.abs(solve.short).max(axis=2) > _REACH_TOLERANCE             # (F, 4)
+        short = np.flatnonzero(off.any(axis=1))
+        if not short.size:
+            return
+        weight, step = np.zeros(F), np.zeros((F, 3))
+        # The frames furthest short first: a flight moves as a whole, by the most that any of
+        # its frames is short, and a frame eased towards two takes the nearer one's step.
+        shortfalls = [solve.short[frame][off[frame]].mean(axis=0) * (1.0, 1.0, 0.0) for frame in short]
+        for n in np.argsort([-np.linalg.norm(shortfall) for shortfall in shortfalls], kind="stable"):
+            frame, shortfall = short[n], shortfalls[n]
+            span = np.flatnonzero(number == number[frame]) if number[frame] else np.array([frame])
+            distance = np.maximum(span[0] - frames, frames - span[-1]).clip(0)
+            eased = np.where((number > 0) & (number != number[frame]), 0.0,
+                             1.0 - smoothstep(distance / (ease + 1)))
+            nearer = eased > weight
+            weight[nearer], step[nearer] = eased[nearer], eased[nearer, None] * shortfall
+        moved = np.flatnonzero(weight > 0.0)
+        solve.shift(moved, step[moved])
+        carried = moved[place[moved] >= 0]
+        if carried.size:
+            planned[place[carried]] += step[carried]
+            # Those flights, with the frames that ease into and out of them, kept to again.
+            entries = np.isin(number[flights[0][flights[2]]], number[carried])
+            renumbered = np.cumsum(entries) - 1
+            keep_flights_ballistic(solve, 
+                (flights[0][entries], flights[1][entries], renumbered[flights[2][entries]]), planned[entries])
