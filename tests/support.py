@@ -40,11 +40,6 @@ def addon_module(name):
     return sys.modules[f"{ADDON_MODULE}.dog_gait.blender.{name}"]
 
 
-def live_module():
-    """The installed add-on's live-posing module."""
-    return addon_module("live")
-
-
 def evaluated_bones(bpy, obj, names=None):
     """(B, 4, 4) world matrices of the armature's bones (``names``, else all) as Blender
     evaluates them."""

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from support import (ADDON_MODULE, RecordingLayout, addon_module, assert_evaluated_paws_hold, evaluated_bones,
-                     hurdle_course, live_module, lowest_crossings, play)
+                     hurdle_course, lowest_crossings, play)
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import Skeleton
 
@@ -27,7 +27,7 @@ def play_dog(bpy, frames):
 
 
 def entry_of(dog):
-    return live_module().entry(dog, dog.users_scene[0])
+    return addon_module("cache").entry(dog, dog.users_scene[0])
 
 
 @pytest.fixture
@@ -59,7 +59,7 @@ def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender,
     settings.keyframe_insert("alpha", frame=1)
     settings.alpha = 1.3
     settings.keyframe_insert("alpha", frame=100)
-    fcurve = live_module().fcurve_for(live_dog, "dog_gait.alpha")
+    fcurve = addon_module("scene").fcurve_for(live_dog, "dog_gait.alpha")
     for point in fcurve.keyframe_points:
         point.interpolation = "CONSTANT"
     _, paws = play_dog(blender, range(1, 201))
@@ -99,7 +99,7 @@ def test_a_slider_eased_between_two_keys_runs_the_dog(blender, live_dog, name, f
     settings.keyframe_insert(name, frame=1)
     setattr(settings, name, last)
     settings.keyframe_insert(name, frame=200)
-    fcurve = live_module().fcurve_for(live_dog, f"dog_gait.{name}")
+    fcurve = addon_module("scene").fcurve_for(live_dog, f"dog_gait.{name}")
     assert {point.interpolation for point in fcurve.keyframe_points} == {"BEZIER"}
     frames = range(1, 301)
     bones, paws = play_dog(blender, frames)
@@ -263,13 +263,13 @@ def test_a_fault_of_ours_is_shown_on_the_panel_and_never_leaves_a_callback_or_ha
     """Issue 17: a fault in the core came out of the Live toggle's callback, every frame change
     and the panel's read-outs as a traceback. Now the panel names it and the console has its
     traceback once."""
-    live = live_module()
+    live, cache = addon_module("live"), addon_module("cache")
 
     class Broken:
         def __init__(self, course):
             raise ValueError("shape mismatch: value array of shape (91,4,3)\nsecond line")
 
-    monkeypatch.setattr(live, "Simulation", Broken)
+    monkeypatch.setattr(cache, "Simulation", Broken)
     live_dog.dog_gait.alpha = 1.2                  # the update callback runs the core
     scene = blender.context.scene
     for frame in (5, 6, 7):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from support import (RecordingLayout, addon_module, assert_evaluated_paws_hold, evaluated_bones, hurdle_course,
-                     live_module, lowest_crossings, play)
+                     lowest_crossings, play)
 from dog_gait.core.automap import RIGIFY_WOLF
 
 
@@ -19,7 +19,7 @@ def wolf(blender, empty_scene, rigify):
 
 def contact_points(obj, simulation):
     """The paws' contact points in each paw bone's own frame (the armature's bones)."""
-    rig, mapped = simulation.rig, live_module().retarget_of(obj)
+    rig, mapped = simulation.rig, addon_module("scene").retarget_of(obj)
     bones = [int(np.flatnonzero(mapped.driven == j)[0]) for j in rig.paw_bone]
     rest = np.array([np.array(obj.data.bones[b].matrix_local) for b in bones])
     points = np.c_[rig.tail[rig.paw_bone] + rig.paw_offset, np.ones(4)]
@@ -29,20 +29,20 @@ def contact_points(obj, simulation):
 def test_the_wolf_metarig_maps_exactly_and_runs_a_hurdle_course_live_and_baked(blender, wolf):
     scene = blender.context.scene
     assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
-    mapping = live_module().bone_map_of(wolf)
+    mapping = addon_module("scene").bone_map_of(wolf)
     assert mapping == RIGIFY_WOLF
     settings = wolf.dog_gait
     settings.start_frame, settings.gait = 1, "trot"
     hurdle_course(blender, wolf, heights=(0.35, 0.45))
     settings.live = True
-    made = live_module().entry(wolf, scene)
+    made = addon_module("cache").entry(wolf, scene)
     assert made.error == "" and made.simulation is not None
     simulation = made.simulation
     frames = range(1, 331)
     bones = play(blender, wolf, frames)
 
     # Blender's pose of the wolf is the core's: every mapped bone's head where the rig has it.
-    mapped = live_module().retarget_of(wolf)
+    mapped = addon_module("scene").retarget_of(wolf)
     driven = np.flatnonzero(mapped.driven >= 0)
     rig_bone = mapped.driven[driven]
     motion = simulation.run()
@@ -77,14 +77,14 @@ def test_rigifys_horse_with_its_metacarpus_unmapped_runs_live_without_a_tracebac
     assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
     for item in horse.data.dog_gait_map.joints:
         item.bone = HORSE_TRUNK.get(item.joint, item.bone)
-    assert "metacarpus.L" not in live_module().bone_map_of(horse)
+    assert "metacarpus.L" not in addon_module("scene").bone_map_of(horse)
     scene = blender.context.scene
     scene.frame_start, scene.frame_end = 1, 120
     horse.dog_gait.start_frame = 1
     horse.dog_gait.live = True
     bones = play(blender, horse, range(1, 121))
     assert "Traceback" not in capfd.readouterr().err
-    made = live_module().entry(horse, scene)
+    made = addon_module("cache").entry(horse, scene)
     assert made.error == "" and made.simulation is not None
     assert "error" not in addon_module("panel").readouts(horse, scene)
     paw_bones, local = contact_points(horse, made.simulation)
@@ -153,7 +153,7 @@ def test_a_renamed_rig_with_other_rolls_maps_by_names_and_moves_as_the_original(
     copy = renamed_copy(blender, dog)
     copy.dog_gait.turn = 0.2
     assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
-    mapping = live_module().bone_map_of(copy)
+    mapping = addon_module("scene").bone_map_of(copy)
     assert mapping == {name: renamed(name) for name in (b.name for b in dog.data.bones)}
     dog.dog_gait.live = copy.dog_gait.live = True
     ours, theirs = [], []
@@ -243,7 +243,7 @@ def test_a_bvh_through_blenders_own_importer_gives_back_its_gait(blender, empty_
                                        update_scene_duration=True) == {"FINISHED"}
     imported = blender.context.active_object
     assert blender.ops.dog_gait.auto_map() == {"FINISHED"}
-    assert live_module().bone_map_of(imported)["pelvis"] == "pelvis"
+    assert addon_module("scene").bone_map_of(imported)["pelvis"] == "pelvis"
     path = tmp_path / "pace2.toml"
     assert blender.ops.dog_gait.extract_gait(filepath=str(path), gait="pace2") == {"FINISHED"}
     assert_same_footfall(path, "pace", period=0.515)

@@ -7,7 +7,8 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import live
+from ..core.armature_pose import pose_arrays
+from . import cache, scene
 
 _LINEAR = 1   # the F-curve keyframe interpolation enum's value for 'LINEAR'
 
@@ -16,7 +17,7 @@ def bake(obj, scene, frame_start: int, frame_end: int, progress=None) -> bpy.typ
     """A new Action named after the dog with its live motion from ``frame_start`` to
     ``frame_end``, assigned to it; the Action it had before is kept (with a fake user) and not
     touched."""
-    made = live.entry(obj, scene)
+    made = cache.entry(obj, scene)
     if made.simulation is None:
         raise ValueError(made.error)
     return bake_simulation(obj, made.simulation, made.start_frame, frame_start, frame_end, progress)
@@ -26,7 +27,7 @@ def bake_simulation(obj, simulation, start_frame: int, frame_start: int, frame_e
                     progress=None) -> bpy.types.Action:
     """As :func:`bake`, from ``simulation`` begun at scene frame ``start_frame``."""
     frames = np.arange(frame_start, frame_end + 1)
-    pose = live.pose_arrays(live.retarget_of(obj), simulation, frames - start_frame)
+    pose = pose_arrays(scene.retarget_of(obj), simulation, frames - start_frame)
     rotations = pose.rotations
     # Neighbouring keys on the same side of the quaternion sphere, so that nothing flips between frames.
     flip = np.cumsum((np.einsum("fjq,fjq->fj", rotations[1:], rotations[:-1]) < 0), axis=0) % 2

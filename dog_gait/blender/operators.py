@@ -6,7 +6,7 @@ from ..core.automap import auto_map
 from ..core.extract import ExtractError, extract
 from ..core.retarget import MapError, leg_length, missing
 from ..core.rigspec import RIGS_DIR, RigError, load_rig
-from . import live
+from . import cache, live, scene
 from .bake import bake
 from .hurdle_build import add_hurdle
 from .rig_build import build_dog
@@ -32,16 +32,16 @@ def dog_problem(obj):
     if obj is None or obj.type != "ARMATURE":
         return "Select a dog's armature (Add > Armature > Dog makes one)"
     if obj.data.dog_gait_map.joints:
-        unmapped = missing(live.bone_map_of(obj))
+        unmapped = missing(scene.bone_map_of(obj))
         if unmapped:
             return f"{obj.name}: map the required joints {', '.join(unmapped)} (Bone Map below)"
     try:
-        mapped = live.retarget_of(obj)
-        rig = mapped.rig if mapped is not None else live.base_rig(obj)
+        mapped = scene.retarget_of(obj)
+        rig = mapped.rig if mapped is not None else scene.base_rig(obj)
     except (RigError, MapError) as exc:
         return str(exc)
     except Exception as exc:     # a fault of ours: the panel that asks shows it
-        return live.failure(obj, exc)
+        return cache.failure(obj, exc)
     if mapped is None:
         lacking = [name for name in rig.names if name not in obj.pose.bones]
         if lacking and obj.dog_gait.rig:
@@ -110,10 +110,10 @@ class DOGGAIT_OT_add_hurdle(bpy.types.Operator):
         distance = self.distance
         if distance <= 0.0:
             # Spaced for the Labrador's stride, and for a bigger dog's in proportion.
-            scale = leg_length(live.rig_of(dog)) / leg_length(live.base_rig(dog))
-            ahead = [live.path_distance(dog, h.matrix_world.translation) for h in live.hurdles_of(dog)]
+            scale = leg_length(scene.rig_of(dog)) / leg_length(scene.base_rig(dog))
+            ahead = [scene.path_distance(dog, h.matrix_world.translation) for h in scene.hurdles_of(dog)]
             distance = (max(ahead) + 7.0 * scale) if ahead else 6.0 * scale
-        location = live.path_point(dog, distance)
+        location = scene.path_point(dog, distance)
         hurdle = add_hurdle(context, settings.course, (location.x, location.y, 0.0), height=self.height)
         hurdle.rotation_euler.z = dog.matrix_world.to_euler().z
         live.refresh(dog, context.scene)
@@ -201,11 +201,11 @@ class DOGGAIT_OT_auto_map(bpy.types.Operator):
     def execute(self, context):
         obj = context.active_object
         try:
-            joints = live.base_rig(obj).names
+            joints = scene.base_rig(obj).names
         except RigError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        found = auto_map(live.armature_of(obj))
+        found = auto_map(scene.armature_of(obj))
         bone_map = obj.data.dog_gait_map
         bone_map.joints.clear()
         for joint in joints:
@@ -249,9 +249,9 @@ class DOGGAIT_OT_extract_gait(bpy.types.Operator):
             self.report({"ERROR"}, "Extract Gait: give the gait file to write (filepath)")
             return {"CANCELLED"}
         try:
-            base = live.base_rig(obj)
-            bone_map = live.bone_map_of(obj) or {joint: joint for joint in base.names if joint in obj.data.bones}
-            result = extract(live.action_clip(obj, context.scene), base, bone_map, self.gait)
+            base = scene.base_rig(obj)
+            bone_map = scene.bone_map_of(obj) or {joint: joint for joint in base.names if joint in obj.data.bones}
+            result = extract(scene.action_clip(obj, context.scene), base, bone_map, self.gait)
         except (RigError, ExtractError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

@@ -1,10 +1,9 @@
 """The "Dog" tab of the 3D viewport's sidebar."""
 
 import bpy
-import numpy as np
-
 from ..core.names import REQUIRED
-from . import live
+from ..core.readouts import readouts as course_readouts
+from . import cache
 from .hurdle_build import BAR, drawn
 from .operators import (
     PRESETS, DOGGAIT_OT_add_dog, DOGGAIT_OT_add_hurdle, DOGGAIT_OT_auto_map, DOGGAIT_OT_bake, DOGGAIT_OT_extract_gait,
@@ -18,30 +17,14 @@ def readouts(obj, scene) -> dict:
     try:
         return _readouts(obj, scene)
     except Exception as exc:
-        return {"error": live.failure(obj, exc)}
+        return {"error": cache.failure(obj, exc)}
 
 
 def _readouts(obj, scene) -> dict:
-    made = live.entry(obj, scene)
+    made = cache.entry(obj, scene)
     if made.simulation is None:
         return {"error": made.error}
-    simulation = made.simulation
-    frame = int(np.clip(scene.frame_current - made.start_frame, 0, simulation.frame_count - 1))
-    period = float(simulation.period[frame])
-    back = min(frame, max(1, int(round(period * simulation.fps))))
-    here = simulation.pose(frame).com
-    speed = float(np.linalg.norm((here - simulation.pose(frame - back).com)[:2]) * simulation.fps / back) if back else 0.0
-    out = {"stride": speed * period, "speed": speed}
-    start = simulation.course.start_position
-    along = float(start[1] - here[1])
-    events = simulation.events()
-    for (name, distance), (takeoff, _) in zip(made.hurdles, events):
-        if distance > along:
-            out["next"] = (name, distance - along)
-            if takeoff >= 0:
-                out["takeoff"] = float(distance - (start[1] - simulation.pose(int(takeoff)).com[1]))
-            break
-    return out
+    return course_readouts(made.simulation, scene.frame_current - made.start_frame, made.hurdles)
 
 
 class _DogTab:

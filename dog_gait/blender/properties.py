@@ -6,7 +6,7 @@ import math
 
 import bpy
 
-from . import live
+from . import live, scene
 
 GAIT_ITEMS = (
     ("walk", "Walk", "Lateral-sequence walk, always two or three paws down"),
@@ -22,7 +22,7 @@ def _changed(settings, context):
 
 def _gait_changed(settings, context):
     # A new gait starts at its own period, as a course key without a period does.
-    settings["period"] = live.gait_period(settings.id_data, settings.gait, settings.period)
+    settings["period"] = scene.gait_period(settings.id_data, settings.gait, settings.period)
     live.refresh(settings.id_data, context.scene)
 
 
