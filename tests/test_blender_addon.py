@@ -131,8 +131,3 @@ def test_ten_enable_disable_cycles_leave_nothing_behind(blender):
     blender.ops.wm.read_homefile(use_empty=True)
     assert blender.ops.dog_gait.add_dog() == {"FINISHED"}
 
-
-def test_core_never_imports_bpy():
-    code = ("import sys; sys.path.insert(0, %r); import dog_gait.core.rigspec, dog_gait.core.skeleton, "
-            "dog_gait.core.skin, dog_gait.core.gait, dog_gait.core.joints; assert 'bpy' not in sys.modules" % str(REPO))
-    subprocess.run([sys.executable, "-c", code], check=True)

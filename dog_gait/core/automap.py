@@ -34,7 +34,8 @@ _SIDE_PATTERNS = (
 _FRONT = re.compile(r"\b(front|fore|f)_")
 _BACK = re.compile(r"\b(back|rear|hind|r|b)_")
 # Keywords per limb segment, most specific first; "front_"/"back_" prefixes pick the pair.
-_FORE = (("scapula", r"scapula|shoulder|clavicle"), ("radius", r"radius|fore_?arm|lower_?arm|arm_?lower|shin|elbow|leg"),
+_FORE = (("scapula", r"scapula|shoulder|clavicle"),
+         ("radius", r"radius|fore_?arm|lower_?arm|arm_?lower|shin|elbow|leg"),
          ("humerus", r"humerus|upper_?arm|arm_?upper|thigh|up_?leg|arm$"),
          ("metacarpus", r"metacarp|hand|wrist|carpus|foot|pastern"), ("fore_digits", r"digit|finger|toe|paw"))
 _HIND = (("femur", r"femur|thigh|upper_?leg|up_?leg"), ("tibia", r"tibia|shin|calf|lower_?leg|knee|leg"),

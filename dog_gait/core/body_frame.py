@@ -126,7 +126,8 @@ class BodyFrame:
                 girdle = turn @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])
                 out["anchors"][frames] = unroot @ world[:, anchors]
-                out["trunk_points"][frames] = self.skeleton.points(world, trunk_points) @ unroot[:3, :3].T + unroot[:3, 3]
+                points = self.skeleton.points(world, trunk_points)
+                out["trunk_points"][frames] = points @ unroot[:3, :3].T + unroot[:3, 3]
                 mid = self.skeleton.midpoints(world, trunk)
                 moment = np.einsum("fja,j->fa", mid, self.rig.mass[trunk])
                 out["trunk"][frames] = moment @ unroot[:3, :3].T + unroot[:3, 3] * self.rig.mass[trunk].sum()

@@ -129,5 +129,5 @@ def keep_planted_paws_in_reach(solve: LegSolve, flights, planned, fps: float):
             # Those flights, with the frames that ease into and out of them, kept to again.
             entries = np.isin(number[flights[0][flights[2]]], number[carried])
             renumbered = np.cumsum(entries) - 1
-            keep_flights_ballistic(solve, 
+            keep_flights_ballistic(solve,
                 (flights[0][entries], flights[1][entries], renumbered[flights[2][entries]]), planned[entries])

@@ -331,7 +331,8 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
             fail(f"{where}.time", f"missing (seconds in [0, {duration:g}])")
         time = number(f"{where}.time", key["time"], 0.0, duration)
         if time <= previous_time:
-            fail(f"{where}.time", f"{time:g} is not after the previous key's {previous_time:g}: keys must be in time order")
+            fail(f"{where}.time",
+                 f"{time:g} is not after the previous key's {previous_time:g}: keys must be in time order")
         previous_time = time
         if len(key) == 1:
             fail(where, "changes nothing: give alpha, period, turn, gait or jump")
@@ -374,7 +375,8 @@ def jump_end(course: Course, key: dict) -> float | None:
     flight = key["jump"]["flight"]
     if flight is None:
         return None
-    return key["time"] + max(g.period_range[1] for g in course.gaits.values() if g.kind == "cyclic") + flight + JUMP_SPAN
+    longest = max(g.period_range[1] for g in course.gaits.values() if g.kind == "cyclic")
+    return key["time"] + longest + flight + JUMP_SPAN
 
 
 def check_jumps(course: Course) -> None:

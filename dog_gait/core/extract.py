@@ -141,7 +141,8 @@ def extract(clip: Clip, base: Rig, bone_map: dict, name: str, samples: int = SAM
         raise ExtractError(f"{where}: map: '{unknown[0]}' is not a joint of rig '{base.name}'")
     absent = sorted(joint for joint, bone in bone_map.items() if bone not in clip.names)
     if absent:
-        raise ExtractError(f"{where}: map: joint '{absent[0]}' names '{bone_map[absent[0]]}', which the clip does not have")
+        raise ExtractError(f"{where}: map: joint '{absent[0]}' names '{bone_map[absent[0]]}', which the clip does "
+                           "not have")
     lacking = missing(bone_map)
     if lacking:
         raise ExtractError(f"{where}: map: required joints not mapped: {', '.join(lacking)}")
@@ -284,7 +285,8 @@ def _gait_file(name, clip, period, speed, stride, phase, duty, curves, strides, 
              f"# {samples} points per stride. Angle convention as the built-in gait files.", "",
              "[gait]", f'name = "{name}"', 'kind = "cyclic"', f"period = {period:.4f}  # s at alpha = 1",
              f"period_range = [{low}, {high}]", f"speed = {speed:.4f}  # m/s at alpha = 1",
-             f"stride = {stride:.4f}  # m, the left hind paw's", "froude = [0.0, 0.0]  # never chosen automatically", "",
+             f"stride = {stride:.4f}  # m, the left hind paw's",
+             "froude = [0.0, 0.0]  # never chosen automatically", "",
              "[source]", f'clip = "{clip.source}"',
              f"frames = [{clip.first_frame}, {clip.first_frame + len(clip.positions) - 1}]",
              f"strides = {[list(s) for s in strides]}",

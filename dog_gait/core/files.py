@@ -70,7 +70,8 @@ def read_text(path, limit: int, what: str) -> str:
     try:
         return read_bytes(path, limit, what).decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise FileError(f"{_shown(path)}: cannot read {what}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        raise FileError(f"{_shown(path)}: cannot read {what}: not UTF-8 text ({exc.reason} at byte "
+                        f"{exc.start})") from None
 
 
 def read_toml(path, what: str, error=FileError) -> tuple[bytes, dict]:

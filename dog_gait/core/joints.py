@@ -171,7 +171,8 @@ class JointTrack:
         shifts = np.arange(_ALIGNMENT_STEPS) / _ALIGNMENT_STEPS
         new_stance, _ = stance_schedule((ahead[None, :] + shifts[:, None]).ravel(), new.offsets, new.duty)
         weights = np.linspace(1.0, 0.2, len(ahead))[None, :, None]   # the near future matters most
-        agreement = ((new_stance.reshape(_ALIGNMENT_STEPS, len(ahead), 4) == old_stance[None]) * weights).sum(axis=(1, 2))
+        same = new_stance.reshape(_ALIGNMENT_STEPS, len(ahead), 4) == old_stance[None]
+        agreement = (same * weights).sum(axis=(1, 2))
         best = shifts[np.argmax(agreement + 1e-6 * np.cos(2 * np.pi * shifts))]
         return float(best if best <= 0.5 else best - 1.0)
 
@@ -234,7 +235,8 @@ class JointTrack:
             horizon = int(horizon[0]) if horizon.size else F
             old = steps[max(0, start - cycle): start - 1].max(axis=0, initial=0.0)
             if steady_after:
-                steady = slice(start + settle[start], min(following, start + settle[start] + _STEADY_CYCLES * cycle) - 1)
+                begin = start + settle[start]
+                steady = slice(begin, min(following, begin + _STEADY_CYCLES * cycle) - 1)
                 limit = steps[steady].max(axis=0, initial=0.0)
                 limit = np.maximum(limit, old) if settle[start] else np.where(limit == 0.0, old, limit)
                 limit, per_frame = np.maximum(limit, _MIN_SLEW), False

@@ -87,6 +87,7 @@ class LegIK:
         """One leg's IK at frames ``rows``, from the legs' transforms ``local`` (F, L, 3, 4) at
         ``angles``: ``angles`` and ``posed`` updated in place."""
         world = posed[rows[:, None], leg.chain.columns]                          # (F, 1 + n, 4, 4)
+        own = turns = None       # the legs' angles and fixed turns, from the first iteration on
         for iteration in range(IK_ITERATIONS + 1):
             if not rows.size:
                 break
@@ -111,8 +112,10 @@ class LegIK:
             elif not live.all():
                 done = rows[~live]
                 posed[done[:, None], leg.chain.bones] = world[~live, 1:]
-                angles[done[:, None], leg.joint_bones, leg.joint_axes] = own[~live][:, leg.joint_positions, leg.joint_axes]
-                rows, own, world, paws, digits, error = rows[live], own[live], world[live], paws[live], digits[live], error[live]
+                solved = own[~live]
+                angles[done[:, None], leg.joint_bones, leg.joint_axes] = solved[:, leg.joint_positions, leg.joint_axes]
+                rows, own, world = rows[live], own[live], world[live]
+                paws, digits, error = paws[live], digits[live], error[live]
                 turns = [turns[0][live], turns[1][:, live], turns[2][live], turns[3][live]]
             # The root's Euler z axis sits outside its x and y turns: world @ R^T @ e_z, R's last row.
             x, y = own[:, 0, 0], own[:, 0, 1]

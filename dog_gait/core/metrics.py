@@ -50,7 +50,8 @@ def _array_headers(archive: zipfile.ZipFile) -> dict:
             raise ValueError(f"'{entry.filename[:60]}' is not an array")
         with archive.open(entry) as member:
             version = np.lib.format.read_magic(member)
-            read = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+            read = {(1, 0): np.lib.format.read_array_header_1_0,
+                    (2, 0): np.lib.format.read_array_header_2_0}.get(version)
             if read is None:
                 raise ValueError(f"'{entry.filename[:60]}' is an array of format {version}, not 1.0 or 2.0")
             shape, _, dtype = read(member)
@@ -85,7 +86,8 @@ def load_motion(path: str | Path) -> dict:
         # (RuntimeError: an encrypted member; NotImplementedError: a compression zipfile has not.)
         if isinstance(exc, MotionError):
             raise
-        raise MotionError(f"{path}: cannot read motion file ({str(exc).splitlines()[0][:120] or type(exc).__name__})") from None
+        detail = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        raise MotionError(f"{path}: cannot read motion file ({detail})") from None
     missing = [key for key in MOTION_FIELDS if key not in motion]
     if missing:
         raise MotionError(f"{path}: not a dog_gait motion file (missing {', '.join(missing)})")

@@ -16,7 +16,8 @@ def readouts(simulation: Simulation, frame: int, hurdles: list) -> dict:
     period = float(simulation.period[frame])
     back = min(frame, max(1, int(round(period * simulation.fps))))
     here = simulation.pose(frame).com
-    speed = float(np.linalg.norm((here - simulation.pose(frame - back).com)[:2]) * simulation.fps / back) if back else 0.0
+    travel = float(np.linalg.norm((here - simulation.pose(frame - back).com)[:2]))
+    speed = travel * simulation.fps / back if back else 0.0
     out = {"stride": speed * period, "speed": speed}
     start = simulation.course.start_position
     along = float(start[1] - here[1])

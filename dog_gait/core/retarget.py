@@ -161,7 +161,8 @@ class _Builder:
         self.base_rest = Skeleton(base).rest
         self.bone_of = {joint: armature.index(bone) for joint, bone in bone_map.items()}
         self.joint_of = {bone: joint for joint, bone in self.bone_of.items()}
-        legs = {self.bone_of[leg_bone_names(paw)[2 if girdle(paw) == FORE else 1]] for paw in PAW_ORDER}   # radius, tibia
+        # The radii and the tibiae, and what hangs from them: the legs' lowest bones.
+        legs = {self.bone_of[leg_bone_names(paw)[2 if girdle(paw) == FORE else 1]] for paw in PAW_ORDER}
         below = [b for b in range(len(armature.names)) if b in legs or legs & set(armature.ancestors(b))]
         lowest = float(armature.tail[below, 2].min())
         if abs(lowest) > _STANDING:
@@ -212,7 +213,8 @@ class _Builder:
             mapped = [b for b in chain if b in self.joint_of]
             if mapped:
                 raise MapError(f"{armature.name}: bone map: the pelvis '{armature.names[bone]}' hangs from "
-                               f"'{armature.names[mapped[0]]}' (mapped to '{self.joint_of[mapped[0]]}'); it must carry the others")
+                               f"'{armature.names[mapped[0]]}' (mapped to '{self.joint_of[mapped[0]]}'); it must "
+                               "carry the others")
             self.node(joint, "", armature.head[bone], armature.tail[bone], joint, mass=self._mass(joint), source=bone)
             return
         if above is not None and self.bone_of[above] not in chain:
@@ -255,7 +257,9 @@ class _Builder:
                 continue
             parent = armature.parent[bone]
             above = self.joint_of.get(parent) or ("~" + armature.names[parent] if parent >= 0 else None)
-            if above in self.nodes and (above in limbs or (above.startswith("~") and self.nodes[above]["like"] in limbs)):
+            in_a_leg = above in limbs or (above is not None and above.startswith("~")
+                                          and above in self.nodes and self.nodes[above]["like"] in limbs)
+            if above in self.nodes and in_a_leg:
                 self.node("~" + armature.names[bone], above, armature.head[bone], armature.tail[bone],
                           self.nodes[above]["like"])
 
@@ -340,7 +344,8 @@ class _Builder:
         rig = Rig(name=_safe(armature.name), path=base.path, digest=digest, body_mass=base.body_mass * scale ** 3,
                   withers_height=float(head[names.index("spine.003"), 2]), names=names,
                   parent=np.array([names.index(b["parent"]) if b["parent"] else -1 for b in bones], dtype=np.int64),
-                  head=head, tail=tail, roll=roll, mass=mass / mass.sum(), weight=np.array([b["weight"] for b in bones]),
+                  head=head, tail=tail, roll=roll, mass=mass / mass.sum(),
+                  weight=np.array([b["weight"] for b in bones]),
                   radius=np.array([b["radius"] for b in bones]) * scale,
                   limits=np.array([b["limits"] for b in bones]), paw_bone=paw_bone, paw_offset=paw_offset,
                   anatomical={k: v for k, v in base.anatomical.items() if k in self.map},

@@ -205,7 +205,8 @@ def _parse(path: Path, data: dict, digest: str) -> Rig:
 
     total = mass.sum()
     if abs(total - 1.0) > _MASS_SUM_TOLERANCE:
-        raise RigError(f"{path}: field 'mass': bone mass fractions must sum to 1 (+/- {_MASS_SUM_TOLERANCE}), got {total:.4f}")
+        raise RigError(f"{path}: field 'mass': bone mass fractions must sum to 1 (+/- {_MASS_SUM_TOLERANCE}), "
+                       f"got {total:.4f}")
 
     paws = data.get("paws")
     if not isinstance(paws, dict):
@@ -247,7 +248,8 @@ def check_drivable(rig: Rig) -> None:
     for name in SPINE_BONES + tuple(bone for paw in PAW_ORDER for bone in leg_bone_names(paw)):
         if name not in names:
             raise RigError(f"{rig.path}: bone '{name}' is missing: a dog's rig has the legs' bones "
-                           f"({', '.join(LEG_BONES['F'] + LEG_BONES['H'])}, each .L and .R) and {', '.join(SPINE_BONES)}")
+                           f"({', '.join(LEG_BONES['F'] + LEG_BONES['H'])}, each .L and .R) and "
+                           f"{', '.join(SPINE_BONES)}")
     for k, paw in enumerate(PAW_ORDER):
         root, *rest = (names.index(bone) for bone in leg_bone_names(paw))
         for bone in rest:
@@ -286,5 +288,6 @@ def _topological_order(path: Path, entries: dict[str, dict]) -> list[str]:
     if unreached:
         raise RigError(f"{path}: bone '{unreached[0]}': field 'parent' forms a cycle (the bone never reaches a root)")
     if len(roots) != 1:
-        raise RigError(f"{path}: bone '{roots[1]}': field 'parent': a rig has exactly one root bone, found {len(roots)}: {', '.join(roots)}")
+        raise RigError(f"{path}: bone '{roots[1]}': field 'parent': a rig has exactly one root bone, found "
+                       f"{len(roots)}: {', '.join(roots)}")
     return order

@@ -115,11 +115,13 @@ def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
     """Unit quaternions (..., 4) as (w, x, y, z), w >= 0, from rotation matrices (..., 3, 3)."""
     m = np.asarray(m, dtype=float)
     trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    xx, yy, zz = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    xy, xz, yx, yz, zx, zy = m[..., 0, 1], m[..., 0, 2], m[..., 1, 0], m[..., 1, 2], m[..., 2, 0], m[..., 2, 1]
     candidates = np.stack([
-        np.stack([1 + trace, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
-        np.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
-        np.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], m[..., 1, 2] + m[..., 2, 1]], -1),
-        np.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2]], -1),
+        np.stack([1 + trace, zy - yz, xz - zx, yx - xy], -1),
+        np.stack([zy - yz, 1 + xx - yy - zz, xy + yx, xz + zx], -1),
+        np.stack([xz - zx, xy + yx, 1 - xx + yy - zz, yz + zy], -1),
+        np.stack([yx - xy, xz + zx, yz + zy, 1 - xx - yy + zz], -1),
     ], -2)
     # Each row is 4|q| * q scaled by a different component; take the best-conditioned row.
     diag = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
@@ -305,7 +307,8 @@ class Chain:
         self.entry = {int(bone): n for n, bone in enumerate(self.columns)}
         depth = skeleton.depth[self.bones]
         parents = np.array([self.entry[int(rig.parent[bone])] for bone in self.bones])
-        self.levels = [(rows + 1, rows, parents[rows]) for rows in (np.flatnonzero(depth == d) for d in np.unique(depth))]
+        self.levels = [(rows + 1, rows, parents[rows])
+                       for rows in (np.flatnonzero(depth == d) for d in np.unique(depth))]
 
     def pose(self, world: np.ndarray, local: np.ndarray) -> np.ndarray:
         """``world`` (F, 1 + n, 4, 4) with the bones re-posed in place below the anchor it holds,

@@ -1,0 +1,62 @@
+"""The core runs one way (issue 18): each module imports only the modules below it in the order
+written here, so no import runs back up and the graph has no cycle; and none imports bpy."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+from support import REPO
+
+CORE = REPO / "dog_gait" / "core"
+# From the bottom: names and files; the rig, its skeleton and its gaits; the course file; the
+# engine, from the frames' bookkeeping up to the simulation; the tables and the planner that run
+# it, and the stage that resolves a course through them; then what reads, writes and retargets.
+LAYERS = ["names", "files", "rigspec", "skeleton", "skin", "footfall", "gait", "course",
+          "timeline", "flight", "leg_ik", "jump", "placement", "joints", "body_frame", "legs", "corrections",
+          "simulation", "tables", "planner", "prepare",
+          "retarget", "automap", "armature_pose", "readouts", "metrics", "bvh", "extract"]
+
+
+def imports(module: str) -> set[str]:
+    """The core modules that ``module`` imports, at the top or inside a function."""
+    tree = ast.parse((CORE / f"{module}.py").read_text())
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level == 1:
+                found |= {node.module} if node.module else {alias.name for alias in node.names}
+            elif node.module and node.module.startswith("dog_gait.core."):
+                found.add(node.module.split(".")[2])
+        elif isinstance(node, ast.Import):
+            found |= {alias.name.split(".")[2] for alias in node.names if alias.name.startswith("dog_gait.core.")}
+    return {name.split(".")[0] for name in found}
+
+
+def test_every_core_module_has_its_layer():
+    modules = sorted(path.stem for path in CORE.glob("*.py") if path.stem != "__init__")
+    assert sorted(LAYERS) == modules
+
+
+def test_the_core_imports_only_downwards():
+    for n, module in enumerate(LAYERS):
+        above = sorted(set(imports(module)) - set(LAYERS[:n]))
+        assert not above, f"{module} imports {above}, which are not below it: {LAYERS}"
+
+
+def test_the_core_never_imports_bpy():
+    for module in LAYERS:
+        tree = ast.parse((CORE / f"{module}.py").read_text())
+        names = [alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names]
+        names += [node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module]
+        assert not any(name.split(".")[0] == "bpy" for name in names), module
+    code = ("import sys; sys.path.insert(0, %r); " % str(REPO) + "; ".join(f"import dog_gait.core.{m}" for m in LAYERS)
+            + "; assert 'bpy' not in sys.modules and 'mathutils' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_the_gait_files_are_the_generators():
+    """tools/generate_gaits.py --check: the files are what the script makes, to their decimals."""
+    result = subprocess.run([sys.executable, str(REPO / "tools" / "generate_gaits.py"), "--check"], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
