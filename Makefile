@@ -12,6 +12,9 @@ digest = $(shell $(PYTHON) -c "import hashlib, sys; print(hashlib.sha256(open(sy
 INSTALLED := $(VENV)/.installed-$(call digest,requirements-dev.txt)
 INSTALLED42 := $(VENV42)/.installed-$(call digest,requirements-bpy42.txt)
 BLENDER_TESTS := tests/test_blender_addon.py tests/test_blender_live.py
+# The tests that need neither bpy nor a built extension.
+CORE_TESTS := $(filter-out tests/test_blender_% tests/test_render.py tests/test_bench.py tests/test_build.py,\
+  $(wildcard tests/test_*.py))
 BPY_SCRIPTS = $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts
 BLENDER_EXT = $(BPY_SCRIPTS)/addons_core/bl_pkg/cli/blender_ext.py
 # A real Blender, when given (BLENDER=/path/to/blender) or found on PATH; else the .venv module.
@@ -22,7 +25,7 @@ WHEEL_PLATFORMS := manylinux_2_17_x86_64 macosx_12_0_arm64 macosx_10_13_x86_64 w
 WHEELS_STAMP := wheels/.scipy-$(SCIPY_VERSION)
 DIST_DIR ?= dist
 
-.PHONY: setup setup42 test demo bench validate dist wheels clean
+.PHONY: setup setup42 lint test test-core demo bench validate dist wheels clean
 
 setup: $(INSTALLED)
 
@@ -54,11 +57,19 @@ $(WHEELS_STAMP): | setup
 	done
 	touch $@
 
+# The style and the static checks of pyproject.toml's [tool.ruff].
+lint: setup
+	$(PY) -m ruff check .
+
 # Everything on Blender 5.0, then the add-on's tests again on Blender 4.2 LTS.
-test: setup setup42 wheels
+test: lint setup42 wheels
 	$(PY) -m pytest
 	$(PY42) -m pytest $(BLENDER_TESTS)
 	$(PY42) -m pytest tests/test_blender_retarget.py
+
+# The core alone, for the edit-run loop: no bpy, and not the tests marked slow (pytest.ini).
+test-core: setup
+	DOG_GAIT_TEST_CORE=1 $(PY) -m pytest -m "not slow" $(CORE_TESTS)
 
 # The demo: a trot over three hurdles rendered headless with Workbench into out/demo/. With a
 # real Blender (BLENDER=... or `blender` on PATH) it runs inside it; else in the .venv's bpy.

@@ -1,5 +1,6 @@
 """Constants and helpers shared by the tests and conftest.py."""
 
+import os
 import sys
 from pathlib import Path
 
@@ -10,6 +11,12 @@ from dog_gait.core.names import PAW_ORDER
 
 REPO = Path(__file__).resolve().parents[1]
 ADDON_MODULE = "bl_ext.user_default.dog_gait"
+
+
+def examples(full):
+    """How many examples a property test draws: ``full`` in ``make test``, a fifth in ``make test-core``
+    (which sets DOG_GAIT_TEST_CORE=1), for the edit-run loop."""
+    return max(5, full // 5) if os.environ.get("DOG_GAIT_TEST_CORE") == "1" else full
 
 SKATE_MM = 0.1          # issue 4: horizontal drift of a planted paw per frame
 PLANTED_HEIGHT_MM = 0.5

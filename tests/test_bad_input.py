@@ -460,6 +460,7 @@ RUNAWAYS = ("rig-dev-zero", "gait-dev-zero", "course-dev-zero", "bvh-dev-zero", 
             "bvh-no-channels", "huge-motion", "nested-json", "fps-5000-digits")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", RUNAWAYS)
 def test_bad_input_that_ran_away_stays_within_a_minute_and_a_gigabyte(tmp_path, clip, case):
     command, message = CASES[case]
@@ -500,6 +501,7 @@ def test_jumps_and_hurdles_run_from_the_least_frame_rate_on():
         assert figures["flight_com_error_mm"] <= 1.0
 
 
+@pytest.mark.slow
 def test_a_corrupt_or_foreign_table_in_the_cache_is_built_again_with_a_warning(tmp_path, monkeypatch, capsys):
     from dog_gait.core.tables import CacheWarning, cache_dir, gait_table
     from dog_gait.core.gait import load_gaits

@@ -110,6 +110,7 @@ def test_strides_off_the_median_are_rejected_and_reported(tmp_path):
     assert "rejected frames" in result.report and "spread between strides" in result.report
 
 
+@pytest.mark.slow
 def test_an_extracted_trot_drives_a_hurdle_course(tmp_path):
     _, clip = simulated_clip(tmp_path, "trot")
     gait_file = tmp_path / "trot.toml"

@@ -18,7 +18,8 @@ def jump(gait, period, flight, alpha, speed=None):
     return course, Simulation(prepare(course)).run()
 
 
-@pytest.mark.parametrize("alpha", [0.8, 1.0, 1.2])
+# `make test-core` jumps at alpha 1 only; `make test` at 0.8 and 1.2 too.
+@pytest.mark.parametrize("alpha", [pytest.param(0.8, marks=pytest.mark.slow), 1.0, pytest.param(1.2, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("flight", [0.25, 0.45, 0.75])
 @pytest.mark.parametrize("gait, period", [("trot", 0.4), ("trot", 0.5), ("gallop", 0.44), ("gallop", 0.52)])
 def test_a_jump_holds_its_paws_and_flies_ballistically(gait, period, flight, alpha):
@@ -123,7 +124,9 @@ def test_a_jump_flies_at_the_speed_asked_for_and_lands_back_at_the_approach_spee
         assert travelled * course.fps / 14 == pytest.approx(1.95, abs=0.15)
 
 
-@pytest.mark.parametrize("gait, period, alpha", [("trot", 0.5, 1.0), ("trot", 0.42, 0.9), ("gallop", 0.48, 1.0)])
+# `make test-core` sizes the trot at 0.5 s only; `make test` the other two too.
+@pytest.mark.parametrize("gait, period, alpha", [("trot", 0.5, 1.0), pytest.param("trot", 0.42, 0.9, marks=pytest.mark.slow),
+                                                pytest.param("gallop", 0.48, 1.0, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("asked", [{"length": 0.3}, {"length": 0.8}, {"height": 0.2}, {"height": 0.9},
                                    {"height": 0.7, "length": 2.2}, {"flight": 0.4, "length": 1.6}])
 def test_a_jump_sized_by_height_or_length_comes_out_within_2_percent(gait, period, alpha, asked):

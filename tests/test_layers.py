@@ -4,7 +4,6 @@ written here, so no import runs back up and the graph has no cycle; and none imp
 import ast
 import subprocess
 import sys
-from pathlib import Path
 
 from support import REPO
 
@@ -60,3 +59,24 @@ def test_the_gait_files_are_the_generators():
     result = subprocess.run([sys.executable, str(REPO / "tools" / "generate_gaits.py"), "--check"], capture_output=True,
                             text=True, timeout=120)
     assert result.returncode == 0, result.stderr
+
+
+def test_a_gait_file_that_drifts_from_the_generator_fails_the_check(tmp_path, monkeypatch, capsys):
+    """A number off by more than its last decimal, or an edited comment, is drift."""
+    import importlib.util
+    import shutil
+
+    spec = importlib.util.spec_from_file_location("generate_gaits", REPO / "tools" / "generate_gaits.py")
+    generator = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(generator)
+    kept = generator.OUT
+    for n, change in enumerate([("period = 0.9  #", "period = 0.92  #"), ("a jump has no footfall", "a jump has a footfall")]):
+        shutil.copytree(kept, tmp_path / str(n))
+        monkeypatch.setattr(generator, "OUT", tmp_path / str(n))
+        assert generator.main(["--check"]) == 0
+        jump = generator.OUT / "jump.toml"
+        assert change[0] in jump.read_text()
+        jump.write_text(jump.read_text().replace(change[0], change[1]))
+        capsys.readouterr()
+        assert generator.main(["--check"]) == 1
+        assert "jump.toml" in capsys.readouterr().err

@@ -34,7 +34,8 @@ def random_course(rng):
     return {"gait": gait, "duration": round(distance / speed + 1.5, 1), "hurdles": hurdles}
 
 
-@pytest.mark.parametrize("seed", range(50))
+# `make test-core` runs the first three courses; `make test` all fifty.
+@pytest.mark.parametrize("seed", [pytest.param(seed, marks=() if seed < 3 else pytest.mark.slow) for seed in range(50)])
 def test_every_body_point_clears_the_bar_and_no_paw_skates(seed):
     course = random_course(np.random.default_rng(seed))
     motion = Simulation(prepare(parse_course(course))).run()
@@ -52,6 +53,7 @@ def _takeoff_distance(motion):
     return float(([x, y] - motion["com"][takeoff, :2]) @ ahead)
 
 
+@pytest.mark.slow
 def test_stride_adjustment_brings_the_dog_to_the_same_take_off_point():
     distances = np.linspace(6.0, 8.0, 20)
     planned = [_takeoff_distance(Simulation(prepare(parse_course(

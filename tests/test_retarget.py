@@ -115,6 +115,7 @@ def test_a_bigger_dog_strides_in_proportion():
     assert big["paws"][..., 2].max() == pytest.approx(scale * small["paws"][..., 2].max(), rel=0.03)
 
 
+@pytest.mark.slow
 def test_each_rig_has_its_own_lookup_tables(tmp_path, monkeypatch):
     monkeypatch.setenv("DOG_GAIT_CACHE", str(tmp_path))
     arm = wolf()
@@ -127,6 +128,7 @@ def test_each_rig_has_its_own_lookup_tables(tmp_path, monkeypatch):
     assert np.all(ours.length > 1.2 * theirs.length)
 
 
+@pytest.mark.slow
 def test_the_wolf_maps_by_its_table_and_runs_a_hurdle_course():
     arm = wolf()
     found = auto_map(arm)

@@ -13,7 +13,7 @@ from dog_gait.core.course import CourseError, jump_end, parse_course
 from dog_gait.core.metrics import MOTION_FIELDS, flight_error, load_motion, metrics
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
-from support import assert_planted_paws_hold
+from support import assert_planted_paws_hold, examples
 
 
 def run(course: dict):
@@ -309,7 +309,7 @@ def courses(draw):
     return course
 
 
-@settings(max_examples=40, deadline=None, derandomize=True)
+@settings(max_examples=examples(40), deadline=None, derandomize=True)
 @given(courses(), st.integers(0, 90))
 def test_any_course_holds_its_paws_flies_ballistically_and_seeks(course, frame):
     simulation = Simulation(prepare(parse_course(course)))

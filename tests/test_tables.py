@@ -27,7 +27,9 @@ def achieved_stride(course):
 
 @pytest.mark.parametrize("gait, target, fps", [
     ("trot", {"stride": 1.2}, 30), ("trot", {"speed": 2.5}, 30), ("trot", {"stride": 0.8, "speed": 1.8}, 24),
-    ("walk", {"stride": 0.5}, 30), ("pace", {"stride": 0.9, "speed": 1.6}, 30),
+    # Their tables are built from nothing: `make test` only.
+    pytest.param("walk", {"stride": 0.5}, 30, marks=pytest.mark.slow),
+    pytest.param("pace", {"stride": 0.9, "speed": 1.6}, 30, marks=pytest.mark.slow),
     ("gallop", {"speed": 4.2}, 60), ("gallop", {"stride": 2.4, "speed": 5.2}, 30),
 ])
 def test_a_target_stride_or_speed_is_achieved_within_2_percent(gait, target, fps):
@@ -80,6 +82,7 @@ def own_rig(tmp_path):
     return tmp_path / "labrador.toml"
 
 
+@pytest.mark.slow
 def test_an_unchanged_table_is_reused_and_a_changed_gait_file_rebuilds_it(own_rig, tmp_path, monkeypatch):
     monkeypatch.setenv("DOG_GAIT_CACHE", str(tmp_path / "cache"))
     builds = []

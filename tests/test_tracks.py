@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from dog_gait.core.course import parse_course, with_tracks
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
-from support import assert_planted_paws_hold
+from support import assert_planted_paws_hold, examples
 from test_simulation import courses
 
 
@@ -46,7 +46,8 @@ def ramp(kind, low, high, frames, fps):
     return low + (high - low) * 0.5 * (1.0 - np.cos(2.0 * np.pi * f / (3.0 * fps)))
 
 
-@pytest.mark.parametrize("fps", [24, 60])
+# `make test-core` ramps at 24 fps only; `make test` at 60 fps too.
+@pytest.mark.parametrize("fps", [24, pytest.param(60, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("kind", ["slow", "fast", "every frame"])
 @pytest.mark.parametrize("name", sorted(RAMPS))
 def test_a_ramped_setting_runs_between_its_two_ends(name, kind, fps):
@@ -114,7 +115,7 @@ def tracked_courses(draw):
     return course, tracks
 
 
-@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(30), deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(tracked_courses())
 def test_any_control_tracks_travel_hold_their_paws_and_fly_ballistically(case):
     course, tracks = case

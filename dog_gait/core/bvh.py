@@ -38,7 +38,7 @@ class BvhError(ValueError):
 
 
 @dataclass(frozen=True)
-class Motion:
+class BvhClip:
     """A BVH clip in Z up and metres: joints (End Sites as ``<joint>.end``) in file order."""
 
     path: Path
@@ -52,7 +52,7 @@ class Motion:
     units: str               # the file's units, "m", "cm" or "mm"
 
 
-def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
+def read_bvh(path, units: str = "auto", up: str = "auto") -> BvhClip:
     path = Path(path)
     try:
         text = read_text(path, BVH_BYTES, "BVH file")
@@ -217,7 +217,7 @@ def read_bvh(path, units: str = "auto", up: str = "auto") -> Motion:
     positions, rotations = _forward(values, channels, offset, parent)
     positions = positions @ turn.T * scale
     rotations = turn[None, None] @ rotations @ turn.T[None, None]
-    return Motion(path=path, fps=1.0 / frame_time, names=tuple(names), parent=parent, offset=offset @ turn.T * scale,
+    return BvhClip(path=path, fps=1.0 / frame_time, names=tuple(names), parent=parent, offset=offset @ turn.T * scale,
                   positions=positions, rotations=rotations, up=up, units=units)
 
 

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .bvh import rest_positions
+from .bvh import BvhClip, rest_positions
 from .placement import rotation
 from .files import read_toml
 from .gait import DEFAULT_PERIOD_RANGE, GAIT_NAME, MIN_SAMPLES, PERIOD_BOUNDS, SPEED_BOUNDS
@@ -222,10 +222,10 @@ def extract(clip: Clip, base: Rig, bone_map: dict, name: str, samples: int = SAM
     frame = clip.first_frame
     strides = [(int(math.ceil(a)) + frame, int(math.ceil(b)) + frame) for a, b in used]
     dropped = [(int(math.ceil(a)) + frame, int(math.ceil(b)) + frame, why) for a, b, why in rejected]
-    text = _gait_file(name, clip, period, speed, stride, phase, duty, curves, strides, dropped, samples)
-    report = _report(clip, spans, strides, dropped, spread, phase, duty, period, stride, speed, clamped, frame)
-    return Extraction(text=text, report=report, period=period, stride=stride, speed=speed, phase=phase, duty=duty,
-                      samples=curves, contact=contact, strides=strides, rejected=dropped)
+    measured = Extraction(text="", report="", period=period, stride=stride, speed=speed, phase=phase, duty=duty,
+                          samples=curves, contact=contact, strides=strides, rejected=dropped)
+    return replace(measured, text=_gait_file(name, clip, measured),
+                   report=_report(clip, measured, len(spans), spread, clamped))
 
 
 def _paw_joint(paw: str, bone_map: dict) -> str:
@@ -279,31 +279,36 @@ def _clamp(base: Rig, curves: dict) -> list:
     return clamped
 
 
-def _gait_file(name, clip, period, speed, stride, phase, duty, curves, strides, dropped, samples) -> str:
+def _gait_file(name: str, clip: Clip, measured: Extraction) -> str:
+    period, samples = measured.period, len(next(iter(measured.samples.values())))
     low, high = (round(period * f, 3) for f in DEFAULT_PERIOD_RANGE)
-    lines = [f"# Extracted by dog_gait from {clip.source}: {len(strides)} strides averaged, resampled to",
+    lines = [f"# Extracted by dog_gait from {clip.source}: {len(measured.strides)} strides averaged, resampled to",
              f"# {samples} points per stride. Angle convention as the built-in gait files.", "",
              "[gait]", f'name = "{name}"', 'kind = "cyclic"', f"period = {period:.4f}  # s at alpha = 1",
-             f"period_range = [{low}, {high}]", f"speed = {speed:.4f}  # m/s at alpha = 1",
-             f"stride = {stride:.4f}  # m, the left hind paw's",
+             f"period_range = [{low}, {high}]", f"speed = {measured.speed:.4f}  # m/s at alpha = 1",
+             f"stride = {measured.stride:.4f}  # m, the left hind paw's",
              "froude = [0.0, 0.0]  # never chosen automatically", "",
              "[source]", f'clip = "{clip.source}"',
              f"frames = [{clip.first_frame}, {clip.first_frame + len(clip.positions) - 1}]",
-             f"strides = {[list(s) for s in strides]}",
-             f"rejected = {[[a, b] for a, b, _ in dropped]}", "", "[footfall]"]
-    lines += [f"{paw} = {{ phase = {phase[paw]:.4f}, duty = {duty[paw]:.4f} }}" for paw in PAW_ORDER]
+             f"strides = {[list(s) for s in measured.strides]}",
+             f"rejected = {[[a, b] for a, b, _ in measured.rejected]}", "", "[footfall]"]
+    lines += [f"{paw} = {{ phase = {measured.phase[paw]:.4f}, duty = {measured.duty[paw]:.4f} }}" for paw in PAW_ORDER]
     lines += ["", f"[joints]  # {samples} samples per stride, degrees"]
-    lines += [f'"{channel}" = [{", ".join(f"{v:.3f}" for v in values)}]' for channel, values in curves.items()
+    lines += [f'"{channel}" = [{", ".join(f"{v:.3f}" for v in values)}]' for channel, values in measured.samples.items()
               if np.ptp(values) > 0.05 or np.abs(values).max() > 0.05]
     return "\n".join(lines) + "\n"
 
 
-def _report(clip, spans, strides, dropped, spread, phase, duty, period, stride, speed, clamped, frame) -> str:
-    lines = [f"{clip.source}: {len(spans)} strides found, {len(strides)} used, {len(dropped)} rejected",
-             f"  period {period:.3f} s, stride {stride:.3f} m, speed {speed:.2f} m/s"]
-    lines += [f"  used     frames {a}-{b}" for a, b in strides]
-    lines += [f"  rejected frames {a}-{b}: {why}" for a, b, why in dropped]
-    lines.append("  footfall: " + "  ".join(f"{paw} phase {phase[paw]:.3f} duty {duty[paw]:.3f}" for paw in PAW_ORDER))
+def _report(clip: Clip, measured: Extraction, found: int, spread: dict, clamped: list) -> str:
+    """What the extraction found in ``found`` strides: the ones it used and rejected, the footfall,
+    the spread of each channel between strides (RMS degrees) and the channels clamped to the rig."""
+    m = measured
+    lines = [f"{clip.source}: {found} strides found, {len(m.strides)} used, {len(m.rejected)} rejected",
+             f"  period {m.period:.3f} s, stride {m.stride:.3f} m, speed {m.speed:.2f} m/s"]
+    lines += [f"  used     frames {a}-{b}" for a, b in m.strides]
+    lines += [f"  rejected frames {a}-{b}: {why}" for a, b, why in m.rejected]
+    footfall = (f"{paw} phase {m.phase[paw]:.3f} duty {m.duty[paw]:.3f}" for paw in PAW_ORDER)
+    lines.append("  footfall: " + "  ".join(footfall))
     worst = sorted(spread.items(), key=lambda item: -item[1])[:6]
     lines.append("  spread between strides (RMS deg), largest: " + ", ".join(f"{c} {v:.2f}" for c, v in worst))
     if clamped:
@@ -311,11 +316,11 @@ def _report(clip, spans, strides, dropped, spread, phase, duty, period, stride, 
     return "\n".join(lines)
 
 
-def clip_from_bvh(motion, first_frame: int = 0) -> Clip:
-    """A clip of a BVH motion: each joint's tip is its first child's position (its End Site)."""
-    children = {j: [c for c in range(len(motion.names)) if motion.parent[c] == j] for j in range(len(motion.names))}
-    tips = np.stack([motion.positions[:, children[j][0]] if children[j] else motion.positions[:, j]
-                     for j in range(len(motion.names))], axis=1)
-    return Clip(source=str(motion.path), fps=motion.fps, names=motion.names,
-                rest=rest_positions(motion.offset, motion.parent), positions=motion.positions,
-                tips=tips, rotations=motion.rotations, first_frame=first_frame)
+def clip_from_bvh(bvh: BvhClip, first_frame: int = 0) -> Clip:
+    """The clip of a BVH file: each joint's tip is its first child's position (its End Site)."""
+    children = {j: [c for c in range(len(bvh.names)) if bvh.parent[c] == j] for j in range(len(bvh.names))}
+    tips = np.stack([bvh.positions[:, children[j][0]] if children[j] else bvh.positions[:, j]
+                     for j in range(len(bvh.names))], axis=1)
+    return Clip(source=str(bvh.path), fps=bvh.fps, names=bvh.names,
+                rest=rest_positions(bvh.offset, bvh.parent), positions=bvh.positions,
+                tips=tips, rotations=bvh.rotations, first_frame=first_frame)

@@ -10,6 +10,8 @@ before the next take-off.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .gait import G
@@ -24,22 +26,42 @@ def ballistic(position: np.ndarray, velocity: np.ndarray, tau: np.ndarray) -> np
     return position + velocity * tau - 0.5 * np.array([0.0, 0.0, G]) * tau * tau
 
 
-def fall(height, com_z, lift, climb, start, end, takeoff, dt, air_end, air_step, places):
-    """The flights' free falls into ``height`` (the centre of mass leaving at ``lift`` with
-    vertical speed ``climb``); their value at the touchdown frame and their last step into it
-    into ``air_end`` and ``air_step`` at ``places``."""
+@dataclass(frozen=True)
+class Launch:
+    """Flights as they leave the ground, each an entry of these (N,) arrays."""
+
+    takeoff: np.ndarray   # the last frame on the ground
+    start: np.ndarray     # the first frame in the air
+    end: np.ndarray       # the touchdown frame
+    lift: np.ndarray      # the centre of mass's height at take-off, m
+    climb: np.ndarray     # and its vertical speed, m/s
+
+
+@dataclass(frozen=True)
+class Landings:
+    """Flights as they meet the ground, each an entry of these (N,) arrays."""
+
+    value: np.ndarray      # the fall's value at the touchdown frame
+    step: np.ndarray       # and its last step into it
+    touchdown: np.ndarray  # the touchdown frame
+    settled: np.ndarray    # the frame by which the landing is absorbed
+
+
+def fall(height, com_z, launch: Launch, dt):
+    """The flights' free falls written into ``height`` (the centre of mass leaving as
+    ``launch`` says); each one's value at its touchdown frame and its last step into it."""
+    takeoff, start, end = launch.takeoff, launch.start, launch.end
     F = len(height)
     stop = np.minimum(end + 1, F)       # the touchdown frame too, to measure the landing's offset
     count = stop - start
     flight, step = laid_out(count)
     frames = start[flight] + step
     tau = (frames - takeoff[flight]) * dt
-    air = lift[flight] + climb[flight] * tau - 0.5 * G * tau * tau - com_z[frames]
+    air = launch.lift[flight] + launch.climb[flight] * tau - 0.5 * G * tau * tau - com_z[frames]
     inside = frames < end[flight]
     height[frames[inside]] = air[inside]
     last = np.cumsum(count) - 1
-    air_end[places] = air[last]
-    air_step[places] = air[last] - np.where(count > 1, air[last - 1], height[takeoff])
+    return air[last], air[last] - np.where(count > 1, air[last - 1], height[takeoff])
 
 
 def launch_bends(change, takeoff, first, chosen, dt):
@@ -61,15 +83,16 @@ def launch_bends(change, takeoff, first, chosen, dt):
     return values[order], frames[order]
 
 
-def absorb_landings(curve, original, air_value, air_step, touchdown, settled, dt, floor):
+def absorb_landings(curve, original, landings: Landings, dt, floor):
     """Carry each flight's value and rate at touchdown into the supported ``curve`` and let the
     difference die away (cubic Hermite), so neither position nor velocity jumps. It is gone, with
     zero rate, by frame ``settled``, so the next take-off leaves with the gait's own velocity and
     one landing's error does not feed the next flight; and sooner, a harder landing, where a
     longer one would fold a planted leg below ``floor``. Measured on the ``original`` curve."""
-    length = np.minimum(settled, touchdown + int(np.ceil(10 * LANDING_TIME / dt))) - touchdown
+    touchdown = landings.touchdown
+    length = np.minimum(landings.settled, touchdown + int(np.ceil(10 * LANDING_TIME / dt))) - touchdown
     keep = length >= 1
-    air_value, air_step, touchdown, length = air_value[keep], air_step[keep], touchdown[keep], length[keep]
+    air_value, air_step, touchdown, length = landings.value[keep], landings.step[keep], touchdown[keep], length[keep]
     offset = air_value - original[touchdown]
     rate = (air_step - (original[touchdown + 1] - original[touchdown])) / dt
     pending = np.ones(len(touchdown), dtype=bool)

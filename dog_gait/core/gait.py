@@ -105,6 +105,10 @@ def soft_limit(data: np.ndarray, change: np.ndarray, low: np.ndarray, high: np.n
     return data + np.sign(change) * eased
 
 
+# The phase shifts, as fractions of a stride, tried when a gait takes over from another or from a jump.
+ALIGNMENT_SHIFTS = np.arange(200) / 200
+
+
 def stance_schedule(phase: np.ndarray, offsets: np.ndarray, duty: np.ndarray):
     """Each paw's state at each phase: ``(stance (M, 4) bool, progress (M, 4))``.
 

@@ -13,15 +13,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .gait import (
-    SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule, twist_amplitude)
-from .jump import JumpPostures, alignment_after_jump, land, next_hind_touchdown
+    ALIGNMENT_SHIFTS, SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule,
+    twist_amplitude)
+from .jump import JumpPostures, LeftGait, ScheduledJump, alignment_after_jump, land, next_hind_touchdown
 from .names import TWIST_BONES
 from .rigspec import Rig
 from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
 from .timeline import smoothstep
 
 _STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
-_ALIGNMENT_STEPS = 200
 _MIN_SLEW = 1e-3     # rad per frame, so that every transient ends
 
 
@@ -114,7 +114,8 @@ class JointTrack:
                 clock = self.jump.clock(request.flight, request.alpha, request.approach, request.air, lag, dt)
                 length = int(np.ceil((clock.duration - lag) * fps))
                 if takeoff + length <= F:
-                    end, jump = takeoff, (length, request, clock, lag)
+                    end, jump = takeoff, ScheduledJump(request=request, clock=clock, start=takeoff, length=length,
+                                                       lag=lag)
             frames = slice(cursor, end)
             shift[frames] = offset
             own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames])
@@ -125,19 +126,18 @@ class JointTrack:
                 settle[cursor] = self._blend_in(arrays, previous, cursor, end, period, dt)
             previous, cursor = name, end
             if jump is not None:
-                length, request, clock, lag = jump
+                length = jump.length
                 frames = slice(cursor, cursor + length)
                 shift[frames] = offset
-                alpha[frames] = request.alpha
+                alpha[frames] = jump.request.alpha
                 active[frames] = asked[frames] = self.jump.gait.name
                 jumping[frames] = True
-                # The gait it leaves, as if it went on: the jump blends in from it.
-                leaving = self._steady(name, phase[frames] + shift[cursor - 1],
-                                       alpha[cursor - 1:cursor].repeat(length), turn[frames])
-                timings.append(self.jump.write(arrays, cursor, cursor + length, leaving, self.gaits[name].duty, clock,
-                                               lag, request.air, dt))
+                leaving = LeftGait(*self._steady(name, phase[frames] + shift[cursor - 1],
+                                                 alpha[cursor - 1:cursor].repeat(length), turn[frames]),
+                                   duty=self.gaits[name].duty)
+                timings.append(self.jump.write(arrays, jump, leaving, dt))
                 jump_spans.append((cursor, cursor + length))
-                down = np.maximum(length * dt + lag - self.jump.landings(clock), 0.0)
+                down = np.maximum(length * dt + jump.lag - self.jump.landings(jump.clock), 0.0)
                 previous, cursor = _JUMP, cursor + length
 
         target = np.concatenate([angles.reshape(F, -1), yaw], axis=1)
@@ -168,10 +168,10 @@ class JointTrack:
         so that a planted paw is not dragged by the change."""
         ahead = phase + np.linspace(0.0, 1.0, 64, endpoint=False)
         old_stance, _ = stance_schedule(ahead, old.offsets, old.duty)
-        shifts = np.arange(_ALIGNMENT_STEPS) / _ALIGNMENT_STEPS
+        shifts = ALIGNMENT_SHIFTS
         new_stance, _ = stance_schedule((ahead[None, :] + shifts[:, None]).ravel(), new.offsets, new.duty)
         weights = np.linspace(1.0, 0.2, len(ahead))[None, :, None]   # the near future matters most
-        same = new_stance.reshape(_ALIGNMENT_STEPS, len(ahead), 4) == old_stance[None]
+        same = new_stance.reshape(len(shifts), len(ahead), 4) == old_stance[None]
         agreement = (same * weights).sum(axis=(1, 2))
         best = shifts[np.argmax(agreement + 1e-6 * np.cos(2 * np.pi * shifts))]
         return float(best if best <= 0.5 else best - 1.0)

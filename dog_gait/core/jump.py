@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gait import Gait, GaitFunction, stance_schedule
+from .course import JumpRequest
+from .gait import ALIGNMENT_SHIFTS, Gait, GaitFunction, stance_schedule
 from .names import FORE, HIND, PAW_ORDER, girdle, paws_of
 from .skeleton import Skeleton
 from .timeline import smoothstep
@@ -25,7 +26,6 @@ PUSH_FRAMES = 2      # frames at least that a push leaves the planted paw down, 
 LANDING_TIME_RANGE = (0.02, 0.40)  # s, bounds on the landing
 LANDING_BLEND = 0.15  # s over which the gait takes over from the landing posture
 _CLOCK_SAMPLES = 401  # normalised times at which a jump's paw sweep is measured
-_ALIGNMENT_STEPS = 200
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,17 @@ class JumpTiming:
     touchdown: float       # s, the instant its first paws land
     speed: float           # m/s over the ground in the air
     landing_height: float  # m, the centre of mass above the ground when the first paws land
+
+
+@dataclass(frozen=True)
+class LeftGait:
+    """The gait a jump leaves, over the jump's frames as if it went on: the jump blends in from it."""
+
+    angles: np.ndarray     # (M, J, 3) its steady joint angles
+    yaw: np.ndarray        # (M, 4) its legs' twists
+    stance: np.ndarray     # (M, 4) bool
+    progress: np.ndarray   # (M, 4) through each paw's stance or swing
+    duty: np.ndarray       # (4,) its paws' duty factors
 
 
 @dataclass(frozen=True)
@@ -60,6 +71,18 @@ class JumpClock:
     @property
     def duration(self) -> float:
         return float(self.seconds[-1])
+
+
+@dataclass(frozen=True)
+class ScheduledJump:
+    """A jump placed on the frames: what was asked, its clock, its frames, and how long before its
+    first frame it began (at the hind touchdown it leaves from)."""
+
+    request: JumpRequest
+    clock: JumpClock
+    start: int             # its first frame
+    length: int            # its frames
+    lag: float             # s
 
 
 class JumpPostures:
@@ -132,29 +155,29 @@ class JumpPostures:
                                  -relative[..., 2])
         return self._sweeps[key]
 
-    def write(self, arrays, start: int, end: int, leaving, leaving_duty: np.ndarray, clock: JumpClock, lag: float,
-              air: float, dt: float) -> JumpTiming:
+    def write(self, arrays, scheduled: ScheduledJump, leaving: LeftGait, dt: float) -> JumpTiming:
         """The jump into ``arrays`` (the joint motion's working arrays, :class:`.joints.JointArrays`)
-        over frames start..end, begun ``lag`` seconds before frame ``start`` (at the hind
-        touchdown it leaves from, so that its timing does not depend on where the frames fall):
-        its postures at normalised time u as ``clock`` runs it, blended in from the gait it
-        leaves (``leaving``: that gait's steady angles, yaw, stance and progress over the frames,
-        and its paws' duty factors). A paw planted when the jump begins stays planted until its girdle's take-off span
+        over the frames ``scheduled`` gives it, begun its ``lag`` seconds before the first (at the
+        hind touchdown it leaves from, so that its timing does not depend on where the frames
+        fall): its postures at normalised time u as its clock runs them, blended in from the gait
+        it leaves. A paw planted when the jump begins stays planted until its girdle's take-off span
         ends (the later of the pair's, so that a left and a right entry are mirror images) and
         pushes; one in the air stays in the air; every paw lands at its landing span's start and
         stays down to the end.
         Returns its timing: the last push ends and the first paws land between frames; it flies
-        at ``air`` m/s."""
+        at the speed asked for."""
         gait, function = self.gait, self.function
+        start, end, clock, lag = scheduled.start, scheduled.start + scheduled.length, scheduled.clock, scheduled.lag
+        leaving_duty = leaving.duty
         phase, alpha, angles, yaw, stance, progress = (arrays.phase, arrays.alpha, arrays.angles, arrays.yaw,
                                                        arrays.stance, arrays.progress)
         frames = slice(start, end)
         u = clock(np.arange(end - start) * dt + lag)
         own = np.zeros((end - start, self.skeleton.rig.bone_count, 3))
         own[:, gait.channel_bone, gait.channel_axis] = function.angles(u, alpha[frames])
-        leaving, leaving_yaw, leaving_stance, leaving_progress = leaving
+        leaving_yaw, leaving_stance, leaving_progress = leaving.yaw, leaving.stance, leaving.progress
         w = smoothstep(np.arange(end - start) / max(1, round(JUMP_BLEND * (end - start))))
-        angles[frames] = (1.0 - w)[:, None, None] * leaving + w[:, None, None] * own
+        angles[frames] = (1.0 - w)[:, None, None] * leaving.angles + w[:, None, None] * own
         yaw[frames] = (1.0 - w)[:, None] * leaving_yaw
         planted = leaving_stance[0]
         girdle_push = {paw: max(gait.contact[other][0][1] for other in PAW_ORDER if girdle(other) == girdle(paw))
@@ -182,7 +205,8 @@ class JumpPostures:
         below = self.sweep(alpha[start])[2][:, lands].mean(axis=1)
         height = float(np.interp(clock.touchdown, np.linspace(0.0, 1.0, _CLOCK_SAMPLES), below))
         return JumpTiming(first=start, end=end, takeoff=began + lifted,
-                          touchdown=began + clock.at(clock.touchdown), speed=float(air), landing_height=height)
+                          touchdown=began + clock.at(clock.touchdown), speed=float(scheduled.request.air),
+                          landing_height=height)
 
 
 def next_hind_touchdown(gait: Gait, phase, offset, start, F, dt) -> tuple[int, float]:
@@ -206,7 +230,7 @@ def alignment_after_jump(gait: Gait, phase: float, period: float, down: np.ndarr
     for ``down`` (4,) seconds at its end: each paw the gait keeps planted stays so only as long
     as the gait's own stance, counted from its landing, so that the body does not outrun it;
     among the shifts that manage that best, the one that keeps the most paws down."""
-    shifts = np.arange(_ALIGNMENT_STEPS) / _ALIGNMENT_STEPS
+    shifts = ALIGNMENT_SHIFTS
     stance, progress = stance_schedule(phase + shifts, gait.offsets, gait.duty)
     left = np.where(stance, (1.0 - progress) * gait.duty[None, :] * period, 0.0)   # s still to go
     over = np.maximum(down[None, :] + left - gait.duty[None, :] * period, 0.0).max(axis=1)

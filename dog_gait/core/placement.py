@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .flight import LANDING_TIME, absorb_landings, fall, launch_bends
+from .flight import LANDING_TIME, Landings, Launch, absorb_landings, fall, launch_bends
 from .gait import G
 from .leg_ik import IK_TOLERANCE, REACH
 from .timeline import before, hold_last, laid_out, last_index, runs, smoothstep, stride_average
@@ -121,8 +121,7 @@ def place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading:
     ``start_heading`` (radians, 0 faces -Y)."""
     paws, posed, com, hips, girdle_turn, reach = (shape.paws, shape.posed, shape.com, shape.hips, shape.girdle_turn,
                                                   shape.reach)
-    stance, progress, yaw, period, curve, jumps = (schedule.stance, schedule.progress, schedule.yaw, schedule.period,
-                                                   schedule.curve, schedule.jumps)
+    stance, progress, yaw, curve = schedule.stance, schedule.progress, schedule.yaw, schedule.curve
     F = len(paws)
     dt = 1.0 / schedule.fps
     weights = support_weights(stance, progress)
@@ -134,16 +133,15 @@ def place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading:
     paws = _bend(paws, hips, girdle_turn, curve)
     R = rotation(heading)
     translation = np.zeros((F, 3))
-    translation[:, :2] = _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps)
+    translation[:, :2] = _ground_track(R, paws, com, weights, schedule, start_xy)
     # The ground track does not depend on the height, so the reach is measured to where each
     # planted paw is pinned, not to where the joint angles alone would put it.
     on_ground = turn(R, paws)[..., :2] + translation[:, None, :2]
     pinned_at = on_ground[np.maximum(last_index(stance & ~before(stance)), 0), np.arange(4)[None, :]]
     hips_at = turn(R, hips)[..., :2] + translation[:, None, :2]
     across = np.linalg.norm(pinned_at - hips_at, axis=2)
-    translation[:, 2] = _height(paws, com, weights, stance, flight, period, dt,
-                                _reachable_height(across, hips, reach, stance, dt),
-                                _foldable_height(across, hips, reach * FOLD / REACH, stance), jumps)
+    translation[:, 2] = _height(paws, com, weights, schedule, _reachable_height(across, hips, reach, stance, dt),
+                                _foldable_height(across, hips, reach * FOLD / REACH, stance))
 
     world = turn(R, paws) + translation[:, None, :]
     reached = turn(R, posed) + translation[:, None, :]
@@ -229,7 +227,7 @@ def _foldable_height(across, hips, fold, stance):
     return np.where(stance, rise - hips[..., 2], -np.inf).max(axis=1)
 
 
-def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jumps):
+def _height(paws, com, weights, schedule: PawSchedule, ceiling, floor):
     """Height of the body origin: the weighted fit that puts the planted paws on the ground, no
     higher than ``ceiling``, and free fall of the centre of mass while none is planted. A jump's
     fall brings its first landing paws to the ground at its touchdown instant, not at the
@@ -239,6 +237,8 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jump
     The flights are independent (each one's launch and landing lie between it and the next)
     and are made all at once, except a flight that takes off on the frame its previous one
     lands, which leaves from that one's fall: those follow one by one."""
+    stance, period, dt = schedule.stance, schedule.period, 1.0 / schedule.fps
+    flight = ~stance.any(axis=1)
     reference = _running_height(paws, stance, period, dt)
     height = ((weights * -paws[..., 2]).sum(axis=1) + HEIGHT_PRIOR * reference) / (weights.sum(axis=1) + HEIGHT_PRIOR)
     height = np.minimum(height, ceiling)
@@ -259,7 +259,7 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jump
     down = np.minimum(end, F - 1)
     airtime, touchdown = (end - takeoff) * dt, height[down] + com_z[down]
     matched = ~launch
-    for jump in jumps:
+    for jump in schedule.jumps:
         hit = ~matched & (takeoff * dt - 1e-9 < jump.takeoff) & (jump.takeoff <= start * dt + 1e-9)
         airtime[hit], touchdown[hit] = jump.touchdown - takeoff[hit] * dt, jump.landing_height
         matched |= hit
@@ -273,8 +273,9 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jump
     climb = np.where(launched, (lift - before - com_z[pushed]) / dt, climb)
     air_end, air_step = np.zeros(len(start)), np.zeros(len(start))
     free = ~following
-    fall(height, com_z, lift[free], climb[free], start[free], end[free], takeoff[free], dt,
-          air_end, air_step, np.flatnonzero(free))
+    air_end[free], air_step[free] = fall(
+        height, com_z, Launch(takeoff=takeoff[free], start=start[free], end=end[free], lift=lift[free],
+                              climb=climb[free]), dt)
     for n in np.flatnonzero(following):
         # Down for one frame only, straight after a flight: that frame itself is the push,
         # placed so that its step launches the flight to the touchdown.
@@ -287,21 +288,24 @@ def _height(paws, com, weights, stance, flight, period, dt, ceiling, floor, jump
             height[t] += base + push * dt - lift_n
             lift_n = base + push * dt
             climb_n = (lift_n - height[t - 1] - com_z[t - 1]) / dt
-        fall(height, com_z, np.array([lift_n]), np.array([climb_n]), start[n:n + 1], end[n:n + 1],
-              takeoff[n:n + 1], dt, air_end, air_step, np.array([n]))
+        air_end[n:n + 1], air_step[n:n + 1] = fall(
+            height, com_z, Launch(takeoff=takeoff[n:n + 1], start=start[n:n + 1], end=end[n:n + 1],
+                                  lift=np.array([lift_n]), climb=np.array([climb_n])), dt)
     landed = end < F - 1
-    absorb_landings(height, original, air_end[landed], air_step[landed], end[landed], settled[landed], dt, floor)
+    absorb_landings(height, original, Landings(value=air_end[landed], step=air_step[landed], touchdown=end[landed],
+                                               settled=settled[landed]), dt, floor)
     if bent.size:
         height[bent] += bend
     return height
 
 
-def _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps):
+def _ground_track(R, paws, com, weights, schedule: PawSchedule, start_xy):
     """Horizontal position of the body origin: no-slip steps while paws are planted, the take-off
     velocity of the centre of mass while none is. Through a jump the centre of mass's speed over
     the ground runs evenly from the approach's (its mean over the stride before) to the jump's
     own by the take-off, holds in the air, and runs back to the approach's by the jump's end; the
     planted legs follow by IK, so that neither the push nor the landing jolts the body."""
+    stance, period, dt = schedule.stance, schedule.period, 1.0 / schedule.fps
     planted = stance & before(stance)
     w = np.where(planted, np.maximum(weights, 1e-3), 0.0)
     world_paws = turn(R, paws)[..., :2]
@@ -312,7 +316,7 @@ def _ground_track(R, paws, com, stance, weights, period, dt, start_xy, jumps):
     com_step = np.diff(world_com, axis=0, prepend=world_com[:1])
     free = total <= 0.0
     free[0] = False
-    for jump in jumps:
+    for jump in schedule.jumps:
         first, end, air = jump.first, jump.end, jump.speed
         approach = np.arange(max(1, first - int(np.ceil(period[first] / dt))), first)
         approach = approach[~free[approach]]            # the suspensions' steps are not known yet

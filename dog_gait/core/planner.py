@@ -11,14 +11,14 @@ is within ``TAKEOFF_TOLERANCE``.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .course import CourseError
 from .names import HIND, paws_of
 from .simulation import Simulation
-from .tables import FLIGHTS, JumpTable, TargetError, clearance_profile, gait_table, jump_key, jump_table
+from .tables import FLIGHTS, GaitTable, JumpTable, TargetError, clearance_profile, gait_table, jump_key, jump_table
 
 MARGIN = 0.03               # m of clear air over the bar for the whole body, skin included
 ALLOWANCE = 0.07            # m the adjusted approach may cost a jump against the table's free one
@@ -35,6 +35,19 @@ _PROFILE_STEP = 0.01        # m between the bar positions the clearance is measu
 
 class PlanError(CourseError):
     """A hurdle course that cannot be run; the message names the hurdle and the limit."""
+
+
+@dataclass(frozen=True)
+class Approach:
+    """How the dog runs at every hurdle of a course: its free stride, the tables that adjust the
+    stride and size the jump, the speed it flies at, and the line it runs along."""
+
+    strides: GaitTable      # the approach gait's stride table
+    free: float             # m, its free stride
+    jumps: JumpTable        # the jumps from this approach
+    air: float              # m/s over the ground in the air
+    start: np.ndarray       # (2,) where the course starts, m
+    direction: np.ndarray   # (2,) the unit vector it runs along
 
 
 def flight_for(table: JumpTable, height: float) -> float | None:
@@ -65,8 +78,9 @@ def plan(course):
     air = max(free / course.period, HURDLE_SPEED)
     jumps = jump_table(course, 1.0, air)
     heading = np.radians(course.start_heading)
-    direction = np.array([np.sin(heading), -np.cos(heading)])        # heading 0 faces -Y
-    start = np.asarray(course.start_position, dtype=float)
+    approach = Approach(strides=strides, free=free, jumps=jumps, air=air,
+                        start=np.asarray(course.start_position, dtype=float),
+                        direction=np.array([np.sin(heading), -np.cos(heading)]))   # heading 0 faces -Y
     keys, landed = [], 0.0
     for i, hurdle in enumerate(course.hurdles):
         where = f"{course.source}: hurdles[{i}]"
@@ -80,11 +94,11 @@ def plan(course):
             raise PlanError(f"{where}: too close to {before} to adjust for: the stride "
                             f"adjustment needs {ZONE_STRIDES * free + 0.5 * free:.2f} m before the take-off "
                             f"point, {ideal - landed:.2f} m are left")
-        keys, landed = _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, direction, where)
+        keys, landed = _plan_hurdle(course, keys, hurdle, approach, where)
     return replace(course, keys=tuple(keys))
 
 
-def _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, direction, where):
+def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
     """Keys for one more hurdle: an alpha change at the first hind step of the adjustment zone
     that fits a whole number of strides to the take-off point, the jump, and the free alpha
     after it. Each pass runs the plan and measures its jump as it really comes out of the
@@ -92,6 +106,8 @@ def _plan_hurdle(course, keys, hurdle, jumps, air, free, strides, start, directi
     the flight and the stride are corrected until the bar sits at the jump's best distance with
     the margin over it."""
     fps, period = course.fps, course.period
+    strides, free, jumps, air = approach.strides, approach.free, approach.jumps, approach.air
+    start, direction = approach.start, approach.direction
     # Aim higher than needed: the adjusted approach changes the jump a little.
     flight = flight_for(jumps, max(hurdle["height"] + ALLOWANCE, LOWEST_AIM)) or float(FLIGHTS[-1])
     ideal = hurdle["distance"] - jumps.at(flight, "takeoff")
