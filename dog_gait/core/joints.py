@@ -141,7 +141,7 @@ class JointTrack:
                 previous, cursor = _JUMP, cursor + length
 
         target = np.concatenate([angles.reshape(F, -1), yaw], axis=1)
-        limited = self._limit_transients(target, settle, alpha, turn, period, asked, dt, jumping)
+        limited = self._limit_transients(target, arrays, period, dt)
         return JointMotion(
             phase=phase + shift, angles=limited[:, : J * 3].reshape(F, J, 3), yaw=limited[:, J * 3:],
             stance=stance, progress=progress, gait=active,
@@ -197,7 +197,7 @@ class JointTrack:
         shift[frames][early] = old_shift
         return stop - start
 
-    def _limit_transients(self, target, settle, alpha, turn, period, gait_names, dt, jumping):
+    def _limit_transients(self, target, arrays: JointArrays, period, dt):
         """Rate-limit the frames after a change of a control, or of the gait, where the motion
         would otherwise jump, until the motion is back on its target; everywhere else the target is
         returned exactly.
@@ -210,6 +210,8 @@ class JointTrack:
         limited only where it outruns the bound the gait's rates give at each frame's controls
         (:meth:`_step_bound`), and followed at that bound.
         """
+        settle, alpha, turn, jumping = arrays.settle, arrays.alpha, arrays.turn, arrays.jumping
+        gait_names = arrays.asked
         out = target.copy()
         F = len(target)
         steps = np.abs(np.diff(target, axis=0))                  # steps[i]: frame i -> i + 1
