@@ -37,6 +37,16 @@ def test_every_core_module_has_its_layer():
     assert sorted(LAYERS) == modules
 
 
+def test_the_readme_and_the_architecture_name_every_module():
+    layout = (REPO / "README.md").read_text().split("## Layout", 1)[1].split("\n## ", 1)[0]
+    architecture = (REPO / "docs" / "architecture.md").read_text()
+    for module in LAYERS:
+        assert f"  {module}.py " in layout, f"the README's Layout does not list {module}.py"
+        assert f"`{module}.py`" in architecture, f"docs/architecture.md does not place {module}.py"
+    for path in sorted((REPO / "dog_gait" / "blender").glob("*.py")):
+        assert path.name == "__init__.py" or f"  {path.name} " in layout, f"the Layout does not list {path.name}"
+
+
 def test_the_core_imports_only_downwards():
     for n, module in enumerate(LAYERS):
         above = sorted(set(imports(module)) - set(LAYERS[:n]))
