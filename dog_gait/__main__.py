@@ -19,7 +19,8 @@ from .core.extract import SAMPLES_RANGE, ExtractError, clip_from_bvh, extract, r
 from .core.files import FileError, exists, output_path, write_atomically
 from .core.gait import GAIT_NAME
 from .core.rigspec import RigError, load_rig
-from .core.metrics import MotionError, format_metrics, load_motion, metrics, save_motion
+from .core.metrics import (
+    MotionError, difference, format_difference, format_metrics, load_motion, metrics, save_motion)
 from .core.prepare import prepare
 from .core.simulation import Simulation
 
@@ -46,7 +47,17 @@ def _simulate(args) -> int:
 def _metrics(args) -> int:
     motion = load_motion(args.motion)
     figures = metrics(motion)
-    print(json.dumps(figures, indent=2) if args.json else format_metrics(figures))
+    against = None
+    if args.against is not None:
+        other = load_motion(args.against)
+        try:
+            against = difference(motion, other)
+        except MotionError as exc:
+            raise MotionError(f"{args.motion} --against {args.against}: {exc}") from None
+    if args.json:
+        print(json.dumps(figures if against is None else {**figures, "against": against}, indent=2))
+    else:
+        print(format_metrics(figures) + ("" if against is None else "\n" + format_difference(against)))
     return 0
 
 
@@ -163,6 +174,8 @@ def main(argv=None) -> int:
     figures = commands.add_parser("metrics", help="print a motion file's quality figures")
     figures.add_argument("motion")
     figures.add_argument("--json", action="store_true")
+    figures.add_argument("--against", metavar="OTHER.npz",
+                         help="a motion file of the same course at another frame rate: how far they are apart")
     figures.set_defaults(run=_metrics)
     clip = commands.add_parser("extract", help="make a gait file from a motion capture clip (BVH)")
     clip.add_argument("clip")

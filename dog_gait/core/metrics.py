@@ -1,4 +1,7 @@
-"""Quality figures of a motion file (no bpy): skate, penetration, flight, stride and footfall."""
+"""Quality figures of a motion file (no bpy): skate, penetration, flight, stride and footfall; how
+smooth it is in time (the centre of mass's vertical acceleration, the bones' angular speed), the
+lowest skin, paws that skim the ground; and how far two motion files of one course differ at the
+instants they share."""
 
 from __future__ import annotations
 
@@ -30,6 +33,10 @@ _TEXT = ("point_names", "gait", "bone_names", "rig")
 _FLAGS = ("contact",)                       # bools
 _COUNTS = ("events",)                       # frame numbers
 _EXTENT = 1.0e7                             # no number of a motion is larger (m, s, degrees)
+
+
+NEAR_GROUND = 0.002     # m: a paw's contact point this close to the ground is on it, planted or not
+_SHARED = 1e-6          # s: two frames closer in time than this are the same instant
 
 
 class MotionError(ValueError):
@@ -174,7 +181,77 @@ def metrics(motion: dict) -> dict:
         result["phase"] = phases
     else:
         result.update(stride_m=None, stride_s=None, heading_per_stride_deg=None, phase=None)
+    result.update(smoothness(motion))
     return result
+
+
+def smoothness(motion: dict) -> dict:
+    """How the motion moves from frame to frame, as second and first differences in time:
+
+    - ``com_vertical_acceleration``: per gait, the largest vertical acceleration of the centre of
+      mass (m/s^2) on frames with a paw down, outside jumps, the frames on either side too;
+    - ``bone_angular_speed``: the fastest any bone turns relative to its parent (degrees a second),
+      which bone and when (None without the bones' rotations);
+    - ``lowest_skin_mm``: the lowest any point's skin reaches (its height less its radius), which
+      point and when;
+    - ``paw_speed_near_ground``: the fastest a paw's contact point moves along the ground while
+      it is within ``NEAR_GROUND`` of it at both ends of a frame step (m/s), which paw and when."""
+    fps, time = float(motion["fps"]), motion["time"]
+    com_z, contact, gait = motion["com"][:, 2], motion["contact"].astype(bool), motion["gait"]
+    acceleration = {}
+    if len(com_z) >= 3:
+        second = np.abs(com_z[2:] - 2.0 * com_z[1:-1] + com_z[:-2]) * fps * fps
+        supported = contact.any(axis=1) & (gait != "jump")
+        inside = supported[:-2] & supported[1:-1] & supported[2:]
+        for name in sorted(set(gait[1:-1][inside])):
+            acceleration[name] = float(second[inside & (gait[1:-1] == name)].max())
+    turning = None
+    if "rotations" in motion and len(motion["rotations"]) >= 2:
+        q = motion["rotations"] / np.linalg.norm(motion["rotations"], axis=-1, keepdims=True)
+        cosine = np.clip(np.abs((q[1:] * q[:-1]).sum(axis=-1)), 0.0, 1.0)
+        speed = np.degrees(2.0 * np.arccos(cosine)) * fps                     # (F - 1, J)
+        step, bone = np.unravel_index(int(np.argmax(speed)), speed.shape)
+        names = motion.get("bone_names", np.arange(speed.shape[1]).astype(str))
+        turning = {"deg_s": float(speed[step, bone]), "bone": str(names[bone]), "time_s": float(time[step + 1])}
+    skin = motion["points"][..., 2] - motion["radii"][None, :]
+    frame, point = np.unravel_index(int(np.argmin(skin)), skin.shape)
+    lowest = {"mm": float(skin[frame, point] * 1e3), "point": str(motion["point_names"][point]),
+              "time_s": float(time[frame])}
+    paws = motion["paws"]
+    near = (paws[1:, :, 2] <= NEAR_GROUND) & (paws[:-1, :, 2] <= NEAR_GROUND)
+    along = np.where(near, np.linalg.norm(np.diff(paws[..., :2], axis=0), axis=2) * fps, 0.0)
+    skim = None
+    if near.any():
+        step, paw = np.unravel_index(int(np.argmax(along)), along.shape)
+        skim = {"m_s": float(along[step, paw]), "paw": PAW_ORDER[paw], "time_s": float(time[step + 1])}
+    return {"com_vertical_acceleration": acceleration, "bone_angular_speed": turning, "lowest_skin": lowest,
+            "paw_speed_near_ground": skim}
+
+
+def difference(motion: dict, other: dict) -> dict:
+    """How far two motion files of one course, sampled at two frame rates, are apart at the instants
+    both have a frame at: the largest distance between a point and its counterpart (mm, which and
+    when), and the relative differences of their strides, stride times, speeds and duty factors."""
+    if list(motion["point_names"]) != list(other["point_names"]):
+        raise MotionError("the two motion files have different points: they are not of one rig")
+    keys = [np.round(np.asarray(m["time"]) / _SHARED).astype(np.int64) for m in (motion, other)]
+    _, mine, theirs = np.intersect1d(keys[0], keys[1], return_indices=True)
+    if not mine.size:
+        raise MotionError("the two motion files share no instant")
+    gap = np.linalg.norm(motion["points"][mine] - other["points"][theirs], axis=2)
+    shared, point = np.unravel_index(int(np.argmax(gap)), gap.shape)
+    figures = [metrics(m) for m in (motion, other)]
+
+    def relative(a, b):
+        return None if a is None or b is None else float(abs(a - b) / max(abs(b), 1e-12))
+
+    return {"shared_instants": int(mine.size),
+            "largest_point_mm": float(gap[shared, point] * 1e3), "point": str(motion["point_names"][point]),
+            "time_s": float(motion["time"][mine[shared]]),
+            "stride_m": relative(figures[0]["stride_m"], figures[1]["stride_m"]),
+            "stride_s": relative(figures[0]["stride_s"], figures[1]["stride_s"]),
+            "speed_m_s": relative(figures[0]["speed_m_s"], figures[1]["speed_m_s"]),
+            "duty": max(relative(figures[0]["duty"][paw], figures[1]["duty"][paw]) for paw in PAW_ORDER)}
 
 
 def format_metrics(figures: dict) -> str:
@@ -192,4 +269,29 @@ def format_metrics(figures: dict) -> str:
             f"{paw} phase {figures['phase'][paw]:.3f} duty {figures['duty'][paw]:.3f}"
             if figures["phase"][paw] is not None else f"{paw} duty {figures['duty'][paw]:.3f}"
             for paw in PAW_ORDER))
+    if figures["com_vertical_acceleration"]:
+        lines.append("COM vertical acc.:  " + "  ".join(
+            f"{gait} {value:.1f} m/s^2" for gait, value in figures["com_vertical_acceleration"].items())
+            + " (most, a paw down, outside jumps)")
+    if figures["bone_angular_speed"] is not None:
+        turning = figures["bone_angular_speed"]
+        lines.append(f"bone turning:       {turning['deg_s']:.0f} deg/s at most ({turning['bone']}, "
+                     f"{turning['time_s']:.3f} s)")
+    lowest = figures["lowest_skin"]
+    lines.append(f"lowest skin:        {lowest['mm']:.1f} mm ({lowest['point']}, {lowest['time_s']:.3f} s)")
+    skim = figures["paw_speed_near_ground"]
+    if skim is not None:
+        lines.append(f"paw near ground:    {skim['m_s']:.3f} m/s at most within {NEAR_GROUND * 1e3:g} mm of it "
+                     f"({skim['paw']}, {skim['time_s']:.3f} s)")
     return "\n".join(lines)
+
+
+def format_difference(figures: dict) -> str:
+    def percent(value):
+        return "-" if value is None else f"{value * 100:.2f} %"
+
+    return "\n".join([
+        f"against:            {figures['shared_instants']} shared instants; points at most "
+        f"{figures['largest_point_mm']:.1f} mm apart ({figures['point']}, {figures['time_s']:.3f} s)",
+        f"                    stride {percent(figures['stride_m'])}, stride time {percent(figures['stride_s'])}, "
+        f"speed {percent(figures['speed_m_s'])}, duty {percent(figures['duty'])} apart"])
