@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dog_gait.core.course import CourseError, parse_course
+from dog_gait.core.course import ENGINE_RATE, CourseError, parse_course
 from dog_gait.core.metrics import metrics
 from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.prepare import prepare
@@ -14,7 +14,9 @@ G = 9.81
 
 def jump(gait, period, flight, alpha, speed=None):
     spec = {"flight": flight, "alpha": alpha, **({"speed": speed} if speed else {})}
-    course = parse_course({"gait": gait, "period": period, "duration": 5, "keys": [{"time": 2.0, "jump": spec}]})
+    # At the engine's own rate: the push and the climb are measured from its samples' differences.
+    course = parse_course({"gait": gait, "period": period, "duration": 5, "fps": ENGINE_RATE,
+                           "keys": [{"time": 2.0, "jump": spec}]})
     return course, Simulation(prepare(course)).run()
 
 

@@ -12,7 +12,7 @@ CORE = REPO / "dog_gait" / "core"
 # engine, from the frames' bookkeeping up to the simulation; the tables and the planner that run
 # it, and the stage that resolves a course through them; then what reads, writes and retargets.
 LAYERS = ["names", "files", "rigspec", "skeleton", "skin", "footfall", "gait", "course",
-          "timeline", "flight", "leg_ik", "jump", "placement", "joints", "body_frame", "legs", "corrections",
+          "timeline", "flight", "leg_ik", "jump", "placement", "joints", "body_frame", "legs", "corrections", "sampling",
           "simulation", "tables", "planner", "prepare",
           "retarget", "automap", "armature_pose", "readouts", "metrics", "bvh", "extract"]
 

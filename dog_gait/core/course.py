@@ -42,6 +42,9 @@ FPS_RANGE = (1.0, 240.0)
 DURATION_RANGE = (0.1, 3600.0)   # s
 MAX_FRAMES = 18_001              # 10 min at 30 fps: a run stays within a few hundred MB (about 250 MB,
                                  # 350 MB with hurdles)
+ENGINE_RATE = 120.0              # samples a second the engine runs every course at, whatever its fps
+                                 # (sampling.py): 24, 30, 40, 60 and 120 fps put each frame on a sample
+MAX_SAMPLES = 72_001             # 10 min at the engine's rate
 JUMP_FPS = 20.0                  # the least frame rate for jumps and hurdles: a push and a landing
                                  # are a few frames each, and fewer do not hold the paws
 START_RANGE = 1.0e4              # m, either way along x and y
@@ -112,6 +115,20 @@ class Course:
     @property
     def frame_count(self) -> int:
         return int(math.floor(self.duration * self.fps + 1e-9)) + 1
+
+    @property
+    def sample_count(self) -> int:
+        """How many samples the engine runs the course at, at ``ENGINE_RATE``."""
+        return int(math.floor(self.duration * ENGINE_RATE + 1e-9)) + 1
+
+    def at_engine_rate(self) -> Course:
+        """The course as the engine runs it: at ``ENGINE_RATE``, its tracks resampled in time (its
+        keys and hurdles are in seconds and metres already)."""
+        if self.fps == ENGINE_RATE:
+            return self
+        frames, samples = np.arange(self.frame_count) / self.fps, np.arange(self.sample_count) / ENGINE_RATE
+        tracks = {name: np.interp(samples, frames, values) for name, values in self.tracks.items()}
+        return replace(self, fps=ENGINE_RATE, tracks=tracks)
 
     @property
     def resolved(self) -> bool:
@@ -303,6 +320,8 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
     if frames > MAX_FRAMES:
         fail("duration", f"{duration:g} s at {fps:g} fps is {frames} frames; a course has at most {MAX_FRAMES} "
                          f"({(MAX_FRAMES - 1) / 30 / 60:g} min at 30 fps): shorten it or lower the fps")
+    if math.floor(duration * ENGINE_RATE + 1e-9) + 1 > MAX_SAMPLES:
+        fail("duration", f"{duration:g} s is more than a course runs: at most {(MAX_SAMPLES - 1) / ENGINE_RATE:g} s")
     gait = gait_name("gait", data.get("gait", "trot"))
     alpha = number("alpha", data.get("alpha", 1.0), *ALPHA_RANGE)
     period = period_of("period", data.get("period", gaits[gait].period), gait)

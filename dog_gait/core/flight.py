@@ -47,6 +47,17 @@ class Landings:
     settled: np.ndarray    # the frame by which the landing is absorbed
 
 
+def ballistic_fit(points: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The position and velocity at the first of ``points`` (M, 3), ``dt`` apart, of the free
+    fall under gravity that comes closest to them all (least squares; M >= 2)."""
+    tau = np.arange(len(points)) * dt
+    fallen = points.copy()
+    fallen[:, 2] += 0.5 * G * tau * tau
+    design = np.stack([np.ones_like(tau), tau], axis=1)
+    (position, velocity), *_ = np.linalg.lstsq(design, fallen, rcond=None)
+    return position, velocity
+
+
 def fall(height, com_z, launch: Launch, dt):
     """The flights' free falls written into ``height`` (the centre of mass leaving as
     ``launch`` says); each one's value at its touchdown frame and its last step into it."""

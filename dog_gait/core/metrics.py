@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .flight import ballistic
+from .flight import ballistic, ballistic_fit
 from .timeline import before, runs
 from .course import MAX_FRAMES
 from .files import MB, check_file, write_atomically
@@ -125,16 +125,16 @@ def _touchdowns(contact: np.ndarray) -> list[np.ndarray]:
 
 
 def flight_error(com: np.ndarray, contact: np.ndarray, fps: float) -> float:
-    """Largest distance (m) of the centre of mass from the ballistic parabola through each
-    flight's take-off position and velocity (backward difference at the take-off frame)."""
-    dt = 1.0 / fps
+    """Largest distance (m) of the centre of mass, on the frames with no paw down, from the free
+    fall that fits them best (:func:`ballistic_fit`). The take-off and the touchdown fall between
+    frames, so the frames either side, partly supported, are not the flight's. A flight of fewer
+    than three frames fits any fall and is not measured."""
     worst = 0.0
     for start, end in runs(~contact.any(axis=1)):
-        takeoff = start - 1
-        if takeoff < 1:
+        if start < 1 or end - start < 3:
             continue
-        velocity = (com[takeoff] - com[takeoff - 1]) / dt
-        expected = ballistic(com[takeoff], velocity, (np.arange(start, end) - takeoff) * dt)
+        position, velocity = ballistic_fit(com[start:end], 1.0 / fps)
+        expected = ballistic(position, velocity, np.arange(end - start) / fps)
         worst = max(worst, float(np.linalg.norm(com[start:end] - expected, axis=1).max()))
     return worst
 

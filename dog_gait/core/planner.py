@@ -69,7 +69,9 @@ def highest(table: JumpTable) -> float:
 
 
 def plan(course):
-    """The course with the keys that run its hurdles: stride adjustments and sized jumps."""
+    """The course with the keys that run its hurdles: stride adjustments and sized jumps, planned
+    at the engine's rate (its runs' frames are the engine's samples)."""
+    asked, course = course, course.at_engine_rate()
     if course.gait not in APPROACHES:
         raise PlanError(f"{course.source}: gait: a hurdle course needs a {' or '.join(APPROACHES)} approach, "
                         f"not a {course.gait}")
@@ -95,7 +97,7 @@ def plan(course):
                             f"adjustment needs {ZONE_STRIDES * free + 0.5 * free:.2f} m before the take-off "
                             f"point, {ideal - landed:.2f} m are left")
         keys, landed = _plan_hurdle(course, keys, hurdle, approach, where)
-    return replace(course, keys=tuple(keys))
+    return replace(asked, keys=tuple(keys))
 
 
 def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
@@ -113,12 +115,12 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
     ideal = hurdle["distance"] - jumps.at(flight, "takeoff")
     motion = Simulation(_trial(course, keys), legs=False)
     hind = list(paws_of(HIND))
-    stance = motion.joints.stance[:, hind]
+    stance = motion.engine.joints.stance[:, hind]
     steps = np.flatnonzero((stance[1:] & ~stance[:-1]).any(axis=1)) + 1
     along = (_com_track(motion) - start) @ direction
     # The zone starts at the last hind step that leaves at least three strides to go, after the
     # previous jump has landed.
-    settled = motion.joints.jump_spans[-1][1] if len(motion.joints.jump_spans) else 0
+    settled = motion.engine.joints.jump_spans[-1][1] if len(motion.engine.joints.jump_spans) else 0
     if along[-1] < ideal:
         raise _beyond_reach(where, hurdle, along[-1], course)
     candidates = steps[(steps >= settled) & (along[steps] <= ideal - ZONE_STRIDES * free + 1e-9)]
@@ -138,7 +140,7 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
         trial = keys + [{"time": t0, "alpha": alpha, "period": adjusted},
                         {"time": t0 + (count - 0.25) * adjusted, "jump": jump_key(flight, 1.0, air)}]
         simulation = Simulation(_trial(course, trial))
-        spans = simulation.joints.jump_spans
+        spans = simulation.engine.joints.jump_spans
         if len(spans) < sum("jump" in key for key in keys) + 1:
             raise _beyond_reach(where, hurdle, along[-1], course)
         jump_start, jump_end = spans[-1]

@@ -28,9 +28,15 @@ def prepare(course: Course) -> Course:
     """The course, resolved: its target turned into alpha and period, its jumps' flights and
     speeds found for the heights and lengths asked for, its hurdles planned into keys. A course
     that asks for none of these is returned as it is. Anything out of reach is a
-    :class:`~.course.CourseError` naming the field and the reachable range."""
+    :class:`~.course.CourseError` naming the field and the reachable range. It is resolved at the
+    engine's rate, as the engine runs it, so that it resolves the same at any frame rate."""
     if course.resolved:
         return course
+    resolved = _resolve(course.at_engine_rate())
+    return replace(course, alpha=resolved.alpha, period=resolved.period, target=None, keys=resolved.keys)
+
+
+def _resolve(course: Course) -> Course:
     course = resolve_target(course)
     course = _first_flights(course)
     check_jumps(course)

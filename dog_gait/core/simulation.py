@@ -1,6 +1,10 @@
 """A course run as motion: joint angles, body placement, leg IK and the world pose (no bpy).
 
-``Simulation(course)`` makes one vectorised pass over a resolved course (:mod:`.prepare`): the
+``Simulation(course)`` is a resolved course's (:mod:`.prepare`) motion at its frames: the engine
+(:class:`EngineRun`) runs the course at ``ENGINE_RATE`` samples a second, whatever its frame rate,
+and the frames sample that motion in time (:mod:`.sampling`).
+
+``EngineRun`` makes one vectorised pass over the course at the engine's rate: the
 joint angles (:mod:`.joints`), the body's shape in its own frame (:mod:`.body_frame`), its
 placement in the world (:mod:`.placement`), the leg IK at every frame (:mod:`.legs`) and the
 corrections after it (:mod:`.corrections`), keeping the legs' points as the IK left them. The
@@ -18,12 +22,13 @@ import numpy as np
 
 from .body_frame import BodyFrame
 from .corrections import flight_frames, keep_flights_ballistic, keep_planted_paws_in_reach
-from .course import Course
+from .course import ENGINE_RATE, Course
 from .joints import JointTrack
 from .leg_ik import LegIK
 from .legs import LegSolve
 from .placement import BodyShape, PawSchedule, curvature, paw_speed, place_body
-from .skeleton import Skeleton
+from .sampling import along_shorter_arc, sampling
+from .skeleton import Skeleton, matrix_to_quaternion, quaternion_matrix
 
 BLOCK = 32           # frames per cached block of world poses
 _RUN_CHUNK = 1024    # frames per chunk a run poses at once, to bound memory
@@ -42,13 +47,80 @@ class Pose:
 
 
 class Simulation:
-    """A resolved course (:func:`.prepare.prepare`) run as motion. ``legs=False`` places the body
-    and stops there (no leg IK): enough to measure strides."""
+    """A resolved course's (:func:`.prepare.prepare`) motion, sampled at its frames from the
+    engine's run of it (``engine``, an :class:`EngineRun` at ``ENGINE_RATE``). ``legs=False``
+    places the body and stops there (no leg IK): enough to measure strides."""
 
     def __init__(self, course: Course, legs: bool = True):
         if not course.resolved:
             raise ValueError(f"{course.source}: the course asks for a target, hurdles or sized jumps: "
                              "prepare.prepare(course) resolves them before it is simulated")
+        self.course = course
+        self.engine = EngineRun(course.at_engine_rate(), legs)
+        self.rig, self.skeleton, self.track = self.engine.rig, self.engine.skeleton, self.engine.track
+        self.fps = course.fps
+        self.frame_count = course.frame_count
+        self.time = np.arange(self.frame_count) / self.fps
+        self.sampling = sampling(self.frame_count, self.fps, ENGINE_RATE, self.engine.frame_count)
+        on = self.sampling
+        # The controls in effect, each frame's contacts and the body's place in the world.
+        self.alpha, self.period, self.turn = (on.states(self.engine.alpha), on.states(self.engine.period),
+                                              on.states(self.engine.turn))
+        self.contact = on.states(self.engine.placement.contact)
+        self.root = on.transforms(self.engine.root)
+
+    def local_rotations(self, frames=slice(None)) -> np.ndarray:
+        """(F, J, 3, 3) each bone's rotation from its rest, relative to its parent, at ``frames``
+        (all of them by default): what a rig or a BVH writer poses its bones by."""
+        on = self.sampling[frames]
+        if on.exact:
+            return self.engine.local_rotations(on.low)
+        high = np.minimum(on.low + 1, self.engine.frame_count - 1)
+        both = matrix_to_quaternion(self.engine.local_rotations(np.concatenate([on.low, high])))
+        q = along_shorter_arc(both[:len(on.low)], both[len(on.low):], on.weight)
+        return quaternion_matrix(q)
+
+    def hurdles(self) -> np.ndarray:
+        """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
+        return self.engine.hurdles()
+
+    def events(self) -> np.ndarray:
+        """(H, 2): each hurdle's take-off frame (the last one on the ground) and landing frame."""
+        samples = self.engine.events()
+        scale = self.fps / ENGINE_RATE
+        out = np.stack([np.floor(samples[:, 0] * scale + 1e-9), np.ceil(samples[:, 1] * scale - 1e-9)], axis=1)
+        return np.where(samples < 0, -1, out).astype(np.int64).reshape(-1, 2)
+
+    def pose(self, frame: int) -> Pose:
+        if not 0 <= frame < self.frame_count:
+            raise IndexError(f"frame {frame} is outside the course's 0..{self.frame_count - 1}")
+        on = self.sampling[frame:frame + 1]
+        low = self.engine.pose(int(on.low[0]))
+        if on.exact:
+            return low
+        high, w = self.engine.pose(min(int(on.low[0]) + 1, self.engine.frame_count - 1)), float(on.weight[0])
+        return Pose(rotations=along_shorter_arc(low.rotations, high.rotations, w),
+                    root=on.transforms(self.engine.root)[0],
+                    points=(1 - w) * low.points + w * high.points, paws=(1 - w) * low.paws + w * high.paws,
+                    contact=self.contact[frame], com=(1 - w) * low.com + w * high.com)
+
+    def run(self, progress=None) -> dict[str, np.ndarray]:
+        """Every frame, as the motion file's arrays."""
+        motion = self.engine.run(progress)
+        on = self.sampling
+        if on.exact and self.fps == ENGINE_RATE:
+            return motion
+        sampled = {key: on.values(motion[key]) for key in ("points", "paws", "com", "heading")}
+        sampled.update({key: on.states(motion[key]) for key in ("contact", "phase", "gait", "alpha", "period", "turn")})
+        return {**motion, **sampled, "fps": np.float64(self.fps), "time": self.time, "root": self.root,
+                "rotations": on.quaternions(motion["rotations"]), "events": self.events()}
+
+
+class EngineRun:
+    """A resolved course run by the engine at the course's own rate (``Simulation`` hands it the
+    course at ``ENGINE_RATE``). ``legs=False`` places the body and stops there (no leg IK)."""
+
+    def __init__(self, course: Course, legs: bool = True):
         self.course = course
         self.rig = course.rig
         self.skeleton = Skeleton(self.rig)

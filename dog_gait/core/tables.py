@@ -25,8 +25,9 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator, RectBivariateSpline
 from scipy.optimize import brentq
 
-from .course import Course
+from .course import ENGINE_RATE, Course
 from .files import FileError, write_atomically
+from .flight import ballistic_fit
 from .gait import G, Gait
 from .rigspec import Rig
 from .simulation import Simulation
@@ -37,7 +38,7 @@ FLIGHTS = np.linspace(0.2, 0.75, 12)  # s, the jump table's grid (the jump's own
 _PROFILE_STEP = 0.01        # m between the bar positions the clearance is measured at
 ALPHA_GRID = np.linspace(0.5, 1.5, 11)
 PERIOD_NODES = 7
-MEASURE_FPS = 60.0
+MEASURE_FPS = ENGINE_RATE    # the tables measure the engine's own samples
 SETTLE_STRIDES = 2      # strides run before measuring
 MEASURED_STRIDES = 3
 
@@ -221,14 +222,16 @@ class JumpTable:
 
 def jump_size(motion: dict, n: int) -> tuple[float, float]:
     """(length, apex) of jump ``n``: how far the centre of mass travels over the ground from the
-    take-off instant to the touchdown instant, and the height of its parabola's top."""
+    take-off instant to the touchdown instant, and the height of its parabola's top, from the
+    free fall that fits the frames between those instants."""
     fps = float(motion["fps"])
     takeoff, touchdown = motion["jumps"][n]
-    frame = int(np.ceil(takeoff * fps - 1e-9)) - 1          # the last frame on the ground
-    com = motion["com"]
-    velocity = (com[frame] - com[frame - 1]) * fps
+    first, end = int(np.floor(takeoff * fps + 1e-9)) + 1, int(np.ceil(touchdown * fps - 1e-9))
+    position, velocity = ballistic_fit(motion["com"][first:end], 1.0 / fps)
     length = float(np.linalg.norm(velocity[:2]) * (touchdown - takeoff))
-    return length, float(com[frame, 2] + max(velocity[2], 0.0) ** 2 / (2 * G))
+    rise = velocity[2] + G * (first / fps - takeoff)          # its vertical speed at the take-off instant
+    height = position[2] - velocity[2] * (first / fps - takeoff) - 0.5 * G * (first / fps - takeoff) ** 2
+    return length, float(height + max(rise, 0.0) ** 2 / (2 * G))
 
 
 def clearance_profile(motion: dict, start: int, direction: np.ndarray, distances: np.ndarray) -> np.ndarray:
@@ -251,7 +254,8 @@ def clearance_profile(motion: dict, start: int, direction: np.ndarray, distances
 def jump_table(course, jump_alpha: float = 1.0, speed: float | None = None) -> JumpTable:
     """Jumps of every flight on the grid at ``jump_alpha`` and air ``speed`` (m/s; None: the
     approach's), from the course's approach gait and controls: from the cache (keyed by the
-    rig's and gaits' data, the approach, the jump and the frame rate) or measured."""
+    rig's and gaits' data, the approach and the jump) or measured, at the engine's rate."""
+    course = course.at_engine_rate()
     text = (f"{JUMP_TABLE_VERSION}:{course.rig.digest}:{sorted(g.digest for g in course.gaits.values())}:"
             f"{course.gait}:{course.alpha!r}:{course.period!r}:{course.fps!r}:{jump_alpha!r}:{speed!r}:"
             f"{FLIGHTS.tolist()}")
@@ -274,7 +278,7 @@ def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -
                         duration=4.0, start_position=(0.0, 0.0), start_heading=0.0, turn=0.0)
         simulation = Simulation(trial)
         motion = simulation.run()
-        start, _ = simulation.joints.jump_spans[0]
+        start, _ = simulation.engine.joints.jump_spans[0]
         profile = clearance_profile(motion, start, direction, distances)
         best = int(np.argmax(np.where(np.isfinite(profile), profile, -np.inf)))
         length, apex = jump_size(motion, 0)
