@@ -48,7 +48,7 @@ def test_live_posing_moves_the_dog_and_its_paws_hold_in_blenders_own_pose(blende
     points = np.stack([simulation.pose(f - 1).points[: RIG.bone_count] for f in frames])
     np.testing.assert_allclose(bones[:, :, :3, 3], points, atol=1e-5)
     assert np.ptp(bones[:, 0, 1, 3]) > 3.0                       # it travels
-    assert_evaluated_paws_hold(paws, simulation.placement.contact[: len(frames)])
+    assert_evaluated_paws_hold(paws, simulation.contact[: len(frames)])
     assert paws[..., 2].min() >= -1e-3
 
 
@@ -108,7 +108,7 @@ def test_a_slider_eased_between_two_keys_runs_the_dog(blender, live_dog, name, f
     assert len(np.unique(values[1:199])) > 150        # a new value on (nearly) every frame
     travel = np.linalg.norm(np.diff(bones[:, 0, :2, 3], axis=0), axis=1).sum()
     assert travel > 0.8 * 2.0 * 300 / 24               # trotting at 1.6-2 m/s for 300 frames at 24 fps
-    assert_evaluated_paws_hold(paws, simulation.placement.contact[: len(frames)])
+    assert_evaluated_paws_hold(paws, simulation.contact[: len(frames)])
     scene.frame_set(150)
     figures = addon_module("panel").readouts(live_dog, scene)
     assert 0.8 < figures["stride"] < 1.5, figures
@@ -125,7 +125,7 @@ def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, liv
     hurdle_course(blender, dog)
     assert len(dog.dog_gait.course.objects) == 3
     entry = entry_of(dog)
-    assert entry.error == "" and len(entry.simulation.joints.jump_spans) == 3
+    assert entry.error == "" and len(entry.simulation.engine.joints.jump_spans) == 3
     live_bones, _ = play_dog(blender, range(1, 331))
 
     assert blender.ops.dog_gait.bake() == {"FINISHED"}

@@ -51,7 +51,7 @@ def test_the_wolf_metarig_maps_exactly_and_runs_a_hurdle_course_live_and_baked(b
     paw_bones, local = contact_points(wolf, simulation)
     paw_world = bones[:, paw_bones]
     paws = np.einsum("fkab,kb->fka", paw_world[..., :3, :3], local) + paw_world[..., :3, 3]
-    assert_evaluated_paws_hold(paws, simulation.placement.contact[: len(frames)])
+    assert_evaluated_paws_hold(paws, simulation.contact[: len(frames)])
     # Nothing goes below the ground: every bone of the wolf, digits and all, heads and tails.
     lengths = np.array([bone.length for bone in wolf.data.bones])
     tails = bones[..., :3, 3] + bones[..., :3, 1] * lengths[None, :, None]
@@ -90,7 +90,7 @@ def test_rigifys_horse_with_its_metacarpus_unmapped_runs_live_without_a_tracebac
     paw_bones, local = contact_points(horse, made.simulation)
     paw_world = bones[:, paw_bones]
     paws = np.einsum("fkab,kb->fka", paw_world[..., :3, :3], local) + paw_world[..., :3, 3]
-    assert_evaluated_paws_hold(paws, made.simulation.placement.contact[:120])
+    assert_evaluated_paws_hold(paws, made.simulation.contact[:120])
     assert np.ptp(bones[:, 0, 1, 3]) > 5.0          # a horse trots about 5 m/s
 
 
