@@ -73,6 +73,24 @@ def bench_core(path: Path, runs: int) -> dict:
     return result
 
 
+def bench_rates(folder: Path, minutes: float, runs: int, rates=(24, 120)) -> dict:
+    """The core's cost per second of motion at each frame rate of ``rates``, the runs of one rate
+    and the other alternating (the machine's speed drifts): how it grows with the frame rate."""
+    paths = {}
+    for fps in rates:
+        (folder / str(fps)).mkdir()
+        paths[fps] = write_course({**long_course(minutes), "fps": fps}, folder / str(fps))
+    times = {fps: [] for fps in rates}
+    for _ in range(runs):
+        for fps in rates:
+            times[fps].append(timed(lambda: Simulation(prepare(load_course(paths[fps]))).run(), 1)["median"])
+    duration = minutes * 60.0
+    per_second = {fps: spread([t / duration for t in values]) for fps, values in times.items()}
+    low, high = rates[0], rates[-1]
+    return {"rates": list(rates), "per_second_of_motion_s": {str(fps): figure for fps, figure in per_second.items()},
+            "cost_growth": per_second[high]["median"] / per_second[low]["median"], "frame_growth": high / low}
+
+
 def bench_seek(path: Path, runs: int, samples: int = 200) -> dict:
     simulation = Simulation(prepare(load_course(path)))
     frames = np.random.default_rng(1).integers(0, simulation.frame_count, samples)
@@ -229,6 +247,14 @@ def table(results: dict) -> str:
     rows = [
         ("core: %d-frame course, course file to all poses" % core["frames"], core, "s",
          f"{core['frames_per_second']:,.0f} frames/s, {core['times_real_time']:.0f}x real time"),
+    ]
+    rates = results["rates"]
+    low, high = (str(fps) for fps in (rates["rates"][0], rates["rates"][-1]))
+    rows += [(f"core: a second of motion at {fps} fps", rates["per_second_of_motion_s"][fps], "ms",
+              "" if fps == low else f"{rates['cost_growth']:.2f}x the cost at {low} fps for "
+                                    f"{rates['frame_growth']:g}x the frames")
+             for fps in (low, high)]
+    rows += [
         ("seek: an uncached frame", seek["uncached_s"], "ms", ""),
         ("seek: a cached frame", seek["cached_s"], "us", ""),
     ]
@@ -269,6 +295,8 @@ def main(argv=None) -> int:
         os.sched_setaffinity(0, {min(cpus)})
         print("bench: core simulation (one core)", flush=True)
         results["core"] = bench_core(path, args.runs)
+        print("bench: the core at 24 and 120 fps (one core)", flush=True)
+        results["rates"] = bench_rates(Path(folder), 0.1 if args.tiny else 2.0, args.runs)
         print("bench: seek (one core)", flush=True)
         results["seek"] = bench_seek(path, args.runs)
         print("bench: lookup tables (one core)", flush=True)

@@ -19,6 +19,10 @@ def test_the_benchmarks_run_and_report_every_figure(tmp_path):
     for key in ("median", "min", "max", "runs"):
         assert key in results["core"] and key in results["seek"]["uncached_s"]
     assert results["core"]["frames_per_second"] > 0 and results["memory"]["peak_rss_mb"]["median"] > 0
+    rates = results["rates"]
+    assert rates["rates"] == [24, 120] and rates["frame_growth"] == 5 and rates["cost_growth"] > 0
+    assert set(rates["per_second_of_motion_s"]) == {"24", "120"}
+    assert "a second of motion at 120 fps" in result.stdout
     blender = results["blender"]
     for key in ("live_over_baked", "ours_over_nla", "ours_over_keyframe_insert"):
         assert blender[key] > 0
