@@ -127,7 +127,7 @@ CASES = {
     "fps-5000-digits": (_course('{"fps": ' + "9" * 5000 + "}"), r"fps: an infinite number is out of range \[1, 240\]"),
     "duplicate-field": (_course('{"fps": 30, "fps": 60}'), r"course\.json: field 'fps' is given twice in one object"),
     **{f"hurdle-at-{d}-m": (_course({"duration": 10, "hurdles": [{"distance": d, "height": 0.3}]}),
-                            rf"hurdles\[0\]: distance {d} m is out of reach: the dog runs 19\.\d m in the "
+                            rf"hurdles\[0\]: distance {d} m is out of reach: the dog runs 18\.\d m in the "
                             r"course's 10 s")
        for d in (30, 60, 500)},
     **{f"jump-at-{fps}-fps": (_course({"fps": fps, "duration": 6, "keys": [{"time": 1.5, "jump": {"flight": 0.4}}]}),

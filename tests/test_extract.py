@@ -5,7 +5,7 @@ import pytest
 
 from dog_gait.__main__ import main
 from dog_gait.core.bvh import BvhError, read_bvh, write_simulation
-from dog_gait.core.course import parse_course
+from dog_gait.core.course import ENGINE_RATE, parse_course
 from dog_gait.core.extract import ExtractError, clip_from_bvh, detect_contacts, extract
 from dog_gait.core.gait import load_gait, load_gaits
 from dog_gait.core.metrics import metrics
@@ -36,10 +36,12 @@ def simulated_clip(tmp_path, gait, fps=120.0, duration=8.0):
 def reference_curves(simulation, strides, samples=24):
     """The simulated joint angles (degrees) at each phase of the gait's own clock, averaged over
     the cycles inside ``strides``."""
-    phase = simulation.joints.phase
-    cycles = np.arange(int(np.ceil(phase[strides[0][0]])), int(np.floor(phase[strides[-1][1] - 1])))
+    engine = simulation.engine           # the joint angles as the engine made them, at its samples
+    phase, per_frame = engine.joints.phase, ENGINE_RATE / simulation.fps
+    cycles = np.arange(int(np.ceil(phase[round(strides[0][0] * per_frame)])),
+                       int(np.floor(phase[round((strides[-1][1] - 1) * per_frame)])))
     grid = np.arange(samples) / samples
-    return {f"{bone}.{axis}": np.degrees(np.mean([np.interp(c + grid, phase, simulation.angles[:, j, a])
+    return {f"{bone}.{axis}": np.degrees(np.mean([np.interp(c + grid, phase, engine.angles[:, j, a])
                                                   for c in cycles], axis=0))
             for j, bone in enumerate(RIG.names) for a, axis in enumerate("xyz")}
 
