@@ -76,7 +76,7 @@ def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender,
     from dog_gait.core.prepare import prepare
     from dog_gait.core.simulation import Simulation
 
-    free = Simulation(prepare(replace(simulation.course, tracks={})))
+    free = Simulation(prepare(replace(simulation.course, tracks={}, sample_tracks={})))
     np.testing.assert_allclose(np.stack([free.pose(f).points for f in range(60)]),
                                np.stack([simulation.pose(f).points for f in range(60)]), atol=1e-5)
     # Editing a key replans; playing the keys does not.

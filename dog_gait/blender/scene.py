@@ -11,7 +11,8 @@ import re
 import bpy
 import numpy as np
 
-from ..core.course import DURATION_RANGE, JUMP_FPS, MAX_FRAMES, CourseError, parse_course, with_tracks
+from ..core.course import (
+    DURATION_RANGE, ENGINE_RATE, JUMP_FPS, MAX_FRAMES, CourseError, parse_course, with_tracks)
 from ..core.gait import GaitError, load_gaits
 from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
@@ -112,14 +113,17 @@ def _frame_range(obj, scene):
     return start, max(scene.frame_end, start + 1)
 
 
-def _tracks(obj, scene) -> dict:
-    """The keyframed settings, sampled at every frame of the dog's course (turn in degrees)."""
-    start, end = _frame_range(obj, scene)
+def _tracks(obj, scene, samples: int, fps: float) -> dict:
+    """The keyframed settings at each of the engine's ``samples`` (turn in degrees): their F-curves
+    evaluated between frames, at the engine's sample times, so that a step keyed on a frame steps
+    there and a smooth curve stays smooth."""
+    start, _ = _frame_range(obj, scene)
+    at = start + np.arange(samples) * (fps / ENGINE_RATE)
     tracks = {}
     for name in ANIMATED:
         fcurve = fcurve_for(obj, f"dog_gait.{name}")
         if fcurve is not None:
-            values = np.array([fcurve.evaluate(frame) for frame in range(start, end + 1)])
+            values = np.array([fcurve.evaluate(frame) for frame in at])
             tracks[name] = np.degrees(values) if name == "turn" else values
     return tracks
 
@@ -210,9 +214,9 @@ def build_course(obj, scene):
     names = [h.name for _, h in placed]
     try:
         course = parse_course(data, source=obj.name, rig=rig_of(obj))
-        tracks = _tracks(obj, scene)
+        tracks = _tracks(obj, scene, course.sample_count, course.fps)
         if tracks:
-            course = with_tracks(course, **tracks)
+            course = with_tracks(course, at_samples=True, **tracks)
     except CourseError as exc:
         raise CourseError(_name_hurdles(str(exc), names)) from None
     return course, [(name, size[0]) for name, (size, _) in zip(names, placed)]

@@ -110,6 +110,7 @@ class Course:
     hurdles: tuple[dict, ...] = ()     # {"distance", "height", "width"}, m, in distance order
     target: dict | None = None         # {"stride": m or None, "speed": m/s or None}, not yet resolved
     tracks: dict = field(default_factory=dict)   # alpha, period, turn given per frame (F,), see with_tracks
+    sample_tracks: dict = field(default_factory=dict)   # the same given at the engine's samples, see with_tracks
     data: dict = field(default_factory=dict)
 
     @property
@@ -125,10 +126,12 @@ class Course:
         """The course as the engine runs it: at ``ENGINE_RATE``, its tracks resampled in time (its
         keys and hurdles are in seconds and metres already)."""
         if self.fps == ENGINE_RATE:
-            return self
+            if not self.sample_tracks:
+                return self
+            return replace(self, tracks={**self.tracks, **self.sample_tracks}, sample_tracks={})
         frames, samples = np.arange(self.frame_count) / self.fps, np.arange(self.sample_count) / ENGINE_RATE
         tracks = {name: np.interp(samples, frames, values) for name, values in self.tracks.items()}
-        return replace(self, fps=ENGINE_RATE, tracks=tracks)
+        return replace(self, fps=ENGINE_RATE, tracks={**tracks, **self.sample_tracks}, sample_tracks={})
 
     @property
     def resolved(self) -> bool:
@@ -181,16 +184,19 @@ class Course:
         return gait, alpha, period, turn, jumps
 
 
-def with_tracks(course: Course, **tracks) -> Course:
+def with_tracks(course: Course, at_samples: bool = False, **tracks) -> Course:
     """The course with ``alpha``, ``period`` (s) or ``turn`` (degrees per stride) given per frame,
     arrays of ``course.frame_count`` values that replace the course's own, as a Blender property
-    animated by keyframes gives them. A value out of range is refused naming the first frame."""
-    gait = course.controls()[0]
+    animated by keyframes gives them; ``at_samples``: at each of the engine's ``sample_count``
+    samples instead, as an F-curve evaluated between frames gives them, which the engine takes as
+    they are. A value out of range is refused naming the first frame (or sample)."""
+    count, unit = (course.sample_count, "sample") if at_samples else (course.frame_count, "frame")
+    gait = (course.at_engine_rate() if at_samples else course).controls()[0]
     for name, values in tracks.items():
         values = np.asarray(values, dtype=float)
-        if name not in ("alpha", "period", "turn") or values.shape != (course.frame_count,):
-            raise CourseError(f"{course.source}: {name}: a track needs one value per frame "
-                              f"({course.frame_count}) of alpha, period or turn")
+        if name not in ("alpha", "period", "turn") or values.shape != (count,):
+            raise CourseError(f"{course.source}: {name}: a track needs one value per {unit} "
+                              f"({count}) of alpha, period or turn")
         if name == "period":
             low = np.array([course.gaits[g].period_range[0] for g in gait])
             high = np.array([course.gaits[g].period_range[1] for g in gait])
@@ -200,12 +206,14 @@ def with_tracks(course: Course, **tracks) -> Course:
         bad = np.flatnonzero(~np.isfinite(values) | (values < low - 1e-9) | (values > high + 1e-9))
         if bad.size:
             f = int(bad[0])
-            raise CourseError(f"{course.source}: {name}: {values[f]:g} at frame {f} is out of range "
+            raise CourseError(f"{course.source}: {name}: {values[f]:g} at {unit} {f} is out of range "
                               f"[{low[f]:g}, {high[f]:g}]")
         tracks[name] = values
     if tracks and course.hurdles:
         raise CourseError(f"{course.source}: hurdles: a hurdle course runs with steady controls; "
                           f"{', '.join(sorted(tracks))} may not change over it")
+    if at_samples:
+        return replace(course, sample_tracks={**course.sample_tracks, **tracks})
     return replace(course, tracks={**course.tracks, **tracks})
 
 
