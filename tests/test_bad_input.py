@@ -568,6 +568,7 @@ def test_an_output_that_is_read_only_is_not_replaced_and_a_link_is_written_throu
     assert (tmp_path / "link.npz").is_symlink() and zipfile.is_zipfile(target)
 
 
+@pytest.mark.slow
 def test_a_rig_named_like_a_path_keeps_its_tables_in_the_cache(tmp_path, monkeypatch):
     """Found by the search: a rig called '../../escaped' wrote its table outside the cache."""
     monkeypatch.setenv("DOG_GAIT_CACHE", str(tmp_path / "cache"))

@@ -79,6 +79,8 @@ def test_a_gait_file_that_drifts_from_the_generator_fails_the_check(tmp_path, mo
     spec = importlib.util.spec_from_file_location("generate_gaits", REPO / "tools" / "generate_gaits.py")
     generator = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(generator)
+    made = generator.texts()
+    monkeypatch.setattr(generator, "texts", lambda: made)     # generated once, checked four times
     kept = generator.OUT
     for n, change in enumerate([("period = 0.9  #", "period = 0.92  #"), ("a jump has no footfall", "a jump has a footfall")]):
         shutil.copytree(kept, tmp_path / str(n))

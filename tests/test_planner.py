@@ -124,6 +124,7 @@ def test_the_jump_table_clears_more_with_a_longer_flight(gait):
     assert highest(table) >= 0.65
 
 
+@pytest.mark.slow
 def test_the_jump_table_is_cached_and_rebuilt_when_the_approach_changes(tmp_path, monkeypatch):
     from dog_gait.core import tables
 

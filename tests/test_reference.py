@@ -30,8 +30,8 @@ def _index():
 INDEX = _index()
 
 
-# `make test-core` compares every thirty-second course; `make test` all of them.
-@pytest.mark.parametrize("n", [pytest.param(n, marks=() if n % 32 == 0 else pytest.mark.slow)
+# `make test-core` compares every sixty-fourth course; `make test` all of them.
+@pytest.mark.parametrize("n", [pytest.param(n, marks=() if n % 64 == 0 else pytest.mark.slow)
                                for n in range(len(INDEX))], ids=lambda n: f"{n}-{INDEX[n]['frames']}f")
 def test_the_motion_is_the_recorded_one(reference, n):
     entry = INDEX[n]
