@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from dog_gait.core.course import parse_course, with_tracks
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
+from dog_gait.core.tables import jump_size
 from support import assert_planted_paws_hold, examples
 from test_simulation import courses
 
@@ -136,3 +137,14 @@ def test_any_control_tracks_travel_hold_their_paws_and_fly_ballistically(case):
             means[name] = np.full(course.frame_count, np.mean(track))
     steady = run_tracked(course, **means)
     assert ground_path(motion) >= 0.8 * ground_path(steady), (ground_path(motion), ground_path(steady))
+
+
+def test_a_sized_jump_in_a_tracked_course_is_sized_from_its_keys_approach():
+    """A jump sized by height in a course whose alpha is a track: its table is the one its first
+    flight came from, the approach its keys set (the tracks once reached the table's own 4 s
+    runs and broke them: a shape mismatch)."""
+    course = parse_course({"gait": "trot", "duration": 6, "keys": [{"time": 2.0, "jump": {"height": 0.6}}]})
+    course = with_tracks(course, alpha=np.full(course.frame_count, 1.1))
+    motion = Simulation(prepare(course)).run()
+    assert jump_size(motion, 0)[1] == pytest.approx(0.6, rel=0.02)
+    assert_planted_paws_hold(motion)

@@ -90,8 +90,10 @@ def size_jumps(course: Course) -> Course:
     keys = [dict(key, jump=dict(key["jump"])) if "jump" in key else key for key in course.keys]
     jump_keys = [key for key in keys if "jump" in key]
     sized = [(n, key["jump"]) for n, key in enumerate(jump_keys) if {"length", "height"} & set(key["jump"])]
-    # The tables the course was parsed with: at the speed asked for, or at the approach's.
-    tables = {n: jump_table(_approach(course, jump_keys[n]["time"]), jump["alpha"],
+    # The tables the first flights came from (_first_flights): at the speed asked for, or at the
+    # approach's, from the gait and controls its keys set.
+    approaches = [approach for _, approach in course.jump_approaches()]
+    tables = {n: jump_table(approaches[n], jump["alpha"],
                             None if jump.get("length_sets") == "speed" else jump.get("speed"))
               for n, jump in sized}
     for _ in range(SIZE_PASSES):
@@ -115,10 +117,3 @@ def size_jumps(course: Course) -> Course:
             break
     return replace(course, keys=tuple(keys))
 
-
-def _approach(course: Course, time: float) -> Course:
-    """The course's gait and controls in effect at the frame of ``time``, as a course of their own."""
-    gait, alpha, period, _, _ = course.controls()
-    frame = min(int(round(time * course.fps)), course.frame_count - 1)
-    return replace(course, gait=str(gait[frame]), alpha=float(alpha[frame]), period=float(period[frame]),
-                   keys=(), hurdles=())
