@@ -51,7 +51,7 @@ def _metrics(args) -> int:
     if args.against is not None:
         other = load_motion(args.against)
         try:
-            against = difference(motion, other)
+            against = difference(motion, other, figures)
         except MotionError as exc:
             raise MotionError(f"{args.motion} --against {args.against}: {exc}") from None
     if args.json:

@@ -1,4 +1,4 @@
-"""The contact solver, the course file, the simulation API, the motion file and the metrics CLI."""
+"""The body's placement, the course file, the simulation API, the motion file and the metrics CLI."""
 
 import json
 import math

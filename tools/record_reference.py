@@ -4,8 +4,9 @@ so that a change that must not change the motion (issue 18's refactor) can be ch
 
     .venv/bin/python tools/record_reference.py [--out tests/data/reference.npz]
 
-The courses are found by running the bpy-free tests with a plugin that notes every course a test
-module hands to ``Simulation`` (the planner's and the tables' own runs are not noted), each once.
+The courses are found by running the test modules of ``TESTS`` (those that simulate courses)
+with a plugin that notes every course a test module hands to ``Simulation`` (the planner's and
+the tables' own runs are not noted), each once.
 For each, the file keeps the course (JSON, with any per-frame control tracks), and its motion's
 centre of mass and contact at every frame, and every point at every 25th frame (every 50th for
 the ten-minute benchmark course): enough to see any change in the motion, in a few MB.

@@ -13,8 +13,8 @@ from ..core.prepare import prepare
 from ..core.retarget import MapError, Retarget
 from ..core.rigspec import RigError
 from ..core.simulation import Simulation
-from . import scene
-from .scene import _frame_range, _name_hurdles, _signature, build_course, retarget_of
+from .scene import _frame_range, _name_hurdles, _signature, build_course, clear_retargets, retarget_of
+
 
 @dataclass
 class Entry:
@@ -90,5 +90,5 @@ def failed(obj, exc: Exception, made: Entry | None = None) -> Entry:
 def clear() -> None:
     """Forget every dog's simulation, retarget and reported fault (a file loaded, the add-on off)."""
     entries.clear()
-    scene.clear_retargets()
+    clear_retargets()
     _reported.clear()

@@ -78,8 +78,7 @@ def refresh_all(scene) -> None:
 @persistent
 def dog_gait_frame_change(scene, depsgraph=None):
     """Pose every live dog at the new frame (frame_change_post: the frame is already current)."""
-    for obj in live_dogs(scene):
-        pose_frame(obj, scene, scene.frame_current)
+    refresh_all(scene)
 
 
 @persistent

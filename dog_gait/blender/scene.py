@@ -154,8 +154,10 @@ def _signature(obj, scene) -> bytes:
         # A keyframed value changes with the frame as it plays: its keys count instead.
         fcurve = fcurve_for(obj, f"dog_gait.{name}")
         digest.update(name.encode() + (_keys_of(fcurve) if fcurve else repr(getattr(s, name)).encode()))
-    for hurdle in sorted(hurdles_of(obj), key=lambda o: o.name):
-        digest.update(repr((hurdle.name, tuple(round(v, 6) for v in hurdle_size(obj, hurdle)))).encode())
+    hurdles = sorted(hurdles_of(obj), key=lambda o: o.name)
+    start = _start(obj) if hurdles else None
+    for hurdle in hurdles:
+        digest.update(repr((hurdle.name, tuple(round(v, 6) for v in hurdle_size(obj, hurdle, start)))).encode())
     return digest.digest()
 
 
@@ -165,13 +167,14 @@ def _start(obj):
     return skeleton.centre_of_mass(skeleton.rest_pose())[0]
 
 
-def hurdle_size(obj, hurdle) -> tuple[float, float, float]:
+def hurdle_size(obj, hurdle, start=None) -> tuple[float, float, float]:
     """(distance, height, width) of a hurdle as drawn, in metres: how far along the dog's path
     its bar's centre stands, how high the bar's top is above the dog's ground and how long the bar
     is, measured in the dog's armature space from the bar itself (:func:`hurdle_build.drawn`),
-    so that the hurdle's scale, rotation and parents count."""
+    so that the hurdle's scale, rotation and parents count. ``start``: the dog's :func:`_start`,
+    if the caller has it already."""
     centre, height, width = drawn(hurdle, obj.matrix_world.inverted() @ hurdle.matrix_world)
-    return float(_start(obj)[1] - centre[1]), height, width
+    return float((_start(obj) if start is None else start)[1] - centre[1]), height, width
 
 
 def path_distance(obj, point) -> float:
@@ -197,7 +200,7 @@ def build_course(obj, scene):
     _check_frame_range(obj, scene, fps)
     start, end = _frame_range(obj, scene)
     rest_com = _start(obj)
-    placed = sorted(((hurdle_size(obj, h), h) for h in hurdles_of(obj)), key=lambda item: item[0])
+    placed = sorted(((hurdle_size(obj, h, rest_com), h) for h in hurdles_of(obj)), key=lambda item: item[0])
     if placed and fps < JUMP_FPS:
         raise CourseError(f"{obj.name}: the scene runs at {fps:g} fps; hurdles need at least {JUMP_FPS:g}: raise its "
                           f"Frame Rate (Output Properties)")

@@ -114,6 +114,12 @@ class Course:
         return int(math.floor(self.duration * self.fps + 1e-9)) + 1
 
     @property
+    def direction(self) -> np.ndarray:
+        """(2,) the unit vector along which the course starts out (heading 0 faces -Y)."""
+        heading = np.radians(self.start_heading)
+        return np.array([np.sin(heading), -np.cos(heading)])
+
+    @property
     def resolved(self) -> bool:
         """Whether the course is all controls, keys and flights, ready to simulate: no target,
         every jump's flight known (and the speed of one whose length sets it), and its hurdles

@@ -352,7 +352,7 @@ def leg_twist(progress: np.ndarray, stance: np.ndarray, amplitude: np.ndarray) -
     """Yaw of each leg (M, 4), radians, for a turn.
 
     A planted leg untwists linearly from +a to -a through its stance, which turns the body by 2a
-    over the planted paw (the contact solver does that); in swing it twists back to +a, towards
+    over the planted paw (the body's placement does that, :mod:`.placement`); in swing it twists back to +a, towards
     the turn, with a cosine ease. Each leg does this in its own phase.
     """
     stance_twist = amplitude * (1.0 - 2.0 * progress)

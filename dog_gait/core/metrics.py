@@ -192,7 +192,7 @@ def smoothness(motion: dict) -> dict:
       mass (m/s^2) on frames with a paw down, outside jumps, the frames on either side too;
     - ``bone_angular_speed``: the fastest any bone turns relative to its parent (degrees a second),
       which bone and when (None without the bones' rotations);
-    - ``lowest_skin_mm``: the lowest any point's skin reaches (its height less its radius), which
+    - ``lowest_skin``: the lowest any point's skin reaches (its height less its radius), which
       point and when;
     - ``paw_speed_near_ground``: the fastest a paw's contact point moves along the ground while
       it is within ``NEAR_GROUND`` of it at both ends of a frame step (m/s), which paw and when."""
@@ -228,10 +228,11 @@ def smoothness(motion: dict) -> dict:
             "paw_speed_near_ground": skim}
 
 
-def difference(motion: dict, other: dict) -> dict:
+def difference(motion: dict, other: dict, figures: dict | None = None) -> dict:
     """How far two motion files of one course, sampled at two frame rates, are apart at the instants
     both have a frame at: the largest distance between a point and its counterpart (mm, which and
-    when), and the relative differences of their strides, stride times, speeds and duty factors."""
+    when), and the relative differences of their strides, stride times, speeds and duty factors.
+    ``figures``: ``motion``'s :func:`metrics`, if the caller has them already."""
     if list(motion["point_names"]) != list(other["point_names"]):
         raise MotionError("the two motion files have different points: they are not of one rig")
     keys = [np.round(np.asarray(m["time"]) / _SHARED).astype(np.int64) for m in (motion, other)]
@@ -240,7 +241,7 @@ def difference(motion: dict, other: dict) -> dict:
         raise MotionError("the two motion files share no instant")
     gap = np.linalg.norm(motion["points"][mine] - other["points"][theirs], axis=2)
     shared, point = np.unravel_index(int(np.argmax(gap)), gap.shape)
-    figures = [metrics(m) for m in (motion, other)]
+    figures = [metrics(motion) if figures is None else figures, metrics(other)]
 
     def relative(a, b):
         return None if a is None or b is None else float(abs(a - b) / max(abs(b), 1e-12))

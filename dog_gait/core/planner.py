@@ -4,9 +4,10 @@ Four phases per hurdle: normal running; stride adjustment, so that the dog's tak
 exactly at the ideal distance before the bar; a jump sized to the hurdle; landing and a return to
 the free stride. The jump's size comes from a lookup table of jumps measured by running the
 engine (clearance of the whole body, skin radii included, over a bar at each distance), and the
-adjusted stride from the gait's stride table, both inverted by interpolation. Because a stride
-change takes a few frames to settle, the plan is run and its take-off error corrected until it
-is within ``TAKEOFF_TOLERANCE``.
+adjusted stride from the gait's stride table, both inverted by interpolation. Because the
+adjusted approach changes the jump a little, each hurdle's plan is run and measured, and its
+take-off point and flight corrected until the bar sits in the span the body clears with
+``MARGIN`` to spare (at most ``PASSES`` runs).
 """
 
 from __future__ import annotations
@@ -15,22 +16,21 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .course import CourseError
+from .course import JUMP_APPROACH, CourseError
 from .names import HIND, paws_of
 from .simulation import Simulation
-from .tables import FLIGHTS, GaitTable, JumpTable, TargetError, clearance_profile, gait_table, jump_key, jump_table
+from .tables import (
+    FLIGHTS, PROFILE_DISTANCES, GaitTable, JumpTable, TargetError, clearance_profile, gait_table, jump_key, jump_table)
 
 MARGIN = 0.03               # m of clear air over the bar for the whole body, skin included
 ALLOWANCE = 0.07            # m the adjusted approach may cost a jump against the table's free one
 LOWEST_AIM = 0.15           # m: even a low bar gets a jump with a clear span wide enough to aim at
 ZONE_STRIDES = 3            # the adjustment zone is at least this many strides
-TAKEOFF_TOLERANCE = 0.02    # m, how close to the ideal take-off point the plan must land
 PASSES = 8
 RUN_ON = 1.0                # s the course must go on after a hurdle's landing, to measure the jump by
-APPROACHES = ("trot", "gallop")
+APPROACHES = JUMP_APPROACH
 HURDLE_SPEED = 3.0          # m/s: the least speed over the ground a hurdle jump flies at, so that the
                             # whole body passes over the bar while the dog is in the air [EST]
-_PROFILE_STEP = 0.01        # m between the bar positions the clearance is measured at (as the tables)
 
 
 class PlanError(CourseError):
@@ -77,10 +77,8 @@ def plan(course):
     free = strides.stride_at(course.alpha, course.period)
     air = max(free / course.period, HURDLE_SPEED)
     jumps = jump_table(course, 1.0, air)
-    heading = np.radians(course.start_heading)
     approach = Approach(strides=strides, free=free, jumps=jumps, air=air,
-                        start=np.asarray(course.start_position, dtype=float),
-                        direction=np.array([np.sin(heading), -np.cos(heading)]))   # heading 0 faces -Y
+                        start=np.asarray(course.start_position, dtype=float), direction=course.direction)
     keys, landed = [], 0.0
     for i, hurdle in enumerate(course.hurdles):
         where = f"{course.source}: hurdles[{i}]"
@@ -130,7 +128,7 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
     count = max(ZONE_STRIDES, int(round((ideal - along[first]) / free)))
 
     t0 = first / fps
-    distances = np.arange(0.0, 4.0, _PROFILE_STEP)
+    distances = PROFILE_DISTANCES
     wanted = hurdle["height"] + MARGIN
     for _ in range(PASSES):
         stride = (ideal - along[first]) / count

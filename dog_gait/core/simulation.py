@@ -74,8 +74,8 @@ class Simulation:
         hanging = body.legs_in_anchors(self.joints.angles, yaw)
         (unbent, _), _ = body.pose(self.joints.angles, yaw, hanging, extras=False)
         self.curve = curvature(unbent, self.joints.stance, yaw, self.period, dt)
-        self.base_angles = body.bend_spine(self.joints.angles, self.curve)
-        (straight, twisted), posed = body.pose(self.base_angles, yaw, hanging)
+        self.angles = body.bend_spine(self.joints.angles, self.curve)     # the leg IK then changes the legs'
+        (straight, twisted), posed = body.pose(self.angles, yaw, hanging)
         shape = BodyShape(paws=straight, posed=twisted, com=posed["com"], hips=posed["hips"],
                           girdle_turn=posed["girdle_turn"], reach=self.ik.reach)
         schedule = PawSchedule(stance=self.joints.stance, progress=self.joints.progress, yaw=yaw,
@@ -83,7 +83,6 @@ class Simulation:
         self.placement = place_body(shape, schedule, course.start_position, np.radians(course.start_heading))
         placement = self.placement.matrix()
         self.root = placement @ body.root
-        self.angles = self.base_angles.copy()
         self._trunk_points = posed["trunk_points"]
         self.legs = LegSolve(body, self.placement, self.root, self.angles, yaw, posed["anchors"], posed["trunk"])
         self.solved = legs
@@ -156,8 +155,7 @@ class Simulation:
 
     def hurdles(self) -> np.ndarray:
         """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
-        heading = self.course.start_heading
-        direction = np.array([np.sin(np.radians(heading)), -np.cos(np.radians(heading))])
+        heading, direction = self.course.start_heading, self.course.direction
         start = np.asarray(self.course.start_position, dtype=float)
         return np.array([[*(start + h["distance"] * direction), h["height"], heading, h["width"]]
                          for h in self.course.hurdles]).reshape(-1, 5)

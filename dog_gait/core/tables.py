@@ -25,7 +25,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator, RectBivariateSpline
 from scipy.optimize import brentq
 
-from .course import Course
+from .course import JUMP_FLIGHT_RANGE, Course
 from .files import FileError, write_atomically
 from .gait import G, Gait
 from .rigspec import Rig
@@ -33,8 +33,9 @@ from .simulation import Simulation
 
 TABLE_VERSION = 1
 JUMP_TABLE_VERSION = 6
-FLIGHTS = np.linspace(0.2, 0.75, 12)  # s, the jump table's grid (the jump's own range)
-_PROFILE_STEP = 0.01        # m between the bar positions the clearance is measured at
+FLIGHTS = np.linspace(*JUMP_FLIGHT_RANGE, 12)  # s, the jump table's grid (the jump's own range)
+# m: the bar positions ahead of the take-off at which a jump's clearance is measured, 1 cm apart.
+PROFILE_DISTANCES = np.arange(0.0, 4.0, 0.01)
 ALPHA_GRID = np.linspace(0.5, 1.5, 11)
 PERIOD_NODES = 7
 MEASURE_FPS = 60.0
@@ -266,7 +267,7 @@ def jump_table(course, jump_alpha: float = 1.0, speed: float | None = None) -> J
 
 def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -> JumpTable:
     """Run a jump of every flight on the grid from the course's approach and measure it."""
-    distances = np.arange(0.0, 4.0, _PROFILE_STEP)
+    distances = PROFILE_DISTANCES
     direction = np.array([0.0, -1.0])
     measured = {name: [] for name in ("clearance", "takeoff", "length", "apex")}
     for flight in FLIGHTS:
