@@ -42,9 +42,9 @@ FPS_RANGE = (1.0, 240.0)
 DURATION_RANGE = (0.1, 3600.0)   # s
 MAX_FRAMES = 18_001              # 10 min at 30 fps: a run stays within a few hundred MB (about 250 MB,
                                  # 350 MB with hurdles)
-ENGINE_RATE = 120.0              # samples a second the engine runs every course at, whatever its fps
+ENGINE_RATE = 30.0               # samples a second the engine runs every course at, whatever its fps
                                  # (sampling.py): 24, 30, 40, 60 and 120 fps put each frame on a sample
-MAX_SAMPLES = 72_001             # 10 min at the engine's rate
+MAX_SAMPLES = 18_001             # 10 min at the engine's rate
 JUMP_FPS = 20.0                  # the least frame rate for jumps and hurdles: a push and a landing
                                  # are a few frames each, and fewer do not hold the paws
 START_RANGE = 1.0e4              # m, either way along x and y
@@ -132,6 +132,12 @@ class Course:
         frames, samples = np.arange(self.frame_count) / self.fps, np.arange(self.sample_count) / ENGINE_RATE
         tracks = {name: np.interp(samples, frames, values) for name, values in self.tracks.items()}
         return replace(self, fps=ENGINE_RATE, tracks={**tracks, **self.sample_tracks}, sample_tracks={})
+
+    @property
+    def direction(self) -> np.ndarray:
+        """(2,) the unit vector along which the course starts out (heading 0 faces -Y)."""
+        heading = np.radians(self.start_heading)
+        return np.array([np.sin(heading), -np.cos(heading)])
 
     @property
     def resolved(self) -> bool:

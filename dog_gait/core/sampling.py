@@ -2,11 +2,14 @@
 
 The engine runs every course at one rate, :data:`~.course.ENGINE_RATE` samples a second, whatever
 the frame rate asked for, so that a course is one motion in time: its contacts, flights and body
-placement do not move with the frames. A frame rate that divides the engine's (24, 30, 40, 60,
-120 fps) puts every frame on a sample, and the frame is that sample exactly; any other (25, 50,
-29.97 fps, or above the engine's rate) falls between two, and the frame blends them: positions
-linearly, rotations along the shorter arc (normalised quaternion interpolation), and what
-cannot be blended (contacts, the gait, the controls in effect) from the nearer sample.
+placement do not move with the frames. A frame on a sample (every frame at 30 or 15 fps, every
+other one at 60, every fourth at 24) is that sample exactly. A frame between two samples is a cubic through the
+four samples around it, so that its speed changes smoothly from frame to frame: Catmull-Rom, which carries a free fall's parabola exactly, with two guards, coordinate by
+coordinate, so that no frame goes where no sample went. A coordinate that holds still over a step
+(a planted paw) holds still between its samples, and one that rises or falls over two steps does
+not overshoot them (Fritsch and Carlson's bound, tangents at most three times the step's slope).
+Rotations take the same cubic in their quaternions, kept on one side of the sphere, normalised;
+what cannot be blended (contacts, the gait, the controls in effect) comes from the nearer sample.
 """
 
 from __future__ import annotations
@@ -18,15 +21,17 @@ import numpy as np
 from .skeleton import matrix_to_quaternion, quaternion_matrix
 
 _ON_SAMPLE = 1e-6      # of a sample step: a frame this close to a sample is on it
+_STILL = 1e-12         # a coordinate that moves less than this over a step holds still
 
 
 @dataclass(frozen=True)
 class Sampling:
-    """Where each of F frames falls among the engine's samples."""
+    """Where each of F frames falls among the engine's S samples."""
 
     low: np.ndarray        # (F,) the sample at or before the frame
     weight: np.ndarray     # (F,) how far on towards the next sample, in [0, 1); 0 on a sample
     nearest: np.ndarray    # (F,) the nearer of the two
+    count: int             # S
 
     @property
     def exact(self) -> bool:
@@ -34,25 +39,48 @@ class Sampling:
         return not self.weight.any()
 
     def __getitem__(self, frames) -> Sampling:
-        return Sampling(low=self.low[frames], weight=self.weight[frames], nearest=self.nearest[frames])
+        return Sampling(low=self.low[frames], weight=self.weight[frames], nearest=self.nearest[frames],
+                        count=self.count)
+
+    def around(self) -> np.ndarray:
+        """(4, F) the samples a frame's cubic runs through: the one before its step, the step's two
+        and the one after (the first and the last repeated at the course's ends)."""
+        return np.clip(self.low + np.arange(-1, 3)[:, None], 0, self.count - 1)
 
     def values(self, samples: np.ndarray) -> np.ndarray:
-        """Per-frame values of ``samples`` (S, ...), blended linearly."""
+        """Per-frame values of ``samples`` (S, ...), on the guarded cubic between samples."""
         if self.exact:
             return samples[self.low]
-        high = np.minimum(self.low + 1, len(samples) - 1)
-        w = self.weight.reshape((-1,) + (1,) * (samples.ndim - 1))
-        return (1.0 - w) * samples[self.low] + w * samples[high]
+        return self.cubic(samples[self.around()])
+
+    def cubic(self, four: np.ndarray) -> np.ndarray:
+        """Per-frame values from ``four`` (4, F, ...), each frame's samples as :meth:`around` gives them."""
+        p0, p1, p2, p3 = four
+        d0, d1, d2 = p1 - p0, p2 - p1, p3 - p2
+        m1, m2 = _tangent(d0, d1, 0.5 * (d0 + d1)), _tangent(d2, d1, 0.5 * (d1 + d2))
+        s = self.weight.reshape((-1,) + (1,) * (p1.ndim - 1))
+        s2, s3 = s * s, s * s * s
+        return (2 * s3 - 3 * s2 + 1) * p1 + (s3 - 2 * s2 + s) * m1 + (3 * s2 - 2 * s3) * p2 + (s3 - s2) * m2
 
     def states(self, samples: np.ndarray) -> np.ndarray:
         """Per-frame values of ``samples`` (S, ...) that do not blend: the nearer sample's."""
         return samples[self.nearest]
 
     def quaternions(self, samples: np.ndarray) -> np.ndarray:
-        """Per-frame unit quaternions (..., 4) of ``samples`` (S, ..., 4), along the shorter arc."""
+        """Per-frame unit quaternions (..., 4) of ``samples`` (S, ..., 4)."""
         if self.exact:
             return samples[self.low]
-        return along_shorter_arc(samples[self.low], samples[np.minimum(self.low + 1, len(samples) - 1)], self.weight)
+        return self.cubic_quaternions(samples[self.around()])
+
+    def cubic_quaternions(self, four: np.ndarray) -> np.ndarray:
+        """Per-frame unit quaternions from ``four`` (4, F, ..., 4), as :meth:`cubic` takes them,
+        each turned to the side of the sphere of the one before (q and -q are one rotation)."""
+        four = four.copy()
+        for n in (0, 2, 3):
+            reference = four[1] if n == 0 else four[n - 1]
+            four[n] = np.where((four[n] * reference).sum(axis=-1, keepdims=True) < 0.0, -four[n], four[n])
+        q = self.cubic(four)
+        return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
     def rotations(self, samples: np.ndarray) -> np.ndarray:
         """Per-frame rotation matrices (..., 3, 3) of ``samples`` (S, ..., 3, 3)."""
@@ -71,13 +99,15 @@ class Sampling:
         return out
 
 
-def along_shorter_arc(low: np.ndarray, high: np.ndarray, weight) -> np.ndarray:
-    """Unit quaternions (..., 4) ``weight`` (a number, or one per leading entry) of the way from
-    ``low`` to ``high``, the shorter way round."""
-    high = np.where((low * high).sum(axis=-1, keepdims=True) < 0.0, -high, high)
-    w = np.reshape(weight, np.shape(weight) + (1,) * (low.ndim - np.ndim(weight)))
-    q = (1.0 - w) * low + w * high
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+def _tangent(outer: np.ndarray, step: np.ndarray, centred: np.ndarray) -> np.ndarray:
+    """The cubic's tangent at one end of ``step`` (the step's change), from the change over the
+    step beyond that end (``outer``) and Catmull-Rom's ``centred`` one: none where either step
+    holds still, at most three times either step where the two run the same way."""
+    still = (np.abs(step) < _STILL) | (np.abs(outer) < _STILL)
+    monotone = outer * step > 0.0
+    bound = 3.0 * np.minimum(np.abs(outer), np.abs(step))
+    limited = np.where(monotone, np.sign(step) * np.minimum(np.abs(centred), bound), centred)
+    return np.where(still, 0.0, limited)
 
 
 def sampling(frame_count: int, fps: float, rate: float, sample_count: int) -> Sampling:
@@ -88,4 +118,4 @@ def sampling(frame_count: int, fps: float, rate: float, sample_count: int) -> Sa
     low = np.minimum(np.floor(at).astype(np.int64), sample_count - 1)
     weight = np.where(low < sample_count - 1, at - low, 0.0)
     nearest = np.minimum(np.round(at).astype(np.int64), sample_count - 1)
-    return Sampling(low=low, weight=weight, nearest=nearest)
+    return Sampling(low=low, weight=weight, nearest=nearest, count=sample_count)

@@ -27,7 +27,7 @@ from .joints import JointTrack
 from .leg_ik import LegIK
 from .legs import LegSolve
 from .placement import BodyShape, PawSchedule, curvature, paw_speed, place_body
-from .sampling import along_shorter_arc, sampling
+from .sampling import sampling
 from .skeleton import Skeleton, matrix_to_quaternion, quaternion_matrix
 
 BLOCK = 32           # frames per cached block of world poses
@@ -75,10 +75,9 @@ class Simulation:
         on = self.sampling[frames]
         if on.exact:
             return self.engine.local_rotations(on.low)
-        high = np.minimum(on.low + 1, self.engine.frame_count - 1)
-        both = matrix_to_quaternion(self.engine.local_rotations(np.concatenate([on.low, high])))
-        q = along_shorter_arc(both[:len(on.low)], both[len(on.low):], on.weight)
-        return quaternion_matrix(q)
+        around = on.around()
+        four = matrix_to_quaternion(self.engine.local_rotations(around.ravel()))
+        return quaternion_matrix(on.cubic_quaternions(four.reshape(around.shape + four.shape[1:])))
 
     def hurdles(self) -> np.ndarray:
         """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
@@ -95,14 +94,15 @@ class Simulation:
         if not 0 <= frame < self.frame_count:
             raise IndexError(f"frame {frame} is outside the course's 0..{self.frame_count - 1}")
         on = self.sampling[frame:frame + 1]
-        low = self.engine.pose(int(on.low[0]))
         if on.exact:
-            return low
-        high, w = self.engine.pose(min(int(on.low[0]) + 1, self.engine.frame_count - 1)), float(on.weight[0])
-        return Pose(rotations=along_shorter_arc(low.rotations, high.rotations, w),
-                    root=on.transforms(self.engine.root)[0],
-                    points=(1 - w) * low.points + w * high.points, paws=(1 - w) * low.paws + w * high.paws,
-                    contact=self.contact[frame], com=(1 - w) * low.com + w * high.com)
+            return self.engine.pose(int(on.low[0]))
+        four = [self.engine.pose(int(sample)) for sample in on.around()[:, 0]]
+
+        def blended(name):
+            return on.cubic(np.stack([getattr(pose, name) for pose in four])[:, None])[0]
+        return Pose(rotations=on.cubic_quaternions(np.stack([pose.rotations for pose in four])[:, None])[0],
+                    root=self.root[frame], points=blended("points"), paws=blended("paws"),
+                    contact=self.contact[frame], com=blended("com"))
 
     def run(self, progress=None) -> dict[str, np.ndarray]:
         """Every frame, as the motion file's arrays."""
@@ -146,8 +146,8 @@ class EngineRun:
         hanging = body.legs_in_anchors(self.joints.angles, yaw)
         (unbent, _), _ = body.pose(self.joints.angles, yaw, hanging, extras=False)
         self.curve = curvature(unbent, self.joints.stance, yaw, self.period, dt)
-        self.base_angles = body.bend_spine(self.joints.angles, self.curve)
-        (straight, twisted), posed = body.pose(self.base_angles, yaw, hanging)
+        self.angles = body.bend_spine(self.joints.angles, self.curve)     # the leg IK then changes the legs'
+        (straight, twisted), posed = body.pose(self.angles, yaw, hanging)
         shape = BodyShape(paws=straight, posed=twisted, com=posed["com"], hips=posed["hips"],
                           girdle_turn=posed["girdle_turn"], reach=self.ik.reach)
         schedule = PawSchedule(stance=self.joints.stance, progress=self.joints.progress, yaw=yaw,
@@ -155,7 +155,6 @@ class EngineRun:
         self.placement = place_body(shape, schedule, course.start_position, np.radians(course.start_heading))
         placement = self.placement.matrix()
         self.root = placement @ body.root
-        self.angles = self.base_angles.copy()
         self._trunk_points = posed["trunk_points"]
         self.legs = LegSolve(body, self.placement, self.root, self.angles, yaw, posed["anchors"], posed["trunk"])
         self.solved = legs
@@ -228,8 +227,7 @@ class EngineRun:
 
     def hurdles(self) -> np.ndarray:
         """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
-        heading = self.course.start_heading
-        direction = np.array([np.sin(np.radians(heading)), -np.cos(np.radians(heading))])
+        heading, direction = self.course.start_heading, self.course.direction
         start = np.asarray(self.course.start_position, dtype=float)
         return np.array([[*(start + h["distance"] * direction), h["height"], heading, h["width"]]
                          for h in self.course.hurdles]).reshape(-1, 5)
