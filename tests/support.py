@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dog_gait.core.course import with_tracks
 from dog_gait.core.metrics import metrics
 from dog_gait.core.names import PAW_ORDER
 
@@ -117,3 +118,14 @@ class RecordingLayout:
         return self
 
     column = box = row
+
+
+def tracked(course, tracks: dict):
+    """``course`` with the ``tracks`` noted for it: per frame, and (named ``samples.``) per sample."""
+    frames = {name: np.array(values) for name, values in tracks.items() if not name.startswith("samples.")}
+    samples = {name.split(".", 1)[1]: np.array(values) for name, values in tracks.items() if name.startswith("samples.")}
+    if frames:
+        course = with_tracks(course, **frames)
+    if samples:
+        course = with_tracks(course, at_samples=True, **samples)
+    return course

@@ -127,16 +127,13 @@ CASES = {
     "fps-5000-digits": (_course('{"fps": ' + "9" * 5000 + "}"), r"fps: an infinite number is out of range \[1, 240\]"),
     "duplicate-field": (_course('{"fps": 30, "fps": 60}'), r"course\.json: field 'fps' is given twice in one object"),
     **{f"hurdle-at-{d}-m": (_course({"duration": 10, "hurdles": [{"distance": d, "height": 0.3}]}),
-                            rf"hurdles\[0\]: distance {d} m is out of reach: the dog runs 18\.\d m in the "
+                            rf"hurdles\[0\]: distance {d} m is out of reach: the dog runs 19\.\d m in the "
                             r"course's 10 s")
        for d in (30, 60, 500)},
-    **{f"jump-at-{fps}-fps": (_course({"fps": fps, "duration": 6, "keys": [{"time": 1.5, "jump": {"flight": 0.4}}]}),
-                              rf"fps: {fps} is too few frames a second for the jump of keys\[0\]: jumps and hurdles "
-                              r"need at least 20 fps")
-       for fps in (4, 5)},
-    **{f"hurdle-at-{fps}-fps": (_course({"fps": fps, "duration": 10, "hurdles": [{"distance": 8, "height": 0.3}]}),
-                                rf"fps: {fps} is too few frames a second for hurdles")
-       for fps in (1, 5, 8)},
+    **{f"engine-rate-{rate}": (_course({"engine_rate": rate}), rf"engine_rate: {rate} is out of range \[20, 240\]")
+       for rate in (5, 19, 241)},
+    "engine-rate-too-long": (_course({"engine_rate": 240, "duration": 100}),
+                             r"duration: 100 s is more than a course runs at an engine rate of 240: at most 75 s"),
     "huge-motion": (_course({"duration": 3600, "fps": 240}),
                     r"duration: 3600 s at 240 fps is 864001 frames; a course has at most 18001 \(10 min at 30 fps\)"),
     "rig-dev-zero": (_course({"rig": "/dev/zero"}), r"rig: cannot load '/dev/zero': /dev/zero: cannot read rig file: "
@@ -347,7 +344,7 @@ FOUND = {
     "bvh-end-without-site": (_bvh(_motion_edit(edit_header=lambda h: h.replace("End Site", "End Place", 1))),
                              r"'End' must be followed by 'Site'"),
     "bvh-slow-frame-time": (_bvh(_motion_edit(edit_lines=lambda lines: lines[:1] + ["Frame Time: 0.5"] + lines[2:])),
-                            r"its strides last 15\.\d+ s; a gait's last 0\.07-7\.14 s \(is the clip's Frame Time right\?\)"),
+                            r"its strides last 14\.\d+ s; a gait's last 0\.07-7\.14 s \(is the clip's Frame Time right\?\)"),
     "bvh-many-end-sites": (_long_clip(100_000, 4000), r"Frames: 100000 frames of 4001 joints; a clip has at most "
                                                       r"1,000,000 joint-frames"),
     "bvh-five-million-frames": (_long_clip(5_000_000, 1), r"Frames: 5000000 frames of 2 joints"),

@@ -114,6 +114,30 @@ def test_a_slider_eased_between_two_keys_runs_the_dog(blender, live_dog, name, f
     assert 0.8 < figures["stride"] < 1.5, figures
 
 
+def test_the_dog_is_posed_the_same_at_24_and_60_fps_keys_and_all(blender, live_dog):
+    """Issue 19: a scene blocked at 24 fps and rendered at 60 is one motion. Bezier keys on Joint
+    Ratio and Turn at the same instants; Blender's evaluated bones at the instants both rates have
+    a frame at (every 1/12 s) agree, and a change of Engine Rate runs the dog again."""
+    scene, settings = blender.context.scene, live_dog.dog_gait
+    posed = {}
+    for fps in (24, 60):
+        scene.render.fps = fps
+        scene.frame_end = 1 + 4 * fps
+        live_dog.animation_data_clear()         # the keys of the other rate
+        for name, values in (("alpha", (1.0, 1.25)), ("turn", (0.0, math.radians(12.0)))):
+            for second, value in zip((1.0, 3.0), values):
+                setattr(settings, name, value)
+                settings.keyframe_insert(name, frame=1 + second * fps)
+        posed[fps] = play_dog(blender, range(1, 2 + 4 * fps, fps // 12))[0]
+    assert posed[24].shape == posed[60].shape == (49, RIG.bone_count, 4, 4)
+    assert np.ptp(posed[24][:, 0, 1, 3]) > 5.0                       # it runs
+    np.testing.assert_allclose(posed[24], posed[60], atol=2e-5)
+    first = entry_of(live_dog).simulation
+    settings.engine_rate = 60.0
+    again = entry_of(live_dog).simulation
+    assert again is not first and again.engine.frame_count == 241 and first.engine.frame_count == 121
+
+
 def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, live_dog):
     dog = live_dog
     user_action = blender.data.actions.new("Sniffing")
@@ -309,14 +333,20 @@ def test_a_start_frame_the_scene_cannot_run_says_what_to_change(blender, live_do
     assert bake_report(blender) == ({"CANCELLED"}, f"Error: {message}\n")
 
 
-def test_hurdles_at_too_few_frames_a_second_name_the_scenes_frame_rate(blender, live_dog):
+def test_a_hurdle_course_is_the_same_motion_at_12_and_24_fps(blender, live_dog):
+    """Issue 19: the motion is one function of time; a scene at 12 fps (hurdles were refused below
+    20 fps) samples the same jump as one at 24 fps, every other frame."""
     scene = hurdle_course(blender, live_dog, heights=(0.3,))
-    scene.render.fps = 12
-    assert addon_module("panel").readouts(live_dog, scene) == {
-        "error": "Labrador: the scene runs at 12 fps; hurdles need at least 20: raise its Frame Rate (Output "
-                 "Properties)"}
-    scene.render.fps = 24
-    assert "error" not in addon_module("panel").readouts(live_dog, scene)
+    motions = {}
+    for fps in (24, 12):
+        scene.render.fps = fps
+        scene.frame_end = 1 + 10 * fps
+        made = entry_of(live_dog)
+        assert made.error == ""
+        motions[fps] = made.simulation.run()
+    assert motions[12]["time"][-1] == motions[24]["time"][-1] == 10.0
+    np.testing.assert_allclose(motions[12]["points"], motions[24]["points"][::2], atol=1e-9, rtol=0)
+    assert lowest_crossings(motions[12])[0] > 0.0
 
 
 def test_the_dog_jumps_a_hurdle_as_it_is_drawn_scaled_or_not(blender, live_dog):

@@ -46,7 +46,10 @@ def test_the_wolf_metarig_maps_exactly_and_runs_a_hurdle_course_live_and_baked(b
     driven = np.flatnonzero(mapped.driven >= 0)
     rig_bone = mapped.driven[driven]
     motion = simulation.run()
-    np.testing.assert_allclose(bones[:, driven][..., :3, 3], motion["points"][: len(frames), rig_bone], atol=1e-5)
+    # Blender's matrices are single precision: 40 m from the origin, where this course ends, one step
+    # of a float32 is 3.8 um, and a chain of bones rounds at each, so a few of those are allowed too.
+    np.testing.assert_allclose(bones[:, driven][..., :3, 3], motion["points"][: len(frames), rig_bone], atol=1e-5,
+                               rtol=4 * np.finfo(np.float32).eps)
 
     paw_bones, local = contact_points(wolf, simulation)
     paw_world = bones[:, paw_bones]
@@ -238,7 +241,9 @@ def test_a_bvh_through_blenders_own_importer_gives_back_its_gait(blender, empty_
     from dog_gait.core.simulation import Simulation
 
     clip = tmp_path / "pace.bvh"
-    write_simulation(clip, Simulation(prepare(parse_course({"gait": "pace", "duration": 6, "fps": 120, "period": 0.515}))))
+    # A mocap-like clip: the engine at the clip's rate, so that its stances start and end as finely.
+    write_simulation(clip, Simulation(prepare(parse_course({"gait": "pace", "duration": 6, "fps": 120, "engine_rate": 120,
+                                                            "period": 0.515}))))
     assert blender.ops.import_anim.bvh(filepath=str(clip), global_scale=0.01, update_scene_fps=True,
                                        update_scene_duration=True) == {"FINISHED"}
     imported = blender.context.active_object

@@ -5,7 +5,7 @@ import pytest
 
 from dog_gait.__main__ import main
 from dog_gait.core.bvh import BvhError, read_bvh, write_simulation
-from dog_gait.core.course import ENGINE_RATE, parse_course
+from dog_gait.core.course import parse_course
 from dog_gait.core.extract import ExtractError, clip_from_bvh, detect_contacts, extract
 from dog_gait.core.gait import load_gait, load_gaits
 from dog_gait.core.metrics import metrics
@@ -25,8 +25,11 @@ OFF_GRID = 1.03
 
 
 def simulated_clip(tmp_path, gait, fps=120.0, duration=8.0):
-    """The gait at a mocap frame rate and a period of ``OFF_GRID`` its own, through a BVH file."""
-    course = {"gait": gait, "duration": duration, "fps": fps, "period": OFF_GRID * GAITS[gait].period}
+    """The gait at a mocap frame rate and a period of ``OFF_GRID`` its own, through a BVH file. The
+    engine runs at the clip's rate, so that touchdowns and lift-offs fall as finely as the clip
+    samples them (at the engine's 30 a second a stance would start and end on a 33 ms grid)."""
+    course = {"gait": gait, "duration": duration, "fps": fps, "engine_rate": fps,
+              "period": OFF_GRID * GAITS[gait].period}
     simulation = Simulation(prepare(parse_course(course)))
     path = tmp_path / f"{gait}.bvh"
     write_simulation(path, simulation)
@@ -37,7 +40,7 @@ def reference_curves(simulation, strides, samples=24):
     """The simulated joint angles (degrees) at each phase of the gait's own clock, averaged over
     the cycles inside ``strides``."""
     engine = simulation.engine           # the joint angles as the engine made them, at its samples
-    phase, per_frame = engine.joints.phase, ENGINE_RATE / simulation.fps
+    phase, per_frame = engine.joints.phase, simulation.rate / simulation.fps
     cycles = np.arange(int(np.ceil(phase[round(strides[0][0] * per_frame)])),
                        int(np.floor(phase[round((strides[-1][1] - 1) * per_frame)])))
     grid = np.arange(samples) / samples

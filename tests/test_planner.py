@@ -65,7 +65,7 @@ def test_stride_adjustment_brings_the_dog_to_the_same_take_off_point():
     free = []
     simulation = Simulation(prepare(parse_course({"gait": "trot", "duration": 5.0})), legs=False)
     ahead = -simulation.run()["com"][:, 1]
-    hind = simulation.joints.stance[:, [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]]
+    hind = simulation.engine.joints.stance[:, [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]]
     steps = ahead[np.flatnonzero((hind[1:] & ~hind[:-1]).any(axis=1)) + 1]
     for d in distances:
         takeoff = steps[np.argmin(np.abs(d - np.mean(planned) - steps))]
@@ -81,7 +81,7 @@ def test_strides_change_only_in_the_adjustment_zone_and_the_jump():
     adjusted = (np.abs(alpha - course.alpha) > 1e-9) | (np.abs(period - course.period) > 1e-9)
     zone_start = np.flatnonzero(adjusted)[0]
     takeoff, landing = motion["events"][0]
-    jump_start, jump_end = simulation.joints.jump_spans[0]
+    jump_start, jump_end = simulation.engine.joints.jump_spans[0]
     assert np.all(~adjusted[:zone_start]) and np.all(~adjusted[jump_end + 1:])
     # The zone is at least three strides long.
     assert (jump_start - zone_start) / course.fps >= 3 * period[zone_start] - 1.0 / course.fps

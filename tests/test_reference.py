@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dog_gait.core.course import parse_course, with_tracks
+from dog_gait.core.course import parse_course
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
+from support import tracked
 
 REFERENCE = Path(__file__).resolve().parent / "data" / "reference.npz"
 TOLERANCE = 1e-9      # m
@@ -35,10 +36,7 @@ INDEX = _index()
                                for n in range(len(INDEX))], ids=lambda n: f"{n}-{INDEX[n]['frames']}f")
 def test_the_motion_is_the_recorded_one(reference, n):
     entry = INDEX[n]
-    course = parse_course(entry["course"])
-    if entry["tracks"]:
-        course = with_tracks(course, **{name: np.array(values) for name, values in entry["tracks"].items()})
-    motion = Simulation(prepare(course)).run()
+    motion = Simulation(prepare(tracked(parse_course(entry["course"]), entry["tracks"]))).run()
     assert len(motion["com"]) == entry["frames"]
     np.testing.assert_array_equal(np.packbits(motion["contact"], axis=None), reference[f"{n}.contact"])
     np.testing.assert_allclose(motion["com"], reference[f"{n}.com"], atol=TOLERANCE, rtol=0)

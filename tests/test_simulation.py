@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from dog_gait.__main__ import main
 from dog_gait.core.course import CourseError, jump_end, parse_course
-from dog_gait.core.metrics import MOTION_FIELDS, flight_error, load_motion, metrics
+from dog_gait.core.metrics import MOTION_FIELDS, flight_error, in_flight, load_motion, metrics
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from support import assert_planted_paws_hold, examples
@@ -125,13 +125,13 @@ def test_trot_suspension_is_a_ballistic_flight():
 def test_a_run_is_the_forward_kinematics_of_its_angles(course):
     simulation = Simulation(prepare(parse_course(course)))
     motion = simulation.run()
-    skeleton, track = simulation.skeleton, simulation.track
+    skeleton, track, engine = simulation.skeleton, simulation.track, simulation.engine
     world = skeleton.forward(simulation.local_rotations(), simulation.root)
     np.testing.assert_allclose(motion["points"], skeleton.points(world), atol=1e-9, rtol=0)
     np.testing.assert_allclose(motion["paws"], skeleton.paws(world), atol=1e-9, rtol=0)
     np.testing.assert_allclose(motion["com"], skeleton.centre_of_mass(world), atol=1e-9, rtol=0)
     np.testing.assert_allclose(motion["rotations"],
-                               track.compose_quaternions(skeleton, simulation.angles, simulation.joints.yaw),
+                               track.compose_quaternions(skeleton, engine.angles, engine.joints.yaw),
                                atol=1e-12, rtol=0)
 
 
@@ -270,7 +270,9 @@ def test_metrics_match_a_hand_made_motion():
     assert figures["duty"]["LH"] == pytest.approx(21 / 31)
     assert figures["speed_m_s"] == pytest.approx(0.5 * 19 / 30)   # 0.5 m/s for 19 of 30 frame steps
     motion["com"][14, 2] += 0.002
-    assert flight_error(motion["com"], motion["contact"], 30.0) == pytest.approx(0.002)
+    # The fit over the flight's ten frames takes up the bump's leverage at its fifth frame,
+    # 1/10 + (4 - 4.5)^2 / 82.5 (the frames' spread about their mean): the rest is left.
+    assert flight_error(motion["com"], in_flight(motion), 30.0) == pytest.approx(0.002 * (1 - 0.1 - 0.25 / 82.5))
 
 
 PERIODS = {"walk": (0.50, 1.10), "trot": (0.36, 0.70), "pace": (0.38, 0.70), "gallop": (0.40, 0.55)}

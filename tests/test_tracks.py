@@ -75,10 +75,10 @@ def test_a_ramp_is_followed_exactly_and_a_step_is_rate_limited():
     smooth = Simulation(prepare(with_tracks(course, alpha=np.interp(np.arange(F), [30, 150], [1.0, 1.3]))))
     track = smooth.track
     gait, alpha, period, turn, _ = smooth.course.controls()
-    exact = track._steady("trot", smooth.joints.phase, alpha, turn)[0]
-    np.testing.assert_allclose(smooth.joints.angles, exact, atol=1e-12)
+    exact = track._steady("trot", smooth.engine.joints.phase, alpha, turn)[0]
+    np.testing.assert_allclose(smooth.engine.joints.angles, exact, atol=1e-12)
     stepped = Simulation(prepare(with_tracks(course, alpha=np.where(np.arange(F) < 100, 1.0, 1.4))))
-    values = np.concatenate([stepped.joints.angles.reshape(F, -1), stepped.joints.yaw], axis=1)
+    values = np.concatenate([stepped.engine.joints.angles.reshape(F, -1), stepped.engine.joints.yaw], axis=1)
     steps = np.abs(np.diff(values, axis=0)).max(axis=1)
     assert steps[99:130].max() <= steps[160:].max() + 1e-12
 

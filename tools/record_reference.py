@@ -7,7 +7,7 @@ so that a change that must not change the motion (issue 18's refactor) can be ch
 The courses are found by running the test modules of ``TESTS`` (those that simulate courses)
 with a plugin that notes every course a test module hands to ``Simulation`` (the planner's and
 the tables' own runs are not noted), each once.
-For each, the file keeps the course (JSON, with any per-frame control tracks), and its motion's
+For each, the file keeps the course (JSON, with any control tracks per frame or per engine sample), and its motion's
 centre of mass and contact at every frame, and every point at every 25th frame (every 50th for
 the ten-minute benchmark course): enough to see any change in the motion, in a few MB.
 """
@@ -30,7 +30,8 @@ LONG_POINT_STRIDE = 50
 LONG = 6000            # frames: a course this long keeps its points every LONG_POINT_STRIDE frames
 # The tests whose courses are noted: the core's (the Blender tests build theirs from scenes).
 TESTS = ("tests/test_simulation.py", "tests/test_jump.py", "tests/test_planner.py", "tests/test_tracks.py",
-         "tests/test_gait.py", "tests/test_tables.py", "tests/test_extract.py", "tests/test_bad_input.py")
+         "tests/test_gait.py", "tests/test_tables.py", "tests/test_extract.py", "tests/test_bad_input.py",
+         "tests/test_rates.py")
 
 
 class Noted:
@@ -57,6 +58,8 @@ class Noted:
                     text = None
                 if text is not None and course.rig.path.name == "labrador.toml" and course.rig.name == "labrador":
                     tracks = {name: np.asarray(values).tolist() for name, values in course.tracks.items()}
+                    tracks.update({f"samples.{name}": np.asarray(values).tolist()
+                                   for name, values in course.sample_tracks.items()})
                     key = hashlib.sha256((text + json.dumps(tracks, sort_keys=True)).encode()).hexdigest()[:16]
                     noted.setdefault(key, (course.data, tracks))
 
@@ -71,16 +74,14 @@ def demo_and_bench() -> list[tuple[dict, dict]]:
 
 
 def record(courses, out: Path) -> None:
-    from dog_gait.core.course import parse_course, with_tracks
+    from dog_gait.core.course import parse_course
     from dog_gait.core.prepare import prepare
     from dog_gait.core.simulation import Simulation
+    from support import tracked
 
     arrays, index = {}, []
     for n, (data, tracks) in enumerate(courses):
-        course = parse_course(data)
-        if tracks:
-            course = with_tracks(course, **{name: np.array(values) for name, values in tracks.items()})
-        motion = Simulation(prepare(course)).run()
+        motion = Simulation(prepare(tracked(parse_course(data), tracks))).run()
         stride = LONG_POINT_STRIDE if len(motion["com"]) > LONG else POINT_STRIDE
         arrays[f"{n}.com"] = motion["com"]
         arrays[f"{n}.contact"] = np.packbits(motion["contact"], axis=None)

@@ -65,6 +65,7 @@ class DOGGAIT_PT_main(_DogTab, bpy.types.Panel):
         column.prop(settings, "period", slider=True)
         column.prop(settings, "turn", slider=True)
         layout.prop(settings, "start_frame")
+        layout.prop(settings, "engine_rate")
         layout.prop(settings, "course")
 
         figures = readouts(obj, context.scene)

@@ -6,6 +6,7 @@ import math
 
 import bpy
 
+from ..core.course import ENGINE_RATE, ENGINE_RATE_RANGE
 from . import live, scene
 
 GAIT_ITEMS = (
@@ -53,6 +54,11 @@ class DogGaitSettings(bpy.types.PropertyGroup):
         update=_changed, options={"ANIMATABLE"},
         description="Heading change per stride, counter-clockwise seen from above: the legs twist "
                     "and each planted leg turns the body")
+    engine_rate: bpy.props.FloatProperty(
+        name="Engine Rate", default=ENGINE_RATE, min=ENGINE_RATE_RANGE[0], max=ENGINE_RATE_RANGE[1], step=100,
+        precision=0, update=_changed,
+        description="Samples a second the motion is worked out at, whatever the scene's frame rate: the "
+                    "frames sample one motion in time. Higher resolves touchdowns finer and costs more")
     live: bpy.props.BoolProperty(
         name="Live", default=False, update=_live_changed,
         description="Pose the dog from the simulation whenever the frame changes (playback, scrubbing, "

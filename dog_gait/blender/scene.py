@@ -11,8 +11,7 @@ import re
 import bpy
 import numpy as np
 
-from ..core.course import (
-    DURATION_RANGE, ENGINE_RATE, JUMP_FPS, MAX_FRAMES, CourseError, parse_course, with_tracks)
+from ..core.course import DURATION_RANGE, MAX_FRAMES, CourseError, parse_course, with_tracks
 from ..core.gait import GaitError, load_gaits
 from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
@@ -113,12 +112,12 @@ def _frame_range(obj, scene):
     return start, max(scene.frame_end, start + 1)
 
 
-def _tracks(obj, scene, samples: int, fps: float) -> dict:
-    """The keyframed settings at each of the engine's ``samples`` (turn in degrees): their F-curves
-    evaluated between frames, at the engine's sample times, so that a step keyed on a frame steps
-    there and a smooth curve stays smooth."""
+def _tracks(obj, scene, course) -> dict:
+    """The keyframed settings at each of the engine's samples of ``course`` (turn in degrees):
+    their F-curves evaluated between frames, at the samples' times, so that a step keyed on a
+    frame steps there and a smooth curve stays smooth."""
     start, _ = _frame_range(obj, scene)
-    at = start + np.arange(samples) * (fps / ENGINE_RATE)
+    at = start + np.arange(course.sample_count) * (course.fps / course.engine_rate)
     tracks = {}
     for name in ANIMATED:
         fcurve = fcurve_for(obj, f"dog_gait.{name}")
@@ -151,7 +150,7 @@ def _signature(obj, scene) -> bytes:
     """Everything the dog's motion depends on, hashed."""
     s = obj.dog_gait
     digest = hashlib.sha256()
-    digest.update(repr((s.rig, s.gait, s.start_frame, scene.frame_end, scene.render.fps,
+    digest.update(repr((s.rig, s.gait, s.engine_rate, s.start_frame, scene.frame_end, scene.render.fps,
                         scene.render.fps_base)).encode())
     digest.update(_map_digest(obj))
     for name in ANIMATED:
@@ -205,10 +204,8 @@ def build_course(obj, scene):
     start, end = _frame_range(obj, scene)
     rest_com = _start(obj)
     placed = sorted(((hurdle_size(obj, h, rest_com), h) for h in hurdles_of(obj)), key=lambda item: item[0])
-    if placed and fps < JUMP_FPS:
-        raise CourseError(f"{obj.name}: the scene runs at {fps:g} fps; hurdles need at least {JUMP_FPS:g}: raise its "
-                          f"Frame Rate (Output Properties)")
-    data = {"rig": s.rig or "labrador", "fps": fps, "duration": (end - start) / fps, "gait": s.gait,
+    data = {"rig": s.rig or "labrador", "fps": fps, "engine_rate": s.engine_rate, "duration": (end - start) / fps,
+            "gait": s.gait,
             "alpha": s.alpha, "period": s.period, "turn": math.degrees(s.turn),
             "start": {"position": [float(rest_com[0]), float(rest_com[1])], "heading": 0.0}}
     if placed:
@@ -217,7 +214,7 @@ def build_course(obj, scene):
     names = [h.name for _, h in placed]
     try:
         course = parse_course(data, source=obj.name, rig=rig_of(obj))
-        tracks = _tracks(obj, scene, course.sample_count, course.fps)
+        tracks = _tracks(obj, scene, course)
         if tracks:
             course = with_tracks(course, at_samples=True, **tracks)
     except CourseError as exc:

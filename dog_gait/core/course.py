@@ -2,7 +2,7 @@
 
 A course is JSON::
 
-    {"rig": "labrador", "fps": 30, "duration": 12.0,
+    {"rig": "labrador", "fps": 30, "engine_rate": 30, "duration": 12.0,
      "gait": "trot", "alpha": 1.0, "period": 0.5, "turn": 0.0,
      "start": {"position": [0.0, 0.0], "heading": 0.0},
      "keys": [{"time": 4.0, "turn": 15.0}, {"time": 8.0, "gait": "walk"}]}
@@ -13,7 +13,9 @@ that give them; ``"hurdles"`` asks for jumps over bars; a jump may ask for a ``h
 flights is :mod:`dog_gait.core.prepare`'s (a course is then :attr:`Course.resolved`).
 ``"gaits": [path, ...]`` adds gait files (``python -m dog_gait extract`` makes them from motion
 capture) to the rig's own, replacing a gait of the same name; relative paths are from the course
-file.
+file. ``"engine_rate"`` (samples a second, 20-240, default 30) is the rate the engine runs the
+course at, whatever its ``fps``: the motion is one function of time and the frames sample it; a
+higher rate resolves touchdowns and lift-offs finer, at a cost that grows with it.
 
 Heading 0 faces -Y; positive headings and turns are counter-clockwise seen from above. A key
 changes the listed controls from its time on; a key that changes the gait without a period
@@ -42,14 +44,15 @@ FPS_RANGE = (1.0, 240.0)
 DURATION_RANGE = (0.1, 3600.0)   # s
 MAX_FRAMES = 18_001              # 10 min at 30 fps: a run stays within a few hundred MB (about 250 MB,
                                  # 350 MB with hurdles)
-ENGINE_RATE = 30.0               # samples a second the engine runs every course at, whatever its fps
-                                 # (sampling.py): 24, 30, 40, 60 and 120 fps put each frame on a sample
-MAX_SAMPLES = 18_001             # 10 min at the engine's rate
-JUMP_FPS = 20.0                  # the least frame rate for jumps and hurdles: a push and a landing
-                                 # are a few frames each, and fewer do not hold the paws
+ENGINE_RATE = 30.0               # samples a second the engine runs a course at, whatever its fps,
+                                 # unless the course sets its "engine_rate" (sampling.py)
+ENGINE_RATE_RANGE = (20.0, 240.0)  # a jump's push and landing are a few samples each, and fewer than
+                                 # 20 a second do not hold the paws; at most the highest frame rate
+MAX_SAMPLES = 18_001             # the engine's samples of a course: 10 min at 30 a second
 START_RANGE = 1.0e4              # m, either way along x and y
 
-_FIELDS = {"rig", "fps", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles", "target", "gaits"}
+_FIELDS = {"rig", "fps", "engine_rate", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles",
+           "target", "gaits"}
 _KEY_FIELDS = {"time", "gait", "alpha", "period", "turn", "jump"}
 _JUMP_FIELDS = {"flight", "length", "height", "alpha", "speed"}
 JUMP_SPEED_RANGE = (0.5, 6.0)   # m/s over the ground in the air
@@ -112,6 +115,7 @@ class Course:
     tracks: dict = field(default_factory=dict)   # alpha, period, turn given per frame (F,), see with_tracks
     sample_tracks: dict = field(default_factory=dict)   # the same given at the engine's samples, see with_tracks
     data: dict = field(default_factory=dict)
+    engine_rate: float = ENGINE_RATE   # samples a second the engine runs the course at
 
     @property
     def frame_count(self) -> int:
@@ -119,19 +123,19 @@ class Course:
 
     @property
     def sample_count(self) -> int:
-        """How many samples the engine runs the course at, at ``ENGINE_RATE``."""
-        return int(math.floor(self.duration * ENGINE_RATE + 1e-9)) + 1
+        """How many samples the engine runs the course at, at its ``engine_rate``."""
+        return int(math.floor(self.duration * self.engine_rate + 1e-9)) + 1
 
     def at_engine_rate(self) -> Course:
-        """The course as the engine runs it: at ``ENGINE_RATE``, its tracks resampled in time (its
-        keys and hurdles are in seconds and metres already)."""
-        if self.fps == ENGINE_RATE:
+        """The course as the engine runs it: at its ``engine_rate``, its tracks resampled in time
+        (its keys and hurdles are in seconds and metres already)."""
+        if self.fps == self.engine_rate:
             if not self.sample_tracks:
                 return self
             return replace(self, tracks={**self.tracks, **self.sample_tracks}, sample_tracks={})
-        frames, samples = np.arange(self.frame_count) / self.fps, np.arange(self.sample_count) / ENGINE_RATE
+        frames, samples = np.arange(self.frame_count) / self.fps, np.arange(self.sample_count) / self.engine_rate
         tracks = {name: np.interp(samples, frames, values) for name, values in self.tracks.items()}
-        return replace(self, fps=ENGINE_RATE, tracks={**tracks, **self.sample_tracks}, sample_tracks={})
+        return replace(self, fps=self.engine_rate, tracks={**tracks, **self.sample_tracks}, sample_tracks={})
 
     @property
     def direction(self) -> np.ndarray:
@@ -334,8 +338,10 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
     if frames > MAX_FRAMES:
         fail("duration", f"{duration:g} s at {fps:g} fps is {frames} frames; a course has at most {MAX_FRAMES} "
                          f"({(MAX_FRAMES - 1) / 30 / 60:g} min at 30 fps): shorten it or lower the fps")
-    if math.floor(duration * ENGINE_RATE + 1e-9) + 1 > MAX_SAMPLES:
-        fail("duration", f"{duration:g} s is more than a course runs: at most {(MAX_SAMPLES - 1) / ENGINE_RATE:g} s")
+    engine_rate = number("engine_rate", data.get("engine_rate", ENGINE_RATE), *ENGINE_RATE_RANGE)
+    if math.floor(duration * engine_rate + 1e-9) + 1 > MAX_SAMPLES:
+        fail("duration", f"{duration:g} s is more than a course runs at an engine rate of {engine_rate:g}: at most "
+                         f"{(MAX_SAMPLES - 1) / engine_rate:g} s")
     gait = gait_name("gait", data.get("gait", "trot"))
     alpha = number("alpha", data.get("alpha", 1.0), *ALPHA_RANGE)
     period = period_of("period", data.get("period", gaits[gait].period), gait)
@@ -370,9 +376,6 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
         if len(key) == 1:
             fail(where, "changes nothing: give alpha, period, turn, gait or jump")
         if "jump" in key:
-            if fps < JUMP_FPS:
-                fail("fps", f"{fps:g} is too few frames a second for the jump of {where}: jumps and hurdles need "
-                            f"at least {JUMP_FPS:g} fps")
             if current["gait"] not in JUMP_APPROACH:
                 fail(f"{where}.jump", f"a jump needs a {' or '.join(JUMP_APPROACH)} approach, not a {current['gait']}")
             keys.append({"time": time, "jump": _parse_jump(key, where, gaits, fail, number)})
@@ -392,12 +395,10 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
         keys.append(out)
 
     hurdles = _parse_hurdles(data, gait, fail, number)
-    if hurdles and fps < JUMP_FPS:
-        fail("fps", f"{fps:g} is too few frames a second for hurdles: jumps and hurdles need at least {JUMP_FPS:g} fps")
 
     course = Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, gait=gait, alpha=alpha,
                     period=period, turn=turn, start_position=position, start_heading=heading, keys=tuple(keys),
-                    hurdles=hurdles, target=target, data=data)
+                    hurdles=hurdles, target=target, data=data, engine_rate=engine_rate)
     check_jumps(course)
     return course
 

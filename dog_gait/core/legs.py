@@ -23,6 +23,8 @@ class LegSolve:
     (F, A, 4, 4) the legs' anchor bones and ``trunk`` (F, 3) the trunk's mass-weighted midpoints,
     both relative to the root (the IK never moves the body above the legs)."""
 
+    retry_from_before = True    # a frame the IK leaves off target is solved again from the one before
+
     def __init__(self, body: BodyFrame, placement: Placement, root: np.ndarray, angles: np.ndarray, yaw: np.ndarray,
                  anchors: np.ndarray, trunk: np.ndarray):
         self.body, self.ik, self.skeleton, self.rig = body, body.ik, body.skeleton, body.rig
@@ -69,7 +71,10 @@ class LegSolve:
         paws' shortfalls are kept."""
         p, yaw, anchors = self.placement, self.yaw[frames], self.anchored(frames)
         angles, world = self.ik.solve(angles, yaw, anchors, p.targets[frames], p.pinned[frames], p.contact[frames])
-        angles = self._warm_retry(frames, angles, world)
+        if self.retry_from_before:
+            angles = self._warm_retry(frames, angles, world)
+        else:
+            self.error[frames] = self._ik_error(frames, world)
         swinging = ~p.contact[frames]
         lifted = np.zeros(len(frames), dtype=bool)
         for _ in range(_LIFT_PASSES):
@@ -167,3 +172,10 @@ class LegSolve:
             return [array[moved] for array in arrays]      # (indexing by an array copies)
         for array, values in zip(arrays, state):
             array[moved] = values
+
+
+class LegSolveEach(LegSolve):
+    """:class:`LegSolve` for frames each solved on its own, whatever is solved with them: frames
+    between the engine's samples, started from the legs the samples either side were solved to."""
+
+    retry_from_before = False

@@ -29,8 +29,12 @@ _SHAPES = {"fps": (), "time": ("F",), "point_names": ("P",), "points": ("F", "P"
            "paws": ("F", 4, 3), "contact": ("F", 4), "com": ("F", 3), "root": ("F", 4, 4), "heading": ("F",),
            "phase": ("F",), "gait": ("F",), "alpha": ("F",), "period": ("F",), "turn": ("F",),
            "hurdles": ("H", 5), "events": ("H", 2), "jumps": ("N", 2)}
+# Fields a motion file may leave out, which files written before them do not have: "flight",
+# frames in free fall (no paw down over the frame's whole step; without it, the frames with no paw
+# planted), and "steps", each time a paw stands (its index, its first and last planted instants).
+_OPTIONAL_SHAPES = {"flight": ("F",), "steps": ("S", 3)}
 _TEXT = ("point_names", "gait", "bone_names", "rig")
-_FLAGS = ("contact",)                       # bools
+_FLAGS = ("contact", "flight")             # bools
 _COUNTS = ("events",)                       # frame numbers
 _EXTENT = 1.0e7                             # no number of a motion is larger (m, s, degrees)
 
@@ -99,7 +103,7 @@ def load_motion(path: str | Path) -> dict:
     if missing:
         raise MotionError(f"{path}: not a dog_gait motion file (missing {', '.join(missing)})")
     sizes = {}
-    for key, shape in _SHAPES.items():
+    for key, shape in {**_SHAPES, **{k: v for k, v in _OPTIONAL_SHAPES.items() if k in motion}}.items():
         array = motion[key]
         fits = array.ndim == len(shape) and all(
             sizes.setdefault(d, n) == n if isinstance(d, str) else d == n for d, n in zip(shape, array.shape))
@@ -124,19 +128,41 @@ def _touchdowns(contact: np.ndarray) -> list[np.ndarray]:
     return [np.flatnonzero(starts[:, k]) for k in range(contact.shape[1])]
 
 
-def flight_error(com: np.ndarray, contact: np.ndarray, fps: float) -> float:
-    """Largest distance (m) of the centre of mass, on the frames with no paw down, from the free
+def in_flight(motion: dict) -> np.ndarray:
+    """(F,) the frames the body is in free fall: the motion's ``flight``, or without it (an
+    older file) the frames with no paw planted."""
+    if "flight" in motion:
+        return motion["flight"].astype(bool)
+    return ~motion["contact"].astype(bool).any(axis=1)
+
+
+def flight_error(com: np.ndarray, flight: np.ndarray, fps: float) -> float:
+    """Largest distance (m) of the centre of mass, on the ``flight`` frames (F,), from the free
     fall that fits them best (:func:`ballistic_fit`). The take-off and the touchdown fall between
     frames, so the frames either side, partly supported, are not the flight's. A flight of fewer
     than three frames fits any fall and is not measured."""
     worst = 0.0
-    for start, end in runs(~contact.any(axis=1)):
+    for start, end in runs(flight):
         if start < 1 or end - start < 3:
             continue
         position, velocity = ballistic_fit(com[start:end], 1.0 / fps)
         expected = ballistic(position, velocity, np.arange(end - start) / fps)
         worst = max(worst, float(np.linalg.norm(com[start:end] - expected, axis=1).max()))
     return worst
+
+
+def duty_in_time(motion: dict) -> dict:
+    """Per paw, the share of the course's duration it stands still: from the motion's ``steps``
+    (each stance's first and last planted instants, the same at any frame rate), or without them
+    from the frames (each run of planted frames from its first to its last)."""
+    duration = max(float(motion["time"][-1] - motion["time"][0]), 1e-9)
+    if "steps" in motion:
+        steps = motion["steps"]
+        return {paw: float((steps[:, 2] - steps[:, 1])[steps[:, 0] == k].sum() / duration)
+                for k, paw in enumerate(PAW_ORDER)}
+    contact, time = motion["contact"].astype(bool), motion["time"]
+    return {paw: float(sum(time[end - 1] - time[start] for start, end in runs(contact[:, k])) / duration)
+            for k, paw in enumerate(PAW_ORDER)}
 
 
 def metrics(motion: dict) -> dict:
@@ -160,15 +186,20 @@ def metrics(motion: dict) -> dict:
         "skate": skate,
         "planted_height_mm": float(planted_height),
         "penetration_mm": float(max(0.0, -lowest) * 1e3),
-        "flight_com_error_mm": flight_error(com, contact, fps) * 1e3,
+        "flight_com_error_mm": flight_error(com, in_flight(motion), fps) * 1e3,
         # Along the ground track, so that a dog on a circle has its running speed.
         "speed_m_s": float(np.linalg.norm(np.diff(com[:, :2], axis=0), axis=1).sum() / max((F - 1) / fps, 1e-9)),
         "duty": {paw: float(contact[:, k].mean()) for k, paw in enumerate(PAW_ORDER)},
+        "duty_in_time": duty_in_time(motion),
     }
     if len(reference) >= 2:
         lh = paws[reference, PAW_ORDER.index("LH"), :2]
         result["stride_m"] = float(np.linalg.norm(np.diff(lh, axis=0), axis=1).mean())
         result["stride_s"] = float(strides.mean() / fps)
+        if "steps" in motion:       # in time, between frames as the motion has them
+            lh_starts = motion["steps"][motion["steps"][:, 0] == PAW_ORDER.index("LH"), 1]
+            if len(lh_starts) >= 2:
+                result["stride_s"] = float(np.diff(lh_starts).mean())
         heading = motion["heading"][reference]
         result["heading_per_stride_deg"] = float(np.diff(heading).mean())
         phases = {}
@@ -252,7 +283,9 @@ def difference(motion: dict, other: dict, figures: dict | None = None) -> dict:
             "stride_m": relative(figures[0]["stride_m"], figures[1]["stride_m"]),
             "stride_s": relative(figures[0]["stride_s"], figures[1]["stride_s"]),
             "speed_m_s": relative(figures[0]["speed_m_s"], figures[1]["speed_m_s"]),
-            "duty": max(relative(figures[0]["duty"][paw], figures[1]["duty"][paw]) for paw in PAW_ORDER)}
+            "duty": max(relative(figures[0]["duty"][paw], figures[1]["duty"][paw]) for paw in PAW_ORDER),
+            "duty_in_time": max(relative(figures[0]["duty_in_time"][paw], figures[1]["duty_in_time"][paw])
+                                for paw in PAW_ORDER)}
 
 
 def format_metrics(figures: dict) -> str:
@@ -270,6 +303,8 @@ def format_metrics(figures: dict) -> str:
             f"{paw} phase {figures['phase'][paw]:.3f} duty {figures['duty'][paw]:.3f}"
             if figures["phase"][paw] is not None else f"{paw} duty {figures['duty'][paw]:.3f}"
             for paw in PAW_ORDER))
+    lines.append("standing in time:   " + "  ".join(f"{paw} {figures['duty_in_time'][paw]:.3f}" for paw in PAW_ORDER)
+                 + " (share of the course each paw holds still, first to last planted instant)")
     if figures["com_vertical_acceleration"]:
         lines.append("COM vertical acc.:  " + "  ".join(
             f"{gait} {value:.1f} m/s^2" for gait, value in figures["com_vertical_acceleration"].items())
@@ -295,4 +330,5 @@ def format_difference(figures: dict) -> str:
         f"against:            {figures['shared_instants']} shared instants; points at most "
         f"{figures['largest_point_mm']:.1f} mm apart ({figures['point']}, {figures['time_s']:.3f} s)",
         f"                    stride {percent(figures['stride_m'])}, stride time {percent(figures['stride_s'])}, "
-        f"speed {percent(figures['speed_m_s'])}, duty {percent(figures['duty'])} apart"])
+        f"speed {percent(figures['speed_m_s'])}, duty {percent(figures['duty'])} "
+        f"({percent(figures['duty_in_time'])} in time) apart"])

@@ -19,6 +19,7 @@ import numpy as np
 from .course import JUMP_APPROACH, CourseError
 from .names import HIND, paws_of
 from .simulation import Simulation
+from .timeline import runs
 from .tables import (
     FLIGHTS, PROFILE_DISTANCES, GaitTable, JumpTable, TargetError, clearance_profile, gait_table, jump_key, jump_table)
 
@@ -75,7 +76,7 @@ def plan(course):
     if course.gait not in APPROACHES:
         raise PlanError(f"{course.source}: gait: a hurdle course needs a {' or '.join(APPROACHES)} approach, "
                         f"not a {course.gait}")
-    strides = gait_table(course.rig, course.gaits, course.gait)
+    strides = gait_table(course.rig, course.gaits, course.gait, course.engine_rate)
     free = strides.stride_at(course.alpha, course.period)
     air = max(free / course.period, HURDLE_SPEED)
     jumps = jump_table(course, 1.0, air)
@@ -153,9 +154,12 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
         clear = float(np.interp(bar, distances, profile))
         if clear >= wanted:
             break
-        window = distances[profile >= wanted]
-        if window.size:        # move the take-off so that the bar falls mid-way over the clear span
-            miss = (hurdle["distance"] - 0.5 * (window[0] + window[-1])) - at
+        spans = runs(profile >= wanted)
+        if spans:              # move the take-off so that the bar falls mid-way over the clear span
+            # nearest it (the body can clear a bar in two spans, over its forehand and its hindquarters)
+            middles = [0.5 * (distances[first] + distances[last - 1]) for first, last in spans]
+            middle = min(middles, key=lambda m: abs(m - bar))
+            miss = (hurdle["distance"] - middle) - at
             ideal += float(np.clip(miss, -0.3 * free, 0.3 * free))   # a step at a time, no skipped step
         else:                  # fly longer by what the clearance lacks (the table's slope)
             flight = float(np.clip(flight + (wanted - profile.max()) / jumps.slope(flight) + 0.01,

@@ -53,7 +53,7 @@ def resolve_target(course: Course) -> Course:
     if course.target is None:
         return course
     try:
-        alpha, period = gait_table(course.rig, course.gaits, course.gait).solve(
+        alpha, period = gait_table(course.rig, course.gaits, course.gait, course.engine_rate).solve(
             stride=course.target["stride"], speed=course.target["speed"], alpha=course.alpha, period=course.period)
     except TargetError as exc:
         raise CourseError(f"{course.source}: target: {exc}") from None

@@ -1,15 +1,17 @@
 """Frames as samples of the engine's motion in time (no bpy).
 
-The engine runs every course at one rate, :data:`~.course.ENGINE_RATE` samples a second, whatever
-the frame rate asked for, so that a course is one motion in time: its contacts, flights and body
-placement do not move with the frames. A frame on a sample (every frame at 30 or 15 fps, every
-other one at 60, every fourth at 24) is that sample exactly. A frame between two samples is a cubic through the
-four samples around it, so that its speed changes smoothly from frame to frame: Catmull-Rom, which carries a free fall's parabola exactly, with two guards, coordinate by
-coordinate, so that no frame goes where no sample went. A coordinate that holds still over a step
-(a planted paw) holds still between its samples, and one that rises or falls over two steps does
-not overshoot them (Fritsch and Carlson's bound, tangents at most three times the step's slope).
-Rotations take the same cubic in their quaternions, kept on one side of the sphere, normalised;
-what cannot be blended (contacts, the gait, the controls in effect) comes from the nearer sample.
+The engine runs a course at one rate, its ``engine_rate`` samples a second (by default
+:data:`~.course.ENGINE_RATE`, 30), whatever the frame rate asked for, so that a course is one
+motion in time: its contacts, flights and body placement do not move with the frames. A frame on
+a sample (at the default rate every frame at 30 or 15 fps, every other one at 60, every fourth
+at 24) is that sample exactly. Between two samples, what moves
+smoothly (the body's place, the joint angles) follows a cubic through the four samples around
+the frame, so that its speed changes smoothly from frame to frame: Catmull-Rom, which carries a
+free fall's parabola exactly. Rotations take the same cubic in their quaternions, kept on one
+side of the sphere, normalised. What cannot be blended (the gait, the controls in effect) comes
+from the nearer sample, and a state that must hold over the whole step (a paw planted) from
+both. What must hold exactly between samples (a planted paw) is not interpolated here: the
+simulation solves the legs again at the frame's own time.
 """
 
 from __future__ import annotations
@@ -21,7 +23,6 @@ import numpy as np
 from .skeleton import matrix_to_quaternion, quaternion_matrix
 
 _ON_SAMPLE = 1e-6      # of a sample step: a frame this close to a sample is on it
-_STILL = 1e-12         # a coordinate that moves less than this over a step holds still
 
 
 @dataclass(frozen=True)
@@ -48,16 +49,16 @@ class Sampling:
         return np.clip(self.low + np.arange(-1, 3)[:, None], 0, self.count - 1)
 
     def values(self, samples: np.ndarray) -> np.ndarray:
-        """Per-frame values of ``samples`` (S, ...), on the guarded cubic between samples."""
+        """Per-frame values of ``samples`` (S, ...), on the cubic between samples."""
         if self.exact:
             return samples[self.low]
         return self.cubic(samples[self.around()])
 
     def cubic(self, four: np.ndarray) -> np.ndarray:
-        """Per-frame values from ``four`` (4, F, ...), each frame's samples as :meth:`around` gives them."""
+        """Per-frame values from ``four`` (4, F, ...), each frame's samples as :meth:`around` gives
+        them: the Catmull-Rom cubic, its tangent at each sample half the change across it."""
         p0, p1, p2, p3 = four
-        d0, d1, d2 = p1 - p0, p2 - p1, p3 - p2
-        m1, m2 = _tangent(d0, d1, 0.5 * (d0 + d1)), _tangent(d2, d1, 0.5 * (d1 + d2))
+        m1, m2 = 0.5 * (p2 - p0), 0.5 * (p3 - p1)
         s = self.weight.reshape((-1,) + (1,) * (p1.ndim - 1))
         s2, s3 = s * s, s * s * s
         return (2 * s3 - 3 * s2 + 1) * p1 + (s3 - 2 * s2 + s) * m1 + (3 * s2 - 2 * s3) * p2 + (s3 - s2) * m2
@@ -65,6 +66,13 @@ class Sampling:
     def states(self, samples: np.ndarray) -> np.ndarray:
         """Per-frame values of ``samples`` (S, ...) that do not blend: the nearer sample's."""
         return samples[self.nearest]
+
+    def throughout(self, samples: np.ndarray) -> np.ndarray:
+        """Per-frame flags from ``samples`` (S, ...) of a state that holds over a frame's whole
+        step, so at both its samples (a paw planted: one that lifts off or touches down between
+        them is moving)."""
+        between = (self.weight > 0.0).reshape((-1,) + (1,) * (samples.ndim - 1))
+        return samples[self.low] & (samples[np.minimum(self.low + 1, self.count - 1)] | ~between)
 
     def quaternions(self, samples: np.ndarray) -> np.ndarray:
         """Per-frame unit quaternions (..., 4) of ``samples`` (S, ..., 4)."""
@@ -97,17 +105,6 @@ class Sampling:
         out[..., :3, 3] = self.values(samples[..., :3, 3])
         out[..., 3, 3] = 1.0
         return out
-
-
-def _tangent(outer: np.ndarray, step: np.ndarray, centred: np.ndarray) -> np.ndarray:
-    """The cubic's tangent at one end of ``step`` (the step's change), from the change over the
-    step beyond that end (``outer``) and Catmull-Rom's ``centred`` one: none where either step
-    holds still, at most three times either step where the two run the same way."""
-    still = (np.abs(step) < _STILL) | (np.abs(outer) < _STILL)
-    monotone = outer * step > 0.0
-    bound = 3.0 * np.minimum(np.abs(outer), np.abs(step))
-    limited = np.where(monotone, np.sign(step) * np.minimum(np.abs(centred), bound), centred)
-    return np.where(still, 0.0, limited)
 
 
 def sampling(frame_count: int, fps: float, rate: float, sample_count: int) -> Sampling:

@@ -1,8 +1,8 @@
 """A course run as motion: joint angles, body placement, leg IK and the world pose (no bpy).
 
 ``Simulation(course)`` is a resolved course's (:mod:`.prepare`) motion at its frames: the engine
-(:class:`EngineRun`) runs the course at ``ENGINE_RATE`` samples a second, whatever its frame rate,
-and the frames sample that motion in time (:mod:`.sampling`).
+(:class:`EngineRun`) runs the course at its ``engine_rate`` samples a second (30 unless it says),
+whatever its frame rate, and the frames sample that motion in time (:mod:`.sampling`).
 
 ``EngineRun`` makes one vectorised pass over the course at the engine's rate: the
 joint angles (:mod:`.joints`), the body's shape in its own frame (:mod:`.body_frame`), its
@@ -22,13 +22,15 @@ import numpy as np
 
 from .body_frame import BodyFrame
 from .corrections import flight_frames, keep_flights_ballistic, keep_planted_paws_in_reach
-from .course import ENGINE_RATE, Course
+from .course import Course
+from .flight import ballistic, ballistic_fit
 from .joints import JointTrack
 from .leg_ik import LegIK
-from .legs import LegSolve
-from .placement import BodyShape, PawSchedule, curvature, paw_speed, place_body
+from .legs import LegSolve, LegSolveEach
+from .placement import BodyShape, PawSchedule, Placement, curvature, paw_speed, place_body
 from .sampling import sampling
-from .skeleton import Skeleton, matrix_to_quaternion, quaternion_matrix
+from .skeleton import Skeleton
+from .timeline import runs
 
 BLOCK = 32           # frames per cached block of world poses
 _RUN_CHUNK = 1024    # frames per chunk a run poses at once, to bound memory
@@ -48,8 +50,13 @@ class Pose:
 
 class Simulation:
     """A resolved course's (:func:`.prepare.prepare`) motion, sampled at its frames from the
-    engine's run of it (``engine``, an :class:`EngineRun` at ``ENGINE_RATE``). ``legs=False``
-    places the body and stops there (no leg IK): enough to measure strides."""
+    engine's run of it (``engine``, an :class:`EngineRun` at the course's ``engine_rate``). A
+    frame on one of the engine's samples is that sample. A frame between two is posed at its own
+    time: the body
+    where the samples around it carry it (:mod:`.sampling`), the joint angles between theirs, and
+    the legs solved again, so that a paw planted at both samples stays exactly where it is and
+    the bones and points agree. ``legs=False`` places the body and stops there (no leg IK):
+    enough to measure strides."""
 
     def __init__(self, course: Course, legs: bool = True):
         if not course.resolved:
@@ -61,64 +68,179 @@ class Simulation:
         self.fps = course.fps
         self.frame_count = course.frame_count
         self.time = np.arange(self.frame_count) / self.fps
-        self.sampling = sampling(self.frame_count, self.fps, ENGINE_RATE, self.engine.frame_count)
-        on = self.sampling
+        self.rate = course.engine_rate
+        self.sampling = sampling(self.frame_count, self.fps, self.rate, self.engine.frame_count)
+        on, engine = self.sampling, self.engine
         # The controls in effect, each frame's contacts and the body's place in the world.
-        self.alpha, self.period, self.turn = (on.states(self.engine.alpha), on.states(self.engine.period),
-                                              on.states(self.engine.turn))
-        self.contact = on.states(self.engine.placement.contact)
-        self.root = on.transforms(self.engine.root)
+        self.alpha, self.period, self.turn = on.states(engine.alpha), on.states(engine.period), on.states(engine.turn)
+        self.contact = on.throughout(engine.placement.contact)
+        self.flight = on.throughout(engine.placement.flight)
+        self.root = on.transforms(engine.root)
+        if engine.solved:
+            self._fly_ballistic()
+        self.yaw = on.values(engine.joints.yaw)
+        self._posed: dict[str, np.ndarray] = {}
+        self._posed_blocks = np.zeros((self.frame_count + BLOCK - 1) // BLOCK, dtype=bool)
+
+    def _fly_ballistic(self) -> None:
+        """Carry the body of each frame in the air between two samples so that its centre of mass
+        is on the free fall through the flight's samples: the cubic's curve is not a parabola
+        where the samples around it are on the ground. The centre of mass's offset from the root
+        (the swinging legs) follows the samples' cubic."""
+        engine, on = self.engine, self.sampling
+        frames = np.flatnonzero(self.flight & (on.weight > 0.0))
+        if not frames.size:
+            return
+        com, dt = engine.legs.com, 1.0 / self.rate
+        offset = on[frames].values(com - engine.root[:, :3, 3])
+        for first, last in runs(engine.placement.flight):
+            inside = (on.low[frames] >= first) & (on.low[frames] < last - 1)
+            if inside.any():
+                position, velocity = ballistic_fit(com[first:last], dt)
+                tau = self.time[frames[inside]] - first * dt
+                self.root[frames[inside], :3, 3] = ballistic(position, velocity, tau) - offset[inside]
+
+    @property
+    def _same(self) -> bool:
+        """The frames are the engine's samples."""
+        return self.fps == self.rate
 
     def local_rotations(self, frames=slice(None)) -> np.ndarray:
         """(F, J, 3, 3) each bone's rotation from its rest, relative to its parent, at ``frames``
         (all of them by default): what a rig or a BVH writer poses its bones by."""
-        on = self.sampling[frames]
-        if on.exact:
-            return self.engine.local_rotations(on.low)
-        around = on.around()
-        four = matrix_to_quaternion(self.engine.local_rotations(around.ravel()))
-        return quaternion_matrix(on.cubic_quaternions(four.reshape(around.shape + four.shape[1:])))
+        if self._same:
+            return self.engine.local_rotations(frames)
+        rows = np.arange(self.frame_count)[frames]
+        self._pose_frames(rows)
+        return self.engine.body.compose(self._posed["angles"][rows], self.yaw[rows])
 
     def hurdles(self) -> np.ndarray:
         """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
         return self.engine.hurdles()
 
-    def events(self) -> np.ndarray:
-        """(H, 2): each hurdle's take-off frame (the last one on the ground) and landing frame."""
-        samples = self.engine.events()
-        scale = self.fps / ENGINE_RATE
+    def _frames_of(self, samples: np.ndarray) -> np.ndarray:
+        """The frames of (N, 2) take-off and landing samples (the last on the ground, the first on
+        it again): the last frame at or before the take-off, the first at or after the landing
+        (-1, none, stays -1)."""
+        scale = self.fps / self.rate
         out = np.stack([np.floor(samples[:, 0] * scale + 1e-9), np.ceil(samples[:, 1] * scale - 1e-9)], axis=1)
         return np.where(samples < 0, -1, out).astype(np.int64).reshape(-1, 2)
+
+    def events(self) -> np.ndarray:
+        """(H, 2): each hurdle's take-off frame (the last one on the ground) and landing frame."""
+        return self._frames_of(self.engine.events())
+
+    def _pose_frames(self, rows: np.ndarray) -> None:
+        """Pose the blocks that ``rows`` fall in, those not posed yet, runs of them at once."""
+        blocks = np.unique(np.asarray(rows) // BLOCK)
+        blocks = blocks[~self._posed_blocks[blocks]]
+        for first, last in runs(np.isin(np.arange(len(self._posed_blocks)), blocks)):
+            self._pose_blocks(range(first, last))
+
+    def _pose_blocks(self, indices: range) -> None:
+        frames = np.arange(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
+        on = self.sampling[frames]
+        between = on.weight > 0.0
+        parts = []
+        if not between.all():
+            parts.append((frames[~between], self.engine.posed(on.low[~between])))
+        if between.any():
+            parts.append((frames[between], self._between(frames[between])))
+        for rows, posed in parts:
+            for key, values in posed.items():
+                if key not in self._posed:
+                    self._posed[key] = np.empty((self.frame_count,) + values.shape[1:])
+                self._posed[key][rows] = values
+        self._posed_blocks[indices[0]:indices[-1] + 1] = True
+
+    def _between(self, frames: np.ndarray) -> dict[str, np.ndarray]:
+        """The world poses of ``frames``, each between two of the engine's samples, at its own
+        time: the joint angles and the legs' twists on the cubic through the samples' (the legs
+        as they were solved), the body with them, and the legs solved again onto the paws that
+        are planted at both samples (where the samples have them)."""
+        engine, on = self.engine, self.sampling[frames]
+        around = on.around()
+        angles = on.cubic(engine.angles[around])
+        yaw = self.yaw[frames]
+        body = engine.body
+        _, posed = body.pose(angles, yaw, body.legs_in_anchors(angles, yaw))
+        p, root = engine.placement, self.root[frames]
+        contact = self.contact[frames]
+        after = np.minimum(on.low + 1, on.count - 1)
+        placement = Placement(heading=on.values(p.heading), translation=on.values(p.translation), contact=contact,
+                              flight=~contact.any(axis=1), targets=p.targets[on.low],
+                              pinned=p.pinned[on.low] & p.pinned[after] & contact[..., None])
+        legs = LegSolveEach(body, placement, root, angles, yaw, posed["anchors"], posed["trunk"])
+        if engine.solved:
+            legs.solve_frames(np.arange(len(frames)))
+        return world_poses(engine, legs, posed["trunk_points"], slice(None))
 
     def pose(self, frame: int) -> Pose:
         if not 0 <= frame < self.frame_count:
             raise IndexError(f"frame {frame} is outside the course's 0..{self.frame_count - 1}")
-        on = self.sampling[frame:frame + 1]
-        if on.exact:
-            return self.engine.pose(int(on.low[0]))
-        four = [self.engine.pose(int(sample)) for sample in on.around()[:, 0]]
-
-        def blended(name):
-            return on.cubic(np.stack([getattr(pose, name) for pose in four])[:, None])[0]
-        return Pose(rotations=on.cubic_quaternions(np.stack([pose.rotations for pose in four])[:, None])[0],
-                    root=self.root[frame], points=blended("points"), paws=blended("paws"),
-                    contact=self.contact[frame], com=blended("com"))
+        if self._same:
+            return self.engine.pose(frame)
+        self._pose_frames(np.array([frame]))
+        posed = self._posed
+        return Pose(rotations=posed["rotations"][frame], root=self.root[frame], points=posed["points"][frame],
+                    paws=posed["paws"][frame], contact=self.contact[frame], com=posed["com"][frame])
 
     def run(self, progress=None) -> dict[str, np.ndarray]:
         """Every frame, as the motion file's arrays."""
-        motion = self.engine.run(progress)
-        on = self.sampling
-        if on.exact and self.fps == ENGINE_RATE:
-            return motion
-        sampled = {key: on.values(motion[key]) for key in ("points", "paws", "com", "heading")}
-        sampled.update({key: on.states(motion[key]) for key in ("contact", "phase", "gait", "alpha", "period", "turn")})
-        return {**motion, **sampled, "fps": np.float64(self.fps), "time": self.time, "root": self.root,
-                "rotations": on.quaternions(motion["rotations"]), "events": self.events()}
+        if self._same:
+            return self.engine.run(progress)
+        blocks = len(self._posed_blocks)
+        for first in range(0, blocks, _RUN_CHUNK // BLOCK):
+            span = range(first, min(blocks, first + _RUN_CHUNK // BLOCK))
+            self._pose_frames(np.arange(span[0], span[-1] + 1) * BLOCK)
+            if progress is not None:
+                progress(min(self.frame_count, (span[-1] + 1) * BLOCK), self.frame_count)
+        engine, on = self.engine, self.sampling
+        return dict(
+            fps=np.float64(self.fps), time=self.time,
+            point_names=np.array(self.skeleton.point_names), points=self._posed["points"].copy(),
+            radii=self.skeleton.point_radii, paws=self._posed["paws"].copy(), contact=self.contact,
+            flight=self.flight, steps=engine.steps(),
+            com=self._posed["com"].copy(), root=self.root, heading=on.values(np.degrees(engine.placement.heading)),
+            phase=on.states(engine.joints.phase), gait=on.states(np.array(engine.joints.gait, dtype=str)),
+            alpha=self.alpha, period=self.period, turn=self.turn,
+            hurdles=self.hurdles(), events=self.events(),
+            jumps=np.array([[j.takeoff, j.touchdown] for j in engine.joints.timings]).reshape(-1, 2),
+            bone_names=np.array(self.rig.names), rotations=self._posed["rotations"].copy(),
+            rig=np.array(self.rig.name))
+
+
+def world_poses(run, legs: LegSolve, trunk_points: np.ndarray, frames) -> dict[str, np.ndarray]:
+    """The world poses at ``frames`` of ``legs`` (a :class:`~.legs.LegSolve` over them, solved
+    unless ``run.solved`` is false) and the trunk's points (relative to the root): each bone's
+    local rotation (quaternions), every point, the paws, the centre of mass and the joint angles."""
+    body, skeleton = run.body, run.skeleton
+    angles, yaw, root = legs.angles[frames], legs.yaw[frames], legs.root[frames]
+    points = np.empty((len(angles), len(skeleton.point_names), 3))
+    if run.solved:
+        # The legs as their IK left them.
+        points[:, body.leg_points_of] = legs.leg_points[frames]
+        paws, com = legs.paws[frames], legs.com[frames]
+    else:
+        # The legs as the joint angles pose them, hung from the trunk.
+        ik = body.ik
+        world = np.zeros((len(angles), run.rig.bone_count, 4, 4))
+        world[:, ik.anchor_bones] = legs.anchored(frames)
+        world[:, ik.leg_bones, 3, 3] = 1.0
+        skeleton.refresh(world, body.compose(angles, yaw, ik.leg_bones), ik.leg_bones)
+        points[:, body.leg_points_of] = skeleton.points(world, body.leg_points_of)
+        paws, com = skeleton.paws(world), legs.centre_of_mass(frames, world)
+    # The trunk is as the body frame had it.
+    trunk = body.trunk_points_of
+    points[:, trunk] = trunk_points[frames] @ np.swapaxes(root[:, :3, :3], -1, -2)
+    points[:, trunk] += root[:, None, :3, 3]
+    return dict(rotations=run.track.compose_quaternions(skeleton, angles, yaw), points=points, paws=paws, com=com,
+                angles=angles)
 
 
 class EngineRun:
     """A resolved course run by the engine at the course's own rate (``Simulation`` hands it the
-    course at ``ENGINE_RATE``). ``legs=False`` places the body and stops there (no leg IK)."""
+    course at its ``engine_rate``). ``legs=False`` places the body and stops there (no leg IK)."""
 
     def __init__(self, course: Course, legs: bool = True):
         self.course = course
@@ -198,32 +320,18 @@ class EngineRun:
     def _pose_blocks(self, indices: range) -> None:
         """Pose consecutive blocks at once (numpy works best on the longer arrays)."""
         frames = slice(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
-        angles, yaw = self.angles[frames], self.joints.yaw[frames]
-        trunk, root = self.body.trunk_points_of, self.root[frames]
-        points = np.empty((len(angles), len(self.skeleton.point_names), 3))
-        if self.solved:
-            # The legs as their IK left them.
-            points[:, self.body.leg_points_of] = self.legs.leg_points[frames]
-            paws, com = self.legs.paws[frames], self.legs.com[frames]
-        else:
-            # The legs as the joint angles pose them, hung from the trunk.
-            legs = self.ik.leg_bones
-            world = np.zeros((len(angles), self.rig.bone_count, 4, 4))
-            world[:, self.ik.anchor_bones] = self.legs.anchored(frames)
-            world[:, legs, 3, 3] = 1.0
-            self.skeleton.refresh(world, self.body.compose(angles, yaw, legs), legs)
-            points[:, self.body.leg_points_of] = self.skeleton.points(world, self.body.leg_points_of)
-            paws, com = self.skeleton.paws(world), self.legs.centre_of_mass(frames, world)
-        # The trunk is as the body frame had it.
-        points[:, trunk] = self._trunk_points[frames] @ np.swapaxes(root[:, :3, :3], -1, -2)
-        points[:, trunk] += root[:, None, :3, 3]
-        posed = dict(rotations=self.track.compose_quaternions(self.skeleton, angles, yaw), points=points,
-                     paws=paws, com=com)
-        for key, values in posed.items():
+        for key, values in world_poses(self, self.legs, self._trunk_points, frames).items():
             if key not in self._posed:
                 self._posed[key] = np.empty((self.frame_count,) + values.shape[1:])
             self._posed[key][frames] = values
         self._posed_blocks[indices[0]:indices[-1] + 1] = True
+
+    def posed(self, frames: np.ndarray) -> dict[str, np.ndarray]:
+        """The world poses at ``frames``, as :func:`world_poses` gives them, posed where not yet."""
+        for block in np.unique(frames // BLOCK):
+            if not self._posed_blocks[block]:
+                self._pose_blocks(range(block, block + 1))
+        return {key: values[frames] for key, values in self._posed.items()}
 
     def hurdles(self) -> np.ndarray:
         """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
@@ -240,6 +348,14 @@ class EngineRun:
             inside = np.flatnonzero(airborne[start:end])
             out.append([start + inside[0] - 1, start + inside[-1] + 1] if inside.size else [-1, -1])
         return np.array(out, dtype=np.int64).reshape(-1, 2)
+
+    def steps(self) -> np.ndarray:
+        """(N, 3) each time a paw stands: the paw (its place in ``PAW_ORDER``) and the first and
+        last instants (s) it is planted, in order of the first. The paw holds still between them
+        at any frame rate; before and after it is moving."""
+        out = [(k, start / self.fps, (end - 1) / self.fps)
+               for k in range(4) for start, end in runs(self.placement.contact[:, k])]
+        return np.array(sorted(out, key=lambda step: step[1]), dtype=float).reshape(-1, 3)
 
     def pose(self, frame: int) -> Pose:
         if not 0 <= frame < self.frame_count:
@@ -264,6 +380,7 @@ class EngineRun:
             fps=np.float64(self.fps), time=self.time,
             point_names=np.array(self.skeleton.point_names), points=joined["points"],
             radii=self.skeleton.point_radii, paws=joined["paws"], contact=self.placement.contact,
+            flight=self.placement.flight, steps=self.steps(),
             com=joined["com"], root=self.root, heading=np.degrees(self.placement.heading),
             phase=self.joints.phase, gait=np.array(self.joints.gait, dtype=str),
             alpha=self.alpha, period=self.period, turn=self.turn,

@@ -39,7 +39,6 @@ FLIGHTS = np.linspace(*JUMP_FLIGHT_RANGE, 12)  # s, the jump table's grid (the j
 PROFILE_DISTANCES = np.arange(0.0, 4.0, 0.01)
 ALPHA_GRID = np.linspace(0.5, 1.5, 11)
 PERIOD_NODES = 7
-MEASURE_FPS = ENGINE_RATE    # the tables measure the engine's own samples
 SETTLE_STRIDES = 2      # strides run before measuring
 MEASURED_STRIDES = 3
 
@@ -110,8 +109,8 @@ def cache_path(label: str, key: str) -> Path:
     return cache_dir() / f"{safe}-{key}.npz"
 
 
-def table_key(rig: Rig, gait: Gait) -> str:
-    text = f"{TABLE_VERSION}:{rig.digest}:{gait.digest}:{ALPHA_GRID.tolist()}:{PERIOD_NODES}:{MEASURE_FPS}"
+def table_key(rig: Rig, gait: Gait, rate: float) -> str:
+    text = f"{TABLE_VERSION}:{rig.digest}:{gait.digest}:{ALPHA_GRID.tolist()}:{PERIOD_NODES}:{rate!r}"
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -151,14 +150,15 @@ def shape_text(shape) -> str:
     return "(" + ", ".join(str(n) for n in shape) + ")"
 
 
-def gait_table(rig: Rig, gaits: dict[str, Gait], name: str) -> GaitTable:
-    """The table for gait ``name``, from the cache or built (and cached) now."""
+def gait_table(rig: Rig, gaits: dict[str, Gait], name: str, rate: float = ENGINE_RATE) -> GaitTable:
+    """The table for gait ``name`` as the engine runs it at ``rate`` samples a second, from the
+    cache or built (and cached) now."""
     gait = gaits[name]
-    key = table_key(rig, gait)
+    key = table_key(rig, gait, rate)
     path = cache_path(f"{rig.name}-{name}", key)
 
     def build():
-        table = build_gait_table(rig, gaits, name, key)
+        table = build_gait_table(rig, gaits, name, key, rate)
         return {"alpha": table.alpha, "period": table.period, "stride": table.stride}
 
     arrays = cached_arrays(path, {"alpha": ALPHA_GRID.shape, "period": (PERIOD_NODES,),
@@ -166,17 +166,18 @@ def gait_table(rig: Rig, gaits: dict[str, Gait], name: str) -> GaitTable:
     return GaitTable(gait=name, key=key, **arrays)
 
 
-def build_gait_table(rig: Rig, gaits: dict[str, Gait], name: str, key: str = "") -> GaitTable:
-    """Run a straight course at every (alpha, period) node and measure its stride."""
+def build_gait_table(rig: Rig, gaits: dict[str, Gait], name: str, key: str = "",
+                     rate: float = ENGINE_RATE) -> GaitTable:
+    """Run a straight course at every (alpha, period) node, the engine at ``rate``, and measure its stride."""
     gait = gaits[name]
     periods = np.linspace(*gait.period_range, PERIOD_NODES)
     stride = np.empty((len(ALPHA_GRID), len(periods)))
     for i, alpha in enumerate(ALPHA_GRID):
         for j, period in enumerate(periods):
             duration = (SETTLE_STRIDES + MEASURED_STRIDES + 0.5) * period
-            course = Course(source=f"<table {name}>", rig=rig, gaits=gaits, fps=MEASURE_FPS, duration=duration,
+            course = Course(source=f"<table {name}>", rig=rig, gaits=gaits, fps=rate, duration=duration,
                             gait=name, alpha=float(alpha), period=float(period), turn=0.0,
-                            start_position=(0.0, 0.0), start_heading=0.0)
+                            start_position=(0.0, 0.0), start_heading=0.0, engine_rate=rate)
             stride[i, j] = measured_stride(Simulation(course, legs=False), period)
     return GaitTable(gait=name, alpha=ALPHA_GRID.copy(), period=periods, stride=stride, key=key)
 
