@@ -48,7 +48,7 @@ def test_live_posing_moves_the_dog_and_its_paws_hold_in_blenders_own_pose(blende
     points = np.stack([simulation.pose(f - 1).points[: RIG.bone_count] for f in frames])
     np.testing.assert_allclose(bones[:, :, :3, 3], points, atol=1e-5)
     assert np.ptp(bones[:, 0, 1, 3]) > 3.0                       # it travels
-    assert_evaluated_paws_hold(paws, simulation.placement.contact[: len(frames)])
+    assert_evaluated_paws_hold(paws, simulation.contact[: len(frames)])
     assert paws[..., 2].min() >= -1e-3
 
 
@@ -76,7 +76,7 @@ def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender,
     from dog_gait.core.prepare import prepare
     from dog_gait.core.simulation import Simulation
 
-    free = Simulation(prepare(replace(simulation.course, tracks={})))
+    free = Simulation(prepare(replace(simulation.course, tracks={}, sample_tracks={})))
     np.testing.assert_allclose(np.stack([free.pose(f).points for f in range(60)]),
                                np.stack([simulation.pose(f).points for f in range(60)]), atol=1e-5)
     # Editing a key replans; playing the keys does not.
@@ -108,10 +108,34 @@ def test_a_slider_eased_between_two_keys_runs_the_dog(blender, live_dog, name, f
     assert len(np.unique(values[1:199])) > 150        # a new value on (nearly) every frame
     travel = np.linalg.norm(np.diff(bones[:, 0, :2, 3], axis=0), axis=1).sum()
     assert travel > 0.8 * 2.0 * 300 / 24               # trotting at 1.6-2 m/s for 300 frames at 24 fps
-    assert_evaluated_paws_hold(paws, simulation.placement.contact[: len(frames)])
+    assert_evaluated_paws_hold(paws, simulation.contact[: len(frames)])
     scene.frame_set(150)
     figures = addon_module("panel").readouts(live_dog, scene)
     assert 0.8 < figures["stride"] < 1.5, figures
+
+
+def test_the_dog_is_posed_the_same_at_24_and_60_fps_keys_and_all(blender, live_dog):
+    """Issue 19: a scene blocked at 24 fps and rendered at 60 is one motion. Bezier keys on Joint
+    Ratio and Turn at the same instants; Blender's evaluated bones at the instants both rates have
+    a frame at (every 1/12 s) agree, and a change of Engine Rate runs the dog again."""
+    scene, settings = blender.context.scene, live_dog.dog_gait
+    posed = {}
+    for fps in (24, 60):
+        scene.render.fps = fps
+        scene.frame_end = 1 + 4 * fps
+        live_dog.animation_data_clear()         # the keys of the other rate
+        for name, values in (("alpha", (1.0, 1.25)), ("turn", (0.0, math.radians(12.0)))):
+            for second, value in zip((1.0, 3.0), values):
+                setattr(settings, name, value)
+                settings.keyframe_insert(name, frame=1 + second * fps)
+        posed[fps] = play_dog(blender, range(1, 2 + 4 * fps, fps // 12))[0]
+    assert posed[24].shape == posed[60].shape == (49, RIG.bone_count, 4, 4)
+    assert np.ptp(posed[24][:, 0, 1, 3]) > 5.0                       # it runs
+    np.testing.assert_allclose(posed[24], posed[60], atol=2e-5)
+    first = entry_of(live_dog).simulation
+    settings.engine_rate = 60.0
+    again = entry_of(live_dog).simulation
+    assert again is not first and again.engine.frame_count == 241 and first.engine.frame_count == 121
 
 
 def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, live_dog):
@@ -125,7 +149,7 @@ def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, liv
     hurdle_course(blender, dog)
     assert len(dog.dog_gait.course.objects) == 3
     entry = entry_of(dog)
-    assert entry.error == "" and len(entry.simulation.joints.jump_spans) == 3
+    assert entry.error == "" and len(entry.simulation.engine.joints.jump_spans) == 3
     live_bones, _ = play_dog(blender, range(1, 331))
 
     assert blender.ops.dog_gait.bake() == {"FINISHED"}
@@ -309,14 +333,20 @@ def test_a_start_frame_the_scene_cannot_run_says_what_to_change(blender, live_do
     assert bake_report(blender) == ({"CANCELLED"}, f"Error: {message}\n")
 
 
-def test_hurdles_at_too_few_frames_a_second_name_the_scenes_frame_rate(blender, live_dog):
+def test_a_hurdle_course_is_the_same_motion_at_12_and_24_fps(blender, live_dog):
+    """Issue 19: the motion is one function of time; a scene at 12 fps (hurdles were refused below
+    20 fps) samples the same jump as one at 24 fps, every other frame."""
     scene = hurdle_course(blender, live_dog, heights=(0.3,))
-    scene.render.fps = 12
-    assert addon_module("panel").readouts(live_dog, scene) == {
-        "error": "Labrador: the scene runs at 12 fps; hurdles need at least 20: raise its Frame Rate (Output "
-                 "Properties)"}
-    scene.render.fps = 24
-    assert "error" not in addon_module("panel").readouts(live_dog, scene)
+    motions = {}
+    for fps in (24, 12):
+        scene.render.fps = fps
+        scene.frame_end = 1 + 10 * fps
+        made = entry_of(live_dog)
+        assert made.error == ""
+        motions[fps] = made.simulation.run()
+    assert motions[12]["time"][-1] == motions[24]["time"][-1] == 10.0
+    np.testing.assert_allclose(motions[12]["points"], motions[24]["points"][::2], atol=1e-9, rtol=0)
+    assert lowest_crossings(motions[12])[0] > 0.0
 
 
 def test_the_dog_jumps_a_hurdle_as_it_is_drawn_scaled_or_not(blender, live_dog):

@@ -25,8 +25,9 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator, RectBivariateSpline
 from scipy.optimize import brentq
 
-from .course import JUMP_FLIGHT_RANGE, Course
+from .course import ENGINE_RATE, JUMP_FLIGHT_RANGE, Course
 from .files import FileError, write_atomically
+from .flight import ballistic_fit
 from .gait import G, Gait
 from .rigspec import Rig
 from .simulation import Simulation
@@ -38,7 +39,6 @@ FLIGHTS = np.linspace(*JUMP_FLIGHT_RANGE, 12)  # s, the jump table's grid (the j
 PROFILE_DISTANCES = np.arange(0.0, 4.0, 0.01)
 ALPHA_GRID = np.linspace(0.5, 1.5, 11)
 PERIOD_NODES = 7
-MEASURE_FPS = 60.0
 SETTLE_STRIDES = 2      # strides run before measuring
 MEASURED_STRIDES = 3
 
@@ -109,8 +109,8 @@ def cache_path(label: str, key: str) -> Path:
     return cache_dir() / f"{safe}-{key}.npz"
 
 
-def table_key(rig: Rig, gait: Gait) -> str:
-    text = f"{TABLE_VERSION}:{rig.digest}:{gait.digest}:{ALPHA_GRID.tolist()}:{PERIOD_NODES}:{MEASURE_FPS}"
+def table_key(rig: Rig, gait: Gait, rate: float) -> str:
+    text = f"{TABLE_VERSION}:{rig.digest}:{gait.digest}:{ALPHA_GRID.tolist()}:{PERIOD_NODES}:{rate!r}"
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -150,14 +150,15 @@ def shape_text(shape) -> str:
     return "(" + ", ".join(str(n) for n in shape) + ")"
 
 
-def gait_table(rig: Rig, gaits: dict[str, Gait], name: str) -> GaitTable:
-    """The table for gait ``name``, from the cache or built (and cached) now."""
+def gait_table(rig: Rig, gaits: dict[str, Gait], name: str, rate: float = ENGINE_RATE) -> GaitTable:
+    """The table for gait ``name`` as the engine runs it at ``rate`` samples a second, from the
+    cache or built (and cached) now."""
     gait = gaits[name]
-    key = table_key(rig, gait)
+    key = table_key(rig, gait, rate)
     path = cache_path(f"{rig.name}-{name}", key)
 
     def build():
-        table = build_gait_table(rig, gaits, name, key)
+        table = build_gait_table(rig, gaits, name, key, rate)
         return {"alpha": table.alpha, "period": table.period, "stride": table.stride}
 
     arrays = cached_arrays(path, {"alpha": ALPHA_GRID.shape, "period": (PERIOD_NODES,),
@@ -165,17 +166,18 @@ def gait_table(rig: Rig, gaits: dict[str, Gait], name: str) -> GaitTable:
     return GaitTable(gait=name, key=key, **arrays)
 
 
-def build_gait_table(rig: Rig, gaits: dict[str, Gait], name: str, key: str = "") -> GaitTable:
-    """Run a straight course at every (alpha, period) node and measure its stride."""
+def build_gait_table(rig: Rig, gaits: dict[str, Gait], name: str, key: str = "",
+                     rate: float = ENGINE_RATE) -> GaitTable:
+    """Run a straight course at every (alpha, period) node, the engine at ``rate``, and measure its stride."""
     gait = gaits[name]
     periods = np.linspace(*gait.period_range, PERIOD_NODES)
     stride = np.empty((len(ALPHA_GRID), len(periods)))
     for i, alpha in enumerate(ALPHA_GRID):
         for j, period in enumerate(periods):
             duration = (SETTLE_STRIDES + MEASURED_STRIDES + 0.5) * period
-            course = Course(source=f"<table {name}>", rig=rig, gaits=gaits, fps=MEASURE_FPS, duration=duration,
+            course = Course(source=f"<table {name}>", rig=rig, gaits=gaits, fps=rate, duration=duration,
                             gait=name, alpha=float(alpha), period=float(period), turn=0.0,
-                            start_position=(0.0, 0.0), start_heading=0.0)
+                            start_position=(0.0, 0.0), start_heading=0.0, engine_rate=rate)
             stride[i, j] = measured_stride(Simulation(course, legs=False), period)
     return GaitTable(gait=name, alpha=ALPHA_GRID.copy(), period=periods, stride=stride, key=key)
 
@@ -222,14 +224,16 @@ class JumpTable:
 
 def jump_size(motion: dict, n: int) -> tuple[float, float]:
     """(length, apex) of jump ``n``: how far the centre of mass travels over the ground from the
-    take-off instant to the touchdown instant, and the height of its parabola's top."""
+    take-off instant to the touchdown instant, and the height of its parabola's top, from the
+    free fall that fits the frames between those instants."""
     fps = float(motion["fps"])
     takeoff, touchdown = motion["jumps"][n]
-    frame = int(np.ceil(takeoff * fps - 1e-9)) - 1          # the last frame on the ground
-    com = motion["com"]
-    velocity = (com[frame] - com[frame - 1]) * fps
+    first, end = int(np.floor(takeoff * fps + 1e-9)) + 1, int(np.ceil(touchdown * fps - 1e-9))
+    position, velocity = ballistic_fit(motion["com"][first:end], 1.0 / fps)
     length = float(np.linalg.norm(velocity[:2]) * (touchdown - takeoff))
-    return length, float(com[frame, 2] + max(velocity[2], 0.0) ** 2 / (2 * G))
+    rise = velocity[2] + G * (first / fps - takeoff)          # its vertical speed at the take-off instant
+    height = position[2] - velocity[2] * (first / fps - takeoff) - 0.5 * G * (first / fps - takeoff) ** 2
+    return length, float(height + max(rise, 0.0) ** 2 / (2 * G))
 
 
 def clearance_profile(motion: dict, start: int, direction: np.ndarray, distances: np.ndarray) -> np.ndarray:
@@ -252,7 +256,8 @@ def clearance_profile(motion: dict, start: int, direction: np.ndarray, distances
 def jump_table(course, jump_alpha: float = 1.0, speed: float | None = None) -> JumpTable:
     """Jumps of every flight on the grid at ``jump_alpha`` and air ``speed`` (m/s; None: the
     approach's), from the course's approach gait and controls: from the cache (keyed by the
-    rig's and gaits' data, the approach, the jump and the frame rate) or measured."""
+    rig's and gaits' data, the approach and the jump) or measured, at the engine's rate."""
+    course = course.at_engine_rate()
     text = (f"{JUMP_TABLE_VERSION}:{course.rig.digest}:{sorted(g.digest for g in course.gaits.values())}:"
             f"{course.gait}:{course.alpha!r}:{course.period!r}:{course.fps!r}:{jump_alpha!r}:{speed!r}:"
             f"{FLIGHTS.tolist()}")
@@ -275,7 +280,7 @@ def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -
                         duration=4.0, start_position=(0.0, 0.0), start_heading=0.0, turn=0.0)
         simulation = Simulation(trial)
         motion = simulation.run()
-        start, _ = simulation.joints.jump_spans[0]
+        start, _ = simulation.engine.joints.jump_spans[0]
         profile = clearance_profile(motion, start, direction, distances)
         best = int(np.argmax(np.where(np.isfinite(profile), profile, -np.inf)))
         length, apex = jump_size(motion, 0)

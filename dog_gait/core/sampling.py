@@ -1,0 +1,118 @@
+"""Frames as samples of the engine's motion in time (no bpy).
+
+The engine runs a course at one rate, its ``engine_rate`` samples a second (by default
+:data:`~.course.ENGINE_RATE`, 30), whatever the frame rate asked for, so that a course is one
+motion in time: its contacts, flights and body placement do not move with the frames. A frame on
+a sample (at the default rate every frame at 30 or 15 fps, every other one at 60, every fourth
+at 24) is that sample exactly. Between two samples, what moves
+smoothly (the body's place, the joint angles) follows a cubic through the four samples around
+the frame, so that its speed changes smoothly from frame to frame: Catmull-Rom, which carries a
+free fall's parabola exactly. Rotations take the same cubic in their quaternions, kept on one
+side of the sphere, normalised. What cannot be blended (the gait, the controls in effect) comes
+from the nearer sample, and a state that must hold over the whole step (a paw planted) from
+both. What must hold exactly between samples (a planted paw) is not interpolated here: the
+simulation solves the legs again at the frame's own time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .skeleton import matrix_to_quaternion, quaternion_matrix
+
+_ON_SAMPLE = 1e-6      # of a sample step: a frame this close to a sample is on it
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """Where each of F frames falls among the engine's S samples."""
+
+    low: np.ndarray        # (F,) the sample at or before the frame
+    weight: np.ndarray     # (F,) how far on towards the next sample, in [0, 1); 0 on a sample
+    nearest: np.ndarray    # (F,) the nearer of the two
+    count: int             # S
+
+    @property
+    def exact(self) -> bool:
+        """Every frame is on a sample."""
+        return not self.weight.any()
+
+    def __getitem__(self, frames) -> Sampling:
+        return Sampling(low=self.low[frames], weight=self.weight[frames], nearest=self.nearest[frames],
+                        count=self.count)
+
+    def around(self) -> np.ndarray:
+        """(4, F) the samples a frame's cubic runs through: the one before its step, the step's two
+        and the one after (the first and the last repeated at the course's ends)."""
+        return np.clip(self.low + np.arange(-1, 3)[:, None], 0, self.count - 1)
+
+    def values(self, samples: np.ndarray) -> np.ndarray:
+        """Per-frame values of ``samples`` (S, ...), on the cubic between samples."""
+        if self.exact:
+            return samples[self.low]
+        return self.cubic(samples[self.around()])
+
+    def cubic(self, four: np.ndarray) -> np.ndarray:
+        """Per-frame values from ``four`` (4, F, ...), each frame's samples as :meth:`around` gives
+        them: the Catmull-Rom cubic, its tangent at each sample half the change across it."""
+        p0, p1, p2, p3 = four
+        m1, m2 = 0.5 * (p2 - p0), 0.5 * (p3 - p1)
+        s = self.weight.reshape((-1,) + (1,) * (p1.ndim - 1))
+        s2, s3 = s * s, s * s * s
+        return (2 * s3 - 3 * s2 + 1) * p1 + (s3 - 2 * s2 + s) * m1 + (3 * s2 - 2 * s3) * p2 + (s3 - s2) * m2
+
+    def states(self, samples: np.ndarray) -> np.ndarray:
+        """Per-frame values of ``samples`` (S, ...) that do not blend: the nearer sample's."""
+        return samples[self.nearest]
+
+    def throughout(self, samples: np.ndarray) -> np.ndarray:
+        """Per-frame flags from ``samples`` (S, ...) of a state that holds over a frame's whole
+        step, so at both its samples (a paw planted: one that lifts off or touches down between
+        them is moving)."""
+        between = (self.weight > 0.0).reshape((-1,) + (1,) * (samples.ndim - 1))
+        return samples[self.low] & (samples[np.minimum(self.low + 1, self.count - 1)] | ~between)
+
+    def quaternions(self, samples: np.ndarray) -> np.ndarray:
+        """Per-frame unit quaternions (..., 4) of ``samples`` (S, ..., 4)."""
+        if self.exact:
+            return samples[self.low]
+        return self.cubic_quaternions(samples[self.around()])
+
+    def cubic_quaternions(self, four: np.ndarray) -> np.ndarray:
+        """Per-frame unit quaternions from ``four`` (4, F, ..., 4), as :meth:`cubic` takes them,
+        each turned to the side of the sphere of the one before (q and -q are one rotation)."""
+        four = four.copy()
+        for n in (0, 2, 3):
+            reference = four[1] if n == 0 else four[n - 1]
+            four[n] = np.where((four[n] * reference).sum(axis=-1, keepdims=True) < 0.0, -four[n], four[n])
+        q = self.cubic(four)
+        return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+    def rotations(self, samples: np.ndarray) -> np.ndarray:
+        """Per-frame rotation matrices (..., 3, 3) of ``samples`` (S, ..., 3, 3)."""
+        if self.exact:
+            return samples[self.low]
+        return quaternion_matrix(self.quaternions(matrix_to_quaternion(samples)))
+
+    def transforms(self, samples: np.ndarray) -> np.ndarray:
+        """Per-frame rigid transforms (..., 4, 4) of ``samples`` (S, ..., 4, 4)."""
+        if self.exact:
+            return samples[self.low]
+        out = np.zeros((len(self.low),) + samples.shape[1:])
+        out[..., :3, :3] = self.rotations(samples[..., :3, :3])
+        out[..., :3, 3] = self.values(samples[..., :3, 3])
+        out[..., 3, 3] = 1.0
+        return out
+
+
+def sampling(frame_count: int, fps: float, rate: float, sample_count: int) -> Sampling:
+    """Where frames 0..``frame_count`` - 1 at ``fps`` fall among ``sample_count`` samples at ``rate``."""
+    at = np.arange(frame_count) * (rate / fps)
+    on = np.round(at)
+    at = np.where(np.abs(at - on) < _ON_SAMPLE, on, at)
+    low = np.minimum(np.floor(at).astype(np.int64), sample_count - 1)
+    weight = np.where(low < sample_count - 1, at - low, 0.0)
+    nearest = np.minimum(np.round(at).astype(np.int64), sample_count - 1)
+    return Sampling(low=low, weight=weight, nearest=nearest, count=sample_count)
