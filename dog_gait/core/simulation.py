@@ -34,6 +34,8 @@ from .timeline import runs
 
 BLOCK = 32           # frames per cached block of world poses
 _RUN_CHUNK = 1024    # frames per chunk a run poses at once, to bound memory
+_BETWEEN_BLOCKS = 8  # blocks posed together for a frame between samples, whose legs are solved
+                     # again: the IK's cost is mostly numpy's per-call overhead on so few frames
 
 
 @dataclass
@@ -131,8 +133,12 @@ class Simulation:
         return self._frames_of(self.engine.events())
 
     def _pose_frames(self, rows: np.ndarray) -> None:
-        """Pose the blocks that ``rows`` fall in, those not posed yet, runs of them at once."""
-        blocks = np.unique(np.asarray(rows) // BLOCK)
+        """Pose the blocks that ``rows`` fall in, and those around them in the same run of
+        ``_BETWEEN_BLOCKS``, those not posed yet, runs of them at once. Each frame is posed on its
+        own, so a frame is the same whatever is posed with it."""
+        first = np.unique(np.asarray(rows) // BLOCK // _BETWEEN_BLOCKS) * _BETWEEN_BLOCKS
+        blocks = (first[:, None] + np.arange(_BETWEEN_BLOCKS)).ravel()
+        blocks = blocks[blocks < len(self._posed_blocks)]
         blocks = blocks[~self._posed_blocks[blocks]]
         for first, last in runs(np.isin(np.arange(len(self._posed_blocks)), blocks)):
             self._pose_blocks(range(first, last))
@@ -180,7 +186,8 @@ class Simulation:
             raise IndexError(f"frame {frame} is outside the course's 0..{self.frame_count - 1}")
         if self._same:
             return self.engine.pose(frame)
-        self._pose_frames(np.array([frame]))
+        if not self._posed_blocks[frame // BLOCK]:
+            self._pose_frames(np.array([frame]))
         posed = self._posed
         return Pose(rotations=posed["rotations"][frame], root=self.root[frame], points=posed["points"][frame],
                     paws=posed["paws"][frame], contact=self.contact[frame], com=posed["com"][frame])
