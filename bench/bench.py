@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 
 from dog_gait.core.course import load_course  # noqa: E402
 from dog_gait.core.prepare import prepare  # noqa: E402
-from dog_gait.core.simulation import BLOCK, Simulation  # noqa: E402
+from dog_gait.core.simulation import Simulation  # noqa: E402
 
 
 def spread(times) -> dict:
@@ -92,20 +92,27 @@ def bench_rates(folder: Path, minutes: float, runs: int, rates=(24, 120)) -> dic
 
 
 def bench_seek(path: Path, runs: int, samples: int = 200) -> dict:
+    """The cost of posing a frame not posed before (its block, or for a frame between the
+    engine's samples its run of blocks, with the legs solved again) and of one posed already, at
+    random frames of the course at ``path``."""
     simulation = Simulation(prepare(load_course(path)))
     frames = np.random.default_rng(1).integers(0, simulation.frame_count, samples)
     uncached, cached = [], []
     for _ in range(runs):
         start = time.perf_counter()
         for frame in frames:
-            simulation._posed_blocks[int(frame) // BLOCK] = False
+            # Forget every posed block, the engine's too (a frame on a sample is the engine's).
+            for posing in (simulation, simulation.engine):
+                posing._posed_blocks[:] = False
             simulation.pose(int(frame))
         uncached.append((time.perf_counter() - start) / samples)
+        for frame in frames:
+            simulation.pose(int(frame))
         start = time.perf_counter()
         for frame in frames:
             simulation.pose(int(frame))
         cached.append((time.perf_counter() - start) / samples)
-    return {"uncached_s": spread(uncached), "cached_s": spread(cached)}
+    return {"fps": float(simulation.fps), "uncached_s": spread(uncached), "cached_s": spread(cached)}
 
 
 def bench_tables(runs: int, gaits) -> dict:
@@ -255,8 +262,10 @@ def table(results: dict) -> str:
                                     f"{rates['frame_growth']:g}x the frames")
              for fps in (low, high)]
     rows += [
-        ("seek: an uncached frame", seek["uncached_s"], "ms", ""),
+        ("seek: an uncached frame", seek["uncached_s"], "ms", "30 fps, every frame a sample"),
         ("seek: a cached frame", seek["cached_s"], "us", ""),
+        ("seek: an uncached frame at 24 fps", results["seek_between"]["uncached_s"], "ms",
+         "4 in 5 between samples: 256 frames' legs solved"),
     ]
     rows += [(f"table: {gait}, cold cache", figure, "s", "") for gait, figure in results["tables"].items()]
     rows += [
@@ -299,6 +308,9 @@ def main(argv=None) -> int:
         results["rates"] = bench_rates(Path(folder), 0.1 if args.tiny else 2.0, args.runs)
         print("bench: seek (one core)", flush=True)
         results["seek"] = bench_seek(path, args.runs)
+        (Path(folder) / "between").mkdir()
+        between = write_course({**long_course(minutes), "fps": 24}, Path(folder) / "between")
+        results["seek_between"] = bench_seek(between, args.runs, samples=40)
         print("bench: lookup tables (one core)", flush=True)
         results["tables"] = bench_tables(args.runs, gaits)
         print("bench: memory", flush=True)
