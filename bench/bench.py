@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 
 from dog_gait.core.course import load_course  # noqa: E402
 from dog_gait.core.prepare import prepare  # noqa: E402
-from dog_gait.core.simulation import Simulation  # noqa: E402
+from dog_gait.core.simulation import BETWEEN_BLOCKS, BLOCK, Simulation  # noqa: E402
 
 
 def spread(times) -> dict:
@@ -265,7 +265,7 @@ def table(results: dict) -> str:
         ("seek: an uncached frame", seek["uncached_s"], "ms", "30 fps, every frame a sample"),
         ("seek: a cached frame", seek["cached_s"], "us", ""),
         ("seek: an uncached frame at 24 fps", results["seek_between"]["uncached_s"], "ms",
-         "4 in 5 between samples: 256 frames' legs solved"),
+         f"4 in 5 between samples: {BLOCK * BETWEEN_BLOCKS} frames' legs solved"),
     ]
     rows += [(f"table: {gait}, cold cache", figure, "s", "") for gait, figure in results["tables"].items()]
     rows += [

@@ -351,6 +351,11 @@ FOUND = {
     "motion-no-points": (_motion(lambda m: {**m, "point_names": m["point_names"][:0], "points": m["points"][:, :0],
                                             "radii": m["radii"][:0]}),
                          r"edited\.npz: not a dog_gait motion file: it has no frames or no points"),
+    "motion-steps-backwards": (_motion(lambda m: {**m, "steps": m["steps"][:, [0, 2, 1]]}),
+                               r"edited\.npz: not a dog_gait motion file: 'steps' must each be a paw \(0-3\) and its "
+                               r"first and last planted instants, in that order, within 'time'"),
+    "motion-steps-paw-7": (_motion(lambda m: {**m, "steps": m["steps"] + [7.0, 0.0, 0.0]}),
+                           r"'steps' must each be a paw \(0-3\)"),
     "motion-member-not-an-array": (_npz_members({"fps.npy": b"not an array"}),
                                    r"members\.npz: cannot read motion file \(the magic string is not correct"),
     "motion-header-huge-shape": (_npz_members({"time.npy": _npy_header((100_000_000_000,))}),

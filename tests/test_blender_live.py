@@ -133,9 +133,11 @@ def test_the_dog_is_posed_the_same_at_24_and_60_fps_keys_and_all(blender, live_d
     assert np.ptp(posed[24][:, 0, 1, 3]) > 5.0                       # it runs
     np.testing.assert_allclose(posed[24], posed[60], atol=2e-5)
     first = entry_of(live_dog).simulation
-    settings.engine_rate = 60.0
+    settings.engine_rate = 60
     again = entry_of(live_dog).simulation
     assert again is not first and again.engine.frame_count == 241 and first.engine.frame_count == 121
+    # A rate keyed would run the dog again at every frame: it is a setting, not an animated one.
+    assert not type(settings).bl_rna.properties["engine_rate"].is_animatable
 
 
 def test_a_bake_plays_back_the_live_pose_and_keeps_the_users_action(blender, live_dog):
@@ -191,12 +193,13 @@ def test_moving_or_raising_a_hurdle_replans_the_course(blender, live_dog):
 
 
 def test_a_saved_file_poses_live_again_when_opened(blender, live_dog, tmp_path):
+    live_dog.dog_gait.engine_rate = 60
     path = str(tmp_path / "dog.blend")
     blender.ops.wm.save_as_mainfile(filepath=path)
     blender.ops.wm.open_mainfile(filepath=path)
     dog = blender.data.objects["Labrador"]
     blender.context.view_layer.objects.active = dog
-    assert dog.dog_gait.live
+    assert dog.dog_gait.live and dog.dog_gait.engine_rate == 60
     scene = blender.context.scene
     scene.frame_set(1)
     at_start = evaluated_bones(blender, dog, RIG.names)[0].copy()
@@ -223,7 +226,7 @@ def test_the_panel_draws_the_sliders_and_the_buttons_for_a_dog(blender, dog):
     panel_type.draw(panel, blender.context)
     props = [name for kind, name in log if kind == "prop"]
     operators = [name for kind, name in log if kind == "operator"]
-    assert {"alpha", "period", "turn", "gait", "live"} <= set(props)
+    assert {"alpha", "period", "turn", "gait", "live", "engine_rate"} <= set(props)
     assert {"dog_gait.add_dog", "dog_gait.add_hurdle", "dog_gait.bake", "dog_gait.preset"} <= set(operators)
     assert any(kind == "label" and text.startswith("Stride ") for kind, text in log)
     assert panel_type.poll(blender.context)
@@ -311,24 +314,28 @@ def test_a_fault_of_ours_is_shown_on_the_panel_and_never_leaves_a_callback_or_ha
     assert capfd.readouterr().err.count("Traceback") == 1
 
 
-@pytest.mark.parametrize("start, end, message", [
-    (250, 200, "Labrador: Start Frame 250 is not before the scene's End 200: set Start Frame before 200, "
+@pytest.mark.parametrize("start, end, rate, message", [
+    (250, 200, 30, "Labrador: Start Frame 250 is not before the scene's End 200: set Start Frame before 200, "
                "or the scene's End after 250"),
-    (200, 200, "Labrador: Start Frame 200 is not before the scene's End 200: set Start Frame before 200, "
+    (200, 200, 30, "Labrador: Start Frame 200 is not before the scene's End 200: set Start Frame before 200, "
                "or the scene's End after 200"),
-    (200, 201, "Labrador: from Start Frame 200 to the scene's End 201 is 0.04 s; the dog needs at least 0.1 s "
+    (200, 201, 30, "Labrador: from Start Frame 200 to the scene's End 201 is 0.04 s; the dog needs at least 0.1 s "
                "(3 frames at 24 fps): set Start Frame 198 or earlier, or the scene's End 203 or later"),
-    (1, 86412, "Labrador: from Start Frame 1 to the scene's End 86412 is 3600.46 s, 86412 frames; a dog runs at "
-               "most 750 s (18001 frames at 24 fps): set Start Frame 68412 or later, or the scene's End 18001 or "
+    (1, 86412, 30, "Labrador: from Start Frame 1 to the scene's End 86412 is 3600.46 s; at an Engine Rate of 30 a dog "
+               "runs at most 600 s: lower Engine Rate, set Start Frame 72012 or later, or the scene's End 14401 or "
                "earlier"),
-    (1, 18002, "Labrador: from Start Frame 1 to the scene's End 18002 is 750.042 s, 18002 frames; a dog runs at most "
+    (1, 14402, 30, "Labrador: from Start Frame 1 to the scene's End 14402 is 600.042 s; at an Engine Rate of 30 a dog "
+               "runs at most 600 s: lower Engine Rate, set Start Frame 2 or later, or the scene's End 14401 or earlier"),
+    # At an Engine Rate of 20 the engine would run 900 s: the frames are the limit.
+    (1, 18002, 20, "Labrador: from Start Frame 1 to the scene's End 18002 is 750.042 s, 18002 frames; a dog runs at most "
                "750 s (18001 frames at 24 fps): set Start Frame 2 or later, or the scene's End 18001 or earlier"),
-], ids=["after-the-end", "at-the-end", "too-short", "too-long", "one-frame-too-many"])
-def test_a_start_frame_the_scene_cannot_run_says_what_to_change(blender, live_dog, start, end, message):
+], ids=["after-the-end", "at-the-end", "too-short", "too-long", "one-sample-too-many", "one-frame-too-many"])
+def test_a_start_frame_the_scene_cannot_run_says_what_to_change(blender, live_dog, start, end, rate, message):
     """Issue 17: 'duration: 0.0416667 is out of range [0.1, 3600]'."""
     scene = blender.context.scene
     scene.frame_end = end
     live_dog.dog_gait.start_frame = start
+    live_dog.dog_gait.engine_rate = rate
     assert addon_module("panel").readouts(live_dog, scene) == {"error": message}
     assert bake_report(blender) == ({"CANCELLED"}, f"Error: {message}\n")
 

@@ -48,6 +48,7 @@ def test_the_wolf_metarig_maps_exactly_and_runs_a_hurdle_course_live_and_baked(b
     motion = simulation.run()
     # Blender's matrices are single precision: 40 m from the origin, where this course ends, one step
     # of a float32 is 3.8 um, and a chain of bones rounds at each, so a few of those are allowed too.
+    # (Frames on the engine's samples, which are the engine's own poses, are 15 um off there too.)
     np.testing.assert_allclose(bones[:, driven][..., :3, 3], motion["points"][: len(frames), rig_bone], atol=1e-5,
                                rtol=4 * np.finfo(np.float32).eps)
 

@@ -7,7 +7,7 @@ import pytest
 
 from dog_gait.core.course import parse_course
 from dog_gait.core.metrics import metrics
-from dog_gait.core.planner import HURDLE_SPEED, PlanError, highest
+from dog_gait.core.planner import HURDLE_SPEED, PlanError, clear_middle, highest
 from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
@@ -63,9 +63,9 @@ def test_stride_adjustment_brings_the_dog_to_the_same_take_off_point():
     # Without adjustment the dog would take off from whichever hind step came nearest, so the
     # take-off distance would spread over the half stride between hind steps.
     free = []
-    simulation = Simulation(prepare(parse_course({"gait": "trot", "duration": 5.0})), legs=False)
-    ahead = -simulation.run()["com"][:, 1]
-    hind = simulation.engine.joints.stance[:, [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]]
+    engine = Simulation(prepare(parse_course({"gait": "trot", "duration": 5.0})), legs=False).engine
+    ahead = -engine.run()["com"][:, 1]                       # (the engine's samples throughout)
+    hind = engine.joints.stance[:, [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]]
     steps = ahead[np.flatnonzero((hind[1:] & ~hind[:-1]).any(axis=1)) + 1]
     for d in distances:
         takeoff = steps[np.argmin(np.abs(d - np.mean(planned) - steps))]
@@ -75,16 +75,16 @@ def test_stride_adjustment_brings_the_dog_to_the_same_take_off_point():
 
 def test_strides_change_only_in_the_adjustment_zone_and_the_jump():
     course = parse_course({"gait": "trot", "duration": 9.0, "hurdles": [{"distance": 7.3, "height": 0.2}]})
-    simulation = Simulation(prepare(course))
-    motion = simulation.run()
-    alpha, period = simulation.alpha, simulation.period
+    engine = Simulation(prepare(course)).engine           # (its samples throughout)
+    motion = engine.run()
+    alpha, period = engine.alpha, engine.period
     adjusted = (np.abs(alpha - course.alpha) > 1e-9) | (np.abs(period - course.period) > 1e-9)
     zone_start = np.flatnonzero(adjusted)[0]
     takeoff, landing = motion["events"][0]
-    jump_start, jump_end = simulation.engine.joints.jump_spans[0]
+    jump_start, jump_end = engine.joints.jump_spans[0]
     assert np.all(~adjusted[:zone_start]) and np.all(~adjusted[jump_end + 1:])
     # The zone is at least three strides long.
-    assert (jump_start - zone_start) / course.fps >= 3 * period[zone_start] - 1.0 / course.fps
+    assert (jump_start - zone_start) / engine.fps >= 3 * period[zone_start] - 1.0 / engine.fps
     assert takeoff >= jump_start and landing < jump_end
 
 
@@ -139,3 +139,14 @@ def test_the_jump_table_is_cached_and_rebuilt_when_the_approach_changes(tmp_path
     assert measured == [1.0]
     jump_table(parse_course({"gait": "trot", "alpha": 0.9}))
     assert measured == [1.0, 0.9]
+
+
+def test_the_take_off_moves_towards_the_clear_span_nearest_the_bar():
+    """Issue 19: a gallop over a low bar clears it in two spans; aiming at the middle of both
+    (their first to their last) swung the take-off between them until the passes ran out
+    ("no jump from this approach clears 0.032 m", best 0.14 m)."""
+    distances = np.arange(0.0, 4.0, 0.01)
+    clear = ((distances >= 0.54) & (distances < 0.9)) | ((distances >= 3.2) & (distances < 3.7))
+    assert clear_middle(clear, distances, bar=0.93) == pytest.approx(0.715)
+    assert clear_middle(clear, distances, bar=2.9) == pytest.approx(3.445)
+    assert clear_middle(np.zeros_like(clear), distances, bar=1.0) is None

@@ -164,3 +164,38 @@ def test_a_state_holds_over_a_frame_only_if_it_holds_at_both_its_samples():
     np.testing.assert_array_equal(on.throughout(planted), [True, False, True, True, False])
     np.testing.assert_array_equal(on.states(planted), planted[[0, 2, 3, 4, 6]])
     np.testing.assert_array_equal(on.around()[:, -1], [5, 6, 6, 6])    # the last sample repeated
+
+
+@pytest.mark.parametrize("fps, duration", [(24, 249 / 24), (60, 301 / 60), (240, 2.02), (8, 21 / 8)])
+def test_the_first_and_last_frames_move_at_the_courses_pace(fps, duration):
+    """A course whose end falls between two samples runs the engine to the sample after it, so
+    its last frames are posed at their own times (they stood still on the last sample before);
+    and past its first and last samples the cubic goes on as the course was going, so the first
+    and last steps keep their speed (they were halved)."""
+    simulation = Simulation(prepare(parse_course({"gait": "trot", "duration": duration, "fps": fps})))
+    assert simulation.engine.time[-1] >= simulation.time[-1] - 1e-9
+    steps = np.linalg.norm(np.diff(simulation.run()["root"][:, :2, 3], axis=0), axis=1)
+    middle = np.median(steps)
+    assert steps[:3].min() > 0.8 * middle and steps[-3:].min() > 0.8 * middle, (steps[:3], steps[-3:], middle)
+
+
+def test_a_control_given_again_per_frame_or_per_sample_replaces_the_first():
+    course = parse_course({"gait": "trot", "duration": 2.0, "fps": 24})
+    samples = np.full(course.engine_sample_count, 1.2)
+    again = with_tracks(with_tracks(course, at_samples=True, alpha=samples), alpha=np.full(course.frame_count, 0.8))
+    assert "alpha" not in again.sample_tracks and again.controls()[1][0] == 0.8
+    np.testing.assert_allclose(again.at_engine_rate().controls()[1], 0.8)
+    back = with_tracks(again, at_samples=True, alpha=samples)
+    assert "alpha" not in back.tracks
+    np.testing.assert_allclose(back.at_engine_rate().controls()[1], 1.2)
+
+
+def test_the_take_off_read_out_is_the_same_at_any_frame_rate():
+    from dog_gait.core.readouts import readouts
+
+    course = {"gait": "trot", "duration": 10.0, "hurdles": [{"distance": 8.0, "height": 0.35}]}
+    figures = []
+    for fps in (8, 24, 25, 30, 60):
+        simulation = Simulation(prepare(parse_course({**course, "fps": fps})))
+        figures.append(readouts(simulation, int(1.0 * fps), [("bar", 8.0)])["takeoff"])
+    np.testing.assert_allclose(figures, figures[3], atol=1e-9)

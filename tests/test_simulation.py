@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from dog_gait.__main__ import main
 from dog_gait.core.course import CourseError, jump_end, parse_course
-from dog_gait.core.metrics import MOTION_FIELDS, flight_error, in_flight, load_motion, metrics
+from dog_gait.core.metrics import MOTION_FIELDS, airborne, flight_error, load_motion, metrics
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from support import assert_planted_paws_hold, examples
@@ -106,10 +106,13 @@ def test_planted_paws_out_of_reach_bring_the_body_to_them(course):
 
 
 def test_trot_suspension_is_a_ballistic_flight():
-    motion = run({"gait": "trot", "duration": 6, "turn": 10, "keys": [{"time": 2.5, "period": 0.42}]})
-    airborne = ~motion["contact"].any(axis=1)
-    assert airborne.sum() >= 20
-    assert metrics(motion)["flight_com_error_mm"] <= 1.0
+    # At 60 fps, so that the suspensions (two of the engine's samples) have frames enough to be
+    # measured, between the samples as well as on them.
+    motion = run({"gait": "trot", "duration": 6, "fps": 60, "turn": 10, "keys": [{"time": 2.5, "period": 0.42}]})
+    assert motion["airborne"].sum() >= 40
+    figures = metrics(motion)
+    assert figures["flights_measured"] >= 8
+    assert figures["flight_com_error_mm"] <= 1.0
     assert_planted_paws_hold(motion)
 
 
@@ -272,7 +275,7 @@ def test_metrics_match_a_hand_made_motion():
     motion["com"][14, 2] += 0.002
     # The fit over the flight's ten frames takes up the bump's leverage at its fifth frame,
     # 1/10 + (4 - 4.5)^2 / 82.5 (the frames' spread about their mean): the rest is left.
-    assert flight_error(motion["com"], in_flight(motion), 30.0) == pytest.approx(0.002 * (1 - 0.1 - 0.25 / 82.5))
+    assert flight_error(motion["com"], airborne(motion), 30.0) == (pytest.approx(0.002 * (1 - 0.1 - 0.25 / 82.5)), 1)
 
 
 PERIODS = {"walk": (0.50, 1.10), "trot": (0.36, 0.70), "pace": (0.38, 0.70), "gallop": (0.40, 0.55)}

@@ -54,9 +54,9 @@ class DogGaitSettings(bpy.types.PropertyGroup):
         update=_changed, options={"ANIMATABLE"},
         description="Heading change per stride, counter-clockwise seen from above: the legs twist "
                     "and each planted leg turns the body")
-    engine_rate: bpy.props.FloatProperty(
-        name="Engine Rate", default=ENGINE_RATE, min=ENGINE_RATE_RANGE[0], max=ENGINE_RATE_RANGE[1], step=100,
-        precision=0, update=_changed,
+    engine_rate: bpy.props.IntProperty(
+        name="Engine Rate", default=int(ENGINE_RATE), min=int(ENGINE_RATE_RANGE[0]), max=int(ENGINE_RATE_RANGE[1]),
+        update=_changed, options=set(),
         description="Samples a second the motion is worked out at, whatever the scene's frame rate: the "
                     "frames sample one motion in time. Higher resolves touchdowns finer and costs more")
     live: bpy.props.BoolProperty(

@@ -1,6 +1,6 @@
 """What the scene says of a dog, gathered for the core: its rig and bone map, its settings and
-their keyframes frame by frame, its hurdles as drawn, all turned into a course; and a hash of all
-of it, so that the cache (:mod:`.cache`) knows when to simulate again."""
+their keyframes at the engine's samples, its hurdles as drawn, all turned into a course; and a
+hash of all of it, so that the cache (:mod:`.cache`) knows when to simulate again."""
 
 from __future__ import annotations
 
@@ -11,14 +11,15 @@ import re
 import bpy
 import numpy as np
 
-from ..core.course import DURATION_RANGE, MAX_FRAMES, CourseError, parse_course, with_tracks
+from ..core.course import (
+    DURATION_RANGE, MAX_ENGINE_SAMPLES, MAX_FRAMES, CourseError, engine_samples, parse_course, with_tracks)
 from ..core.gait import GaitError, load_gaits
 from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
 from ..core.skeleton import Skeleton
 from .hurdle_build import drawn
 
-ANIMATED = ("alpha", "period", "turn")   # the settings a keyframe may drive frame by frame
+ANIMATED = ("alpha", "period", "turn")   # the settings a keyframe may drive over time
 
 
 def base_rig(obj):
@@ -117,7 +118,7 @@ def _tracks(obj, scene, course) -> dict:
     their F-curves evaluated between frames, at the samples' times, so that a step keyed on a
     frame steps there and a smooth curve stays smooth."""
     start, _ = _frame_range(obj, scene)
-    at = start + np.arange(course.sample_count) * (course.fps / course.engine_rate)
+    at = start + np.arange(course.engine_sample_count) * (course.fps / course.engine_rate)
     tracks = {}
     for name in ANIMATED:
         fcurve = fcurve_for(obj, f"dog_gait.{name}")
@@ -196,8 +197,8 @@ def path_point(obj, distance: float):
 
 def build_course(obj, scene):
     """The dog's course in its armature's space: its settings, the frames from its start frame to
-    the scene's end, its keyframed settings frame by frame, and its course collection's hurdles
-    along its path (-Y from where it stands). Returns (course, [(hurdle name, distance)])."""
+    the scene's end, its keyframed settings at the engine's samples, and its course collection's
+    hurdles along its path (-Y from where it stands). Returns (course, [(hurdle name, distance)])."""
     s = obj.dog_gait
     fps = scene.render.fps / scene.render.fps_base
     _check_frame_range(obj, scene, fps)
@@ -237,6 +238,14 @@ def _check_frame_range(obj, scene, fps: float) -> None:
                           f"the dog needs at least {low:g} s ({frames} frames at {fps:g} fps): set Start Frame "
                           f"{end - frames} or earlier, or the scene's End {start + frames} or later")
     frames = min(math.floor(high * fps + 1e-9), MAX_FRAMES - 1)      # frames after the first
+    rate = obj.dog_gait.engine_rate
+    if engine_samples(duration, rate) > MAX_ENGINE_SAMPLES:
+        frames = min(frames, math.floor((MAX_ENGINE_SAMPLES - 1) / rate * fps + 1e-9))
+        if end - start > frames:
+            raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:g} s; "
+                              f"at an Engine Rate of {rate} a dog runs at most {frames / fps:g} s: lower Engine "
+                              f"Rate, set Start Frame {end - frames} or later, or the scene's End {start + frames} "
+                              f"or earlier")
     if end - start > frames:
         raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:g} s, "
                           f"{end - start + 1} frames; a dog runs at most {frames * 1.0 / fps:g} s ({frames + 1} frames "

@@ -48,7 +48,7 @@ ENGINE_RATE = 30.0               # samples a second the engine runs a course at,
                                  # unless the course sets its "engine_rate" (sampling.py)
 ENGINE_RATE_RANGE = (20.0, 240.0)  # a jump's push and landing are a few samples each, and fewer than
                                  # 20 a second do not hold the paws; at most the highest frame rate
-MAX_SAMPLES = 18_001             # the engine's samples of a course: 10 min at 30 a second
+MAX_ENGINE_SAMPLES = 18_001      # the engine's samples of a course: 10 min at 30 a second
 START_RANGE = 1.0e4              # m, either way along x and y
 
 _FIELDS = {"rig", "fps", "engine_rate", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles",
@@ -122,20 +122,24 @@ class Course:
         return int(math.floor(self.duration * self.fps + 1e-9)) + 1
 
     @property
-    def sample_count(self) -> int:
-        """How many samples the engine runs the course at, at its ``engine_rate``."""
-        return int(math.floor(self.duration * self.engine_rate + 1e-9)) + 1
+    def engine_sample_count(self) -> int:
+        """How many samples the engine runs the course at, at its ``engine_rate``: to the last
+        frame's instant or just past it, so that every frame falls between two samples."""
+        return engine_samples(self.duration, self.engine_rate)
 
     def at_engine_rate(self) -> Course:
-        """The course as the engine runs it: at its ``engine_rate``, its tracks resampled in time
-        (its keys and hurdles are in seconds and metres already)."""
-        if self.fps == self.engine_rate:
+        """The course as the engine runs it: at its ``engine_rate``, to the first sample at or after
+        its end, its tracks resampled in time (its keys and hurdles are in seconds and metres
+        already)."""
+        count = self.engine_sample_count
+        if self.fps == self.engine_rate and count == self.frame_count:
             if not self.sample_tracks:
                 return self
             return replace(self, tracks={**self.tracks, **self.sample_tracks}, sample_tracks={})
-        frames, samples = np.arange(self.frame_count) / self.fps, np.arange(self.sample_count) / self.engine_rate
+        frames, samples = np.arange(self.frame_count) / self.fps, np.arange(count) / self.engine_rate
         tracks = {name: np.interp(samples, frames, values) for name, values in self.tracks.items()}
-        return replace(self, fps=self.engine_rate, tracks={**tracks, **self.sample_tracks}, sample_tracks={})
+        return replace(self, fps=self.engine_rate, duration=(count - 1) / self.engine_rate,
+                       tracks={**tracks, **self.sample_tracks}, sample_tracks={})
 
     @property
     def direction(self) -> np.ndarray:
@@ -160,7 +164,7 @@ class Course:
         for n, key in enumerate(self.keys):
             if "jump" in key:
                 out.append((n, replace(self, **current, turn=0.0, start_position=(0.0, 0.0), start_heading=0.0,
-                                       keys=(), hurdles=(), target=None, tracks={})))
+                                       keys=(), hurdles=(), target=None, tracks={}, sample_tracks={})))
                 continue
             current.update((name, key[name]) for name in ("gait", "alpha", "period") if name in key)
         return out
@@ -194,13 +198,18 @@ class Course:
         return gait, alpha, period, turn, jumps
 
 
+def engine_samples(duration: float, rate: float) -> int:
+    """How many samples at ``rate`` a second run from 0 to ``duration`` s or just past it."""
+    return int(math.ceil(duration * rate - 1e-9)) + 1
+
+
 def with_tracks(course: Course, at_samples: bool = False, **tracks) -> Course:
     """The course with ``alpha``, ``period`` (s) or ``turn`` (degrees per stride) given per frame,
     arrays of ``course.frame_count`` values that replace the course's own, as a Blender property
-    animated by keyframes gives them; ``at_samples``: at each of the engine's ``sample_count``
+    animated by keyframes gives them; ``at_samples``: at each of the engine's ``engine_sample_count``
     samples instead, as an F-curve evaluated between frames gives them, which the engine takes as
     they are. A value out of range is refused naming the first frame (or sample)."""
-    count, unit = (course.sample_count, "sample") if at_samples else (course.frame_count, "frame")
+    count, unit = (course.engine_sample_count, "sample") if at_samples else (course.frame_count, "frame")
     gait = (course.at_engine_rate() if at_samples else course).controls()[0]
     for name, values in tracks.items():
         values = np.asarray(values, dtype=float)
@@ -222,9 +231,12 @@ def with_tracks(course: Course, at_samples: bool = False, **tracks) -> Course:
     if tracks and course.hurdles:
         raise CourseError(f"{course.source}: hurdles: a hurdle course runs with steady controls; "
                           f"{', '.join(sorted(tracks))} may not change over it")
+    # A control given again replaces what was given before, per frame or per sample.
+    others = {name: values for name, values in (course.tracks if at_samples else course.sample_tracks).items()
+              if name not in tracks}
     if at_samples:
-        return replace(course, sample_tracks={**course.sample_tracks, **tracks})
-    return replace(course, tracks={**course.tracks, **tracks})
+        return replace(course, tracks=others, sample_tracks={**course.sample_tracks, **tracks})
+    return replace(course, tracks={**course.tracks, **tracks}, sample_tracks=others)
 
 
 class _RepeatedField(ValueError):
@@ -339,9 +351,9 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
         fail("duration", f"{duration:g} s at {fps:g} fps is {frames} frames; a course has at most {MAX_FRAMES} "
                          f"({(MAX_FRAMES - 1) / 30 / 60:g} min at 30 fps): shorten it or lower the fps")
     engine_rate = number("engine_rate", data.get("engine_rate", ENGINE_RATE), *ENGINE_RATE_RANGE)
-    if math.floor(duration * engine_rate + 1e-9) + 1 > MAX_SAMPLES:
+    if engine_samples(duration, engine_rate) > MAX_ENGINE_SAMPLES:
         fail("duration", f"{duration:g} s is more than a course runs at an engine rate of {engine_rate:g}: at most "
-                         f"{(MAX_SAMPLES - 1) / engine_rate:g} s")
+                         f"{(MAX_ENGINE_SAMPLES - 1) / engine_rate:g} s")
     gait = gait_name("gait", data.get("gait", "trot"))
     alpha = number("alpha", data.get("alpha", 1.0), *ALPHA_RANGE)
     period = period_of("period", data.get("period", gaits[gait].period), gait)

@@ -29,12 +29,12 @@ _SHAPES = {"fps": (), "time": ("F",), "point_names": ("P",), "points": ("F", "P"
            "paws": ("F", 4, 3), "contact": ("F", 4), "com": ("F", 3), "root": ("F", 4, 4), "heading": ("F",),
            "phase": ("F",), "gait": ("F",), "alpha": ("F",), "period": ("F",), "turn": ("F",),
            "hurdles": ("H", 5), "events": ("H", 2), "jumps": ("N", 2)}
-# Fields a motion file may leave out, which files written before them do not have: "flight",
+# Fields a motion file may leave out, which files written before them do not have: "airborne",
 # frames in free fall (no paw down over the frame's whole step; without it, the frames with no paw
 # planted), and "steps", each time a paw stands (its index, its first and last planted instants).
-_OPTIONAL_SHAPES = {"flight": ("F",), "steps": ("S", 3)}
+_OPTIONAL_SHAPES = {"airborne": ("F",), "steps": ("S", 3)}
 _TEXT = ("point_names", "gait", "bone_names", "rig")
-_FLAGS = ("contact", "flight")             # bools
+_FLAGS = ("contact", "airborne")           # bools
 _COUNTS = ("events",)                       # frame numbers
 _EXTENT = 1.0e7                             # no number of a motion is larger (m, s, degrees)
 
@@ -120,6 +120,12 @@ def load_motion(path: str | Path) -> dict:
         refuse(f"it has {sizes['F']} frames; a course has at most {MAX_FRAMES}")
     if not FPS_BOUNDS[0] <= float(motion["fps"]) <= FPS_BOUNDS[1]:
         refuse(f"'fps' is {float(motion['fps']):g}, not within [{FPS_BOUNDS[0]:g}, {FPS_BOUNDS[1]:g}]")
+    if "steps" in motion:
+        steps, time = motion["steps"], motion["time"]
+        if not (np.isin(steps[:, 0], np.arange(4)).all() and (steps[:, 1] <= steps[:, 2]).all()
+                and (steps[:, 1:] >= time[0] - 1e-9).all() and (steps[:, 1:] <= time[-1] + 1e-9).all()):
+            refuse("'steps' must each be a paw (0-3) and its first and last planted instants, in that order, "
+                   "within 'time'")
     return motion
 
 
@@ -128,27 +134,30 @@ def _touchdowns(contact: np.ndarray) -> list[np.ndarray]:
     return [np.flatnonzero(starts[:, k]) for k in range(contact.shape[1])]
 
 
-def in_flight(motion: dict) -> np.ndarray:
-    """(F,) the frames the body is in free fall: the motion's ``flight``, or without it (an
+def airborne(motion: dict) -> np.ndarray:
+    """(F,) the frames the body is in free fall: the motion's ``airborne``, or without it (an
     older file) the frames with no paw planted."""
-    if "flight" in motion:
-        return motion["flight"].astype(bool)
+    if "airborne" in motion:
+        return motion["airborne"].astype(bool)
     return ~motion["contact"].astype(bool).any(axis=1)
 
 
-def flight_error(com: np.ndarray, flight: np.ndarray, fps: float) -> float:
-    """Largest distance (m) of the centre of mass, on the ``flight`` frames (F,), from the free
-    fall that fits them best (:func:`ballistic_fit`). The take-off and the touchdown fall between
-    frames, so the frames either side, partly supported, are not the flight's. A flight of fewer
-    than three frames fits any fall and is not measured."""
-    worst = 0.0
-    for start, end in runs(flight):
+def flight_error(com: np.ndarray, flying: np.ndarray, fps: float) -> tuple[float, int]:
+    """Largest distance (m) of the centre of mass, over each run of ``flying`` frames (F,), from
+    the free fall that fits that run best (:func:`ballistic_fit`); and how many flights were
+    measured. The take-off and the touchdown fall between frames, so the frames either side,
+    partly supported, are not the flight's; and a flight of fewer than three frames fits any fall
+    (its position and velocity are six numbers), so it is not measured: a trot's suspensions are
+    two frames at 30 fps, five at 60."""
+    worst, measured = 0.0, 0
+    for start, end in runs(flying):
         if start < 1 or end - start < 3:
             continue
         position, velocity = ballistic_fit(com[start:end], 1.0 / fps)
         expected = ballistic(position, velocity, np.arange(end - start) / fps)
         worst = max(worst, float(np.linalg.norm(com[start:end] - expected, axis=1).max()))
-    return worst
+        measured += 1
+    return worst, measured
 
 
 def duty_in_time(motion: dict) -> dict:
@@ -173,11 +182,12 @@ def metrics(motion: dict) -> dict:
     drift = np.linalg.norm(paws[1:, :, :2] - paws[:-1, :, :2], axis=2)
     skate = {}
     for k, paw in enumerate(PAW_ORDER):
-        steps = drift[held[:, k], k] * 1e3
-        skate[paw] = {"max_mm": float(steps.max(initial=0.0)), "mean_mm": float(steps.mean()) if steps.size else 0.0}
+        drifts = drift[held[:, k], k] * 1e3
+        skate[paw] = {"max_mm": float(drifts.max(initial=0.0)), "mean_mm": float(drifts.mean()) if drifts.size else 0.0}
     lowest = min(float(motion["points"][..., 2].min()), float(paws[..., 2].min()))
     planted_height = np.abs(np.where(contact, paws[..., 2], 0.0)).max() * 1e3
 
+    fitted = flight_error(com, airborne(motion), fps)
     touchdowns = _touchdowns(contact)
     reference = touchdowns[PAW_ORDER.index("LH")]
     strides = np.diff(reference)
@@ -186,7 +196,7 @@ def metrics(motion: dict) -> dict:
         "skate": skate,
         "planted_height_mm": float(planted_height),
         "penetration_mm": float(max(0.0, -lowest) * 1e3),
-        "flight_com_error_mm": flight_error(com, in_flight(motion), fps) * 1e3,
+        "flight_com_error_mm": fitted[0] * 1e3, "flights_measured": fitted[1],
         # Along the ground track, so that a dog on a circle has its running speed.
         "speed_m_s": float(np.linalg.norm(np.diff(com[:, :2], axis=0), axis=1).sum() / max((F - 1) / fps, 1e-9)),
         "duty": {paw: float(contact[:, k].mean()) for k, paw in enumerate(PAW_ORDER)},
@@ -294,7 +304,8 @@ def format_metrics(figures: dict) -> str:
                                               for paw, v in figures["skate"].items()),
              f"planted paw height: {figures['planted_height_mm']:.4f} mm",
              f"penetration:        {figures['penetration_mm']:.4f} mm",
-             f"flight COM error:   {figures['flight_com_error_mm']:.4f} mm",
+             f"flight COM error:   {figures['flight_com_error_mm']:.4f} mm "
+             f"(over {figures['flights_measured']} flights of three frames or more)",
              f"speed:              {figures['speed_m_s']:.3f} m/s"]
     if figures["stride_m"] is not None:
         lines += [f"stride:             {figures['stride_m']:.3f} m in {figures['stride_s']:.3f} s",

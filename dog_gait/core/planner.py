@@ -154,11 +154,8 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
         clear = float(np.interp(bar, distances, profile))
         if clear >= wanted:
             break
-        spans = runs(profile >= wanted)
-        if spans:              # move the take-off so that the bar falls mid-way over the clear span
-            # nearest it (the body can clear a bar in two spans, over its forehand and its hindquarters)
-            middles = [0.5 * (distances[first] + distances[last - 1]) for first, last in spans]
-            middle = min(middles, key=lambda m: abs(m - bar))
+        middle = clear_middle(profile >= wanted, distances, bar)
+        if middle is not None:  # move the take-off so that the bar falls mid-way over a clear span
             miss = (hurdle["distance"] - middle) - at
             ideal += float(np.clip(miss, -0.3 * free, 0.3 * free))   # a step at a time, no skipped step
         else:                  # fly longer by what the clearance lacks (the table's slope)
@@ -194,6 +191,18 @@ def _controls_for(strides, stride, speed, period, where):
         return strides.solve(stride=stride, period=period)
     except TargetError as exc:
         raise PlanError(f"{where}: the stride adjustment needs a {exc}") from None
+
+
+def clear_middle(clear: np.ndarray, distances: np.ndarray, bar: float) -> float | None:
+    """Of the spans of ``distances`` where the body clears the bar (``clear``), the middle of the
+    one nearest the bar's distance ``bar`` (None without any): the body can clear a bar in two
+    spans, over its forehand and over its hindquarters, and aiming at the middle of both would
+    swing the take-off from one to the other."""
+    spans = runs(clear)
+    if not spans:
+        return None
+    middles = [0.5 * (distances[first] + distances[last - 1]) for first, last in spans]
+    return min(middles, key=lambda middle: abs(middle - bar))
 
 
 def _com_track(simulation):

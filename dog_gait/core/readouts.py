@@ -21,11 +21,12 @@ def readouts(simulation: Simulation, frame: int, hurdles: list) -> dict:
     out = {"stride": speed * period, "speed": speed}
     start = simulation.course.start_position
     along = float(start[1] - here[1])
-    events = simulation.events()
-    for (name, distance), (takeoff, _) in zip(hurdles, events):
+    # The take-off as the engine has it, at its sample, whatever the frames that sample it.
+    engine = simulation.engine
+    for (name, distance), (takeoff, _) in zip(hurdles, engine.events()):
         if distance > along:
             out["next"] = (name, distance - along)
             if takeoff >= 0:
-                out["takeoff"] = float(distance - (start[1] - simulation.pose(int(takeoff)).com[1]))
+                out["takeoff"] = float(distance - (start[1] - engine.pose(int(takeoff)).com[1]))
             break
     return out

@@ -45,7 +45,7 @@ class Sampling:
 
     def around(self) -> np.ndarray:
         """(4, F) the samples a frame's cubic runs through: the one before its step, the step's two
-        and the one after (the first and the last repeated at the course's ends)."""
+        and the one after (clipped to the course: :meth:`cubic` extends the course past its ends)."""
         return np.clip(self.low + np.arange(-1, 3)[:, None], 0, self.count - 1)
 
     def values(self, samples: np.ndarray) -> np.ndarray:
@@ -56,16 +56,29 @@ class Sampling:
 
     def cubic(self, four: np.ndarray) -> np.ndarray:
         """Per-frame values from ``four`` (4, F, ...), each frame's samples as :meth:`around` gives
-        them: the Catmull-Rom cubic, its tangent at each sample half the change across it."""
+        them: the Catmull-Rom cubic, its tangent at each sample half the change across it. Past
+        the course's first and last samples the course goes on as it was going (a sample one step
+        beyond, on the line through the last two), so that the first and last steps keep their
+        speed."""
         p0, p1, p2, p3 = four
+        shape = (-1,) + (1,) * (p1.ndim - 1)
+        p0 = np.where((self.low == 0).reshape(shape), 2.0 * p1 - p2, p0)
+        p3 = np.where((self.low + 2 > self.count - 1).reshape(shape), 2.0 * p2 - p1, p3)
         m1, m2 = 0.5 * (p2 - p0), 0.5 * (p3 - p1)
-        s = self.weight.reshape((-1,) + (1,) * (p1.ndim - 1))
+        s = self.weight.reshape(shape)
         s2, s3 = s * s, s * s * s
         return (2 * s3 - 3 * s2 + 1) * p1 + (s3 - 2 * s2 + s) * m1 + (3 * s2 - 2 * s3) * p2 + (s3 - s2) * m2
 
     def states(self, samples: np.ndarray) -> np.ndarray:
         """Per-frame values of ``samples`` (S, ...) that do not blend: the nearer sample's."""
         return samples[self.nearest]
+
+    def clock(self, samples: np.ndarray) -> np.ndarray:
+        """Per-frame values of a clock (S,) that runs forward and may be set back (a gait's phase,
+        at a change of gait): linear between its samples, the nearer one's across a setting back."""
+        high = samples[np.minimum(self.low + 1, self.count - 1)]
+        low = samples[self.low]
+        return np.where(high >= low, low + self.weight * (high - low), samples[self.nearest])
 
     def throughout(self, samples: np.ndarray) -> np.ndarray:
         """Per-frame flags from ``samples`` (S, ...) of a state that holds over a frame's whole
@@ -114,5 +127,5 @@ def sampling(frame_count: int, fps: float, rate: float, sample_count: int) -> Sa
     at = np.where(np.abs(at - on) < _ON_SAMPLE, on, at)
     low = np.minimum(np.floor(at).astype(np.int64), sample_count - 1)
     weight = np.where(low < sample_count - 1, at - low, 0.0)
-    nearest = np.minimum(np.round(at).astype(np.int64), sample_count - 1)
+    nearest = np.minimum(np.floor(at + 0.5).astype(np.int64), sample_count - 1)   # halves round up
     return Sampling(low=low, weight=weight, nearest=nearest, count=sample_count)

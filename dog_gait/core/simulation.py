@@ -6,7 +6,7 @@ whatever its frame rate, and the frames sample that motion in time (:mod:`.sampl
 
 ``EngineRun`` makes one vectorised pass over the course at the engine's rate: the
 joint angles (:mod:`.joints`), the body's shape in its own frame (:mod:`.body_frame`), its
-placement in the world (:mod:`.placement`), the leg IK at every frame (:mod:`.legs`) and the
+placement in the world (:mod:`.placement`), the leg IK at every sample (:mod:`.legs`) and the
 corrections after it (:mod:`.corrections`), keeping the legs' points as the IK left them. The
 world pose of a frame (its bones' rotations, the trunk's points carried with the body, the legs')
 is then made on demand in fixed blocks of frames and cached, so a frame is the same whether it
@@ -34,7 +34,7 @@ from .timeline import runs
 
 BLOCK = 32           # frames per cached block of world poses
 _RUN_CHUNK = 1024    # frames per chunk a run poses at once, to bound memory
-_BETWEEN_BLOCKS = 8  # blocks posed together for a frame between samples, whose legs are solved
+BETWEEN_BLOCKS = 8  # blocks posed together for a frame between samples, whose legs are solved
                      # again: the IK's cost is mostly numpy's per-call overhead on so few frames
 
 
@@ -76,7 +76,7 @@ class Simulation:
         # The controls in effect, each frame's contacts and the body's place in the world.
         self.alpha, self.period, self.turn = on.states(engine.alpha), on.states(engine.period), on.states(engine.turn)
         self.contact = on.throughout(engine.placement.contact)
-        self.flight = on.throughout(engine.placement.flight)
+        self.airborne = on.throughout(engine.placement.flight)     # in free fall over the frame's step
         self.root = on.transforms(engine.root)
         if engine.solved:
             self._fly_ballistic()
@@ -90,7 +90,7 @@ class Simulation:
         where the samples around it are on the ground. The centre of mass's offset from the root
         (the swinging legs) follows the samples' cubic."""
         engine, on = self.engine, self.sampling
-        frames = np.flatnonzero(self.flight & (on.weight > 0.0))
+        frames = np.flatnonzero(self.airborne & (on.weight > 0.0))
         if not frames.size:
             return
         com, dt = engine.legs.com, 1.0 / self.rate
@@ -104,8 +104,8 @@ class Simulation:
 
     @property
     def _same(self) -> bool:
-        """The frames are the engine's samples."""
-        return self.fps == self.rate
+        """The frames are the engine's samples, all of them."""
+        return self.fps == self.rate and self.engine.frame_count == self.frame_count
 
     def local_rotations(self, frames=slice(None)) -> np.ndarray:
         """(F, J, 3, 3) each bone's rotation from its rest, relative to its parent, at ``frames``
@@ -134,10 +134,10 @@ class Simulation:
 
     def _pose_frames(self, rows: np.ndarray) -> None:
         """Pose the blocks that ``rows`` fall in, and those around them in the same run of
-        ``_BETWEEN_BLOCKS``, those not posed yet, runs of them at once. Each frame is posed on its
+        ``BETWEEN_BLOCKS``, those not posed yet, runs of them at once. Each frame is posed on its
         own, so a frame is the same whatever is posed with it."""
-        first = np.unique(np.asarray(rows) // BLOCK // _BETWEEN_BLOCKS) * _BETWEEN_BLOCKS
-        blocks = (first[:, None] + np.arange(_BETWEEN_BLOCKS)).ravel()
+        first = np.unique(np.asarray(rows) // BLOCK // BETWEEN_BLOCKS) * BETWEEN_BLOCKS
+        blocks = (first[:, None] + np.arange(BETWEEN_BLOCKS)).ravel()
         blocks = blocks[blocks < len(self._posed_blocks)]
         blocks = blocks[~self._posed_blocks[blocks]]
         for first, last in runs(np.isin(np.arange(len(self._posed_blocks)), blocks)):
@@ -147,16 +147,10 @@ class Simulation:
         frames = np.arange(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
         on = self.sampling[frames]
         between = on.weight > 0.0
-        parts = []
         if not between.all():
-            parts.append((frames[~between], self.engine.posed(on.low[~between])))
+            _store(self._posed, frames[~between], self.engine.posed(on.low[~between]), self.frame_count)
         if between.any():
-            parts.append((frames[between], self._between(frames[between])))
-        for rows, posed in parts:
-            for key, values in posed.items():
-                if key not in self._posed:
-                    self._posed[key] = np.empty((self.frame_count,) + values.shape[1:])
-                self._posed[key][rows] = values
+            _store(self._posed, frames[between], self._between(frames[between]), self.frame_count)
         self._posed_blocks[indices[0]:indices[-1] + 1] = True
 
     def _between(self, frames: np.ndarray) -> dict[str, np.ndarray]:
@@ -173,8 +167,10 @@ class Simulation:
         p, root = engine.placement, self.root[frames]
         contact = self.contact[frames]
         after = np.minimum(on.low + 1, on.count - 1)
+        # (Only the shifts of the corrections, which frames between samples do not take, move the
+        # placement's heading and translation: the root carries the body.)
         placement = Placement(heading=on.values(p.heading), translation=on.values(p.translation), contact=contact,
-                              flight=~contact.any(axis=1), targets=p.targets[on.low],
+                              flight=self.airborne[frames], targets=p.targets[on.low],
                               pinned=p.pinned[on.low] & p.pinned[after] & contact[..., None])
         legs = LegSolveEach(body, placement, root, angles, yaw, posed["anchors"], posed["trunk"])
         if engine.solved:
@@ -182,15 +178,12 @@ class Simulation:
         return world_poses(engine, legs, posed["trunk_points"], slice(None))
 
     def pose(self, frame: int) -> Pose:
-        if not 0 <= frame < self.frame_count:
-            raise IndexError(f"frame {frame} is outside the course's 0..{self.frame_count - 1}")
+        _check_frame(frame, self.frame_count)
         if self._same:
             return self.engine.pose(frame)
         if not self._posed_blocks[frame // BLOCK]:
             self._pose_frames(np.array([frame]))
-        posed = self._posed
-        return Pose(rotations=posed["rotations"][frame], root=self.root[frame], points=posed["points"][frame],
-                    paws=posed["paws"][frame], contact=self.contact[frame], com=posed["com"][frame])
+        return _pose_at(self._posed, frame, self.root, self.contact)
 
     def run(self, progress=None) -> dict[str, np.ndarray]:
         """Every frame, as the motion file's arrays."""
@@ -203,18 +196,32 @@ class Simulation:
             if progress is not None:
                 progress(min(self.frame_count, (span[-1] + 1) * BLOCK), self.frame_count)
         engine, on = self.engine, self.sampling
-        return dict(
-            fps=np.float64(self.fps), time=self.time,
-            point_names=np.array(self.skeleton.point_names), points=self._posed["points"].copy(),
-            radii=self.skeleton.point_radii, paws=self._posed["paws"].copy(), contact=self.contact,
-            flight=self.flight, steps=engine.steps(),
-            com=self._posed["com"].copy(), root=self.root, heading=on.values(np.degrees(engine.placement.heading)),
-            phase=on.states(engine.joints.phase), gait=on.states(np.array(engine.joints.gait, dtype=str)),
-            alpha=self.alpha, period=self.period, turn=self.turn,
-            hurdles=self.hurdles(), events=self.events(),
-            jumps=np.array([[j.takeoff, j.touchdown] for j in engine.joints.timings]).reshape(-1, 2),
-            bone_names=np.array(self.rig.names), rotations=self._posed["rotations"].copy(),
-            rig=np.array(self.rig.name))
+        steps = engine.steps()
+        steps = steps[steps[:, 1] <= self.time[-1] + 1e-9]           # (the engine runs to the sample
+        steps[:, 2] = np.minimum(steps[:, 2], self.time[-1])        # at or after the last frame)
+        return engine.motion(
+            self._posed, fps=np.float64(self.fps), time=self.time, contact=self.contact, airborne=self.airborne,
+            steps=steps, root=self.root, heading=on.values(np.degrees(engine.placement.heading)),
+            phase=on.clock(engine.joints.phase), gait=on.states(np.array(engine.joints.gait, dtype=str)),
+            alpha=self.alpha, period=self.period, turn=self.turn, events=self.events())
+
+
+def _check_frame(frame: int, frame_count: int) -> None:
+    if not 0 <= frame < frame_count:
+        raise IndexError(f"frame {frame} is outside the course's 0..{frame_count - 1}")
+
+
+def _pose_at(posed: dict, frame: int, root: np.ndarray, contact: np.ndarray) -> Pose:
+    return Pose(rotations=posed["rotations"][frame], root=root[frame], points=posed["points"][frame],
+                paws=posed["paws"][frame], contact=contact[frame], com=posed["com"][frame])
+
+
+def _store(posed: dict, rows, values: dict, frame_count: int) -> None:
+    """Keep the world poses ``values`` of ``rows`` (frames, or a slice of them) in ``posed``."""
+    for key, array in values.items():
+        if key not in posed:
+            posed[key] = np.empty((frame_count,) + array.shape[1:])
+        posed[key][rows] = array
 
 
 def world_poses(run, legs: LegSolve, trunk_points: np.ndarray, frames) -> dict[str, np.ndarray]:
@@ -327,17 +334,16 @@ class EngineRun:
     def _pose_blocks(self, indices: range) -> None:
         """Pose consecutive blocks at once (numpy works best on the longer arrays)."""
         frames = slice(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
-        for key, values in world_poses(self, self.legs, self._trunk_points, frames).items():
-            if key not in self._posed:
-                self._posed[key] = np.empty((self.frame_count,) + values.shape[1:])
-            self._posed[key][frames] = values
+        _store(self._posed, frames, world_poses(self, self.legs, self._trunk_points, frames), self.frame_count)
         self._posed_blocks[indices[0]:indices[-1] + 1] = True
 
     def posed(self, frames: np.ndarray) -> dict[str, np.ndarray]:
-        """The world poses at ``frames``, as :func:`world_poses` gives them, posed where not yet."""
-        for block in np.unique(frames // BLOCK):
-            if not self._posed_blocks[block]:
-                self._pose_blocks(range(block, block + 1))
+        """The world poses at ``frames``, as :func:`world_poses` gives them, posed where not yet
+        (runs of blocks at once)."""
+        wanted = np.zeros(len(self._posed_blocks), dtype=bool)
+        wanted[np.asarray(frames) // BLOCK] = True
+        for first, last in runs(wanted & ~self._posed_blocks):
+            self._pose_blocks(range(first, last))
         return {key: values[frames] for key, values in self._posed.items()}
 
     def hurdles(self) -> np.ndarray:
@@ -365,16 +371,13 @@ class EngineRun:
         return np.array(sorted(out, key=lambda step: step[1]), dtype=float).reshape(-1, 3)
 
     def pose(self, frame: int) -> Pose:
-        if not 0 <= frame < self.frame_count:
-            raise IndexError(f"frame {frame} is outside the course's 0..{self.frame_count - 1}")
+        _check_frame(frame, self.frame_count)
         if not self._posed_blocks[frame // BLOCK]:
             self._pose_blocks(range(frame // BLOCK, frame // BLOCK + 1))
-        posed = self._posed
-        return Pose(rotations=posed["rotations"][frame], root=self.root[frame], points=posed["points"][frame],
-                    paws=posed["paws"][frame], contact=self.placement.contact[frame], com=posed["com"][frame])
+        return _pose_at(self._posed, frame, self.root, self.placement.contact)
 
     def run(self, progress=None) -> dict[str, np.ndarray]:
-        """Every frame, as the motion file's arrays."""
+        """Every sample, as the motion file's arrays."""
         blocks = range(len(self._posed_blocks))
         for first in range(0, len(blocks), _RUN_CHUNK // BLOCK):
             span = blocks[first:first + _RUN_CHUNK // BLOCK]
@@ -382,16 +385,20 @@ class EngineRun:
                 self._pose_blocks(span)
             if progress is not None:
                 progress(min(self.frame_count, (span[-1] + 1) * BLOCK), self.frame_count)
-        joined = {key: values.copy() for key, values in self._posed.items()}
+        return self.motion(
+            self._posed, fps=np.float64(self.fps), time=self.time, contact=self.placement.contact,
+            airborne=self.placement.flight, steps=self.steps(), root=self.root,
+            heading=np.degrees(self.placement.heading), phase=self.joints.phase,
+            gait=np.array(self.joints.gait, dtype=str), alpha=self.alpha, period=self.period, turn=self.turn,
+            events=self.events())
+
+    def motion(self, posed: dict, **frames) -> dict[str, np.ndarray]:
+        """The motion file's arrays: the world poses ``posed`` (points, paws, centre of mass,
+        rotations) and the fields given per frame in ``frames`` (of the engine's samples, or of
+        a course's frames sampled from them); the rest is the course's own."""
         return dict(
-            fps=np.float64(self.fps), time=self.time,
-            point_names=np.array(self.skeleton.point_names), points=joined["points"],
-            radii=self.skeleton.point_radii, paws=joined["paws"], contact=self.placement.contact,
-            flight=self.placement.flight, steps=self.steps(),
-            com=joined["com"], root=self.root, heading=np.degrees(self.placement.heading),
-            phase=self.joints.phase, gait=np.array(self.joints.gait, dtype=str),
-            alpha=self.alpha, period=self.period, turn=self.turn,
-            hurdles=self.hurdles(), events=self.events(),
+            frames, point_names=np.array(self.skeleton.point_names), points=posed["points"].copy(),
+            radii=self.skeleton.point_radii, paws=posed["paws"].copy(), com=posed["com"].copy(),
+            hurdles=self.hurdles(),
             jumps=np.array([[j.takeoff, j.touchdown] for j in self.joints.timings]).reshape(-1, 2),
-            bone_names=np.array(self.rig.names), rotations=joined["rotations"],
-            rig=np.array(self.rig.name))
+            bone_names=np.array(self.rig.names), rotations=posed["rotations"].copy(), rig=np.array(self.rig.name))
