@@ -54,11 +54,11 @@ class Simulation:
     """A resolved course's (:func:`.prepare.prepare`) motion, sampled at its frames from the
     engine's run of it (``engine``, an :class:`EngineRun` at the course's ``engine_rate``). A
     frame on one of the engine's samples is that sample. A frame between two is posed at its own
-    time: the body
-    where the samples around it carry it (:mod:`.sampling`), the joint angles between theirs, and
-    the legs solved again, so that a paw planted at both samples stays exactly where it is and
-    the bones and points agree. ``legs=False`` places the body and stops there (no leg IK):
-    enough to measure strides."""
+    time: the body where the samples around it carry it (:mod:`.sampling`), the joint angles
+    between theirs, and the legs solved again, so that a paw planted at both samples stays
+    exactly where it is and the bones and points agree. ``legs=False`` places the body and stops
+    there (no leg IK, and frames between samples in the air are not put back on the flight's
+    parabola): enough to measure strides."""
 
     def __init__(self, course: Course, legs: bool = True):
         if not course.resolved:

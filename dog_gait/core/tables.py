@@ -7,8 +7,9 @@ time a wanted stride, speed or jump size is turned back into controls by interpo
 table (bicubic or monotone cubic, then a root find), not by picking the nearest node.
 
 Tables are cached on disk (``$DOG_GAIT_CACHE``, else ``~/.cache/dog_gait``) through one helper,
-:func:`cached_arrays`, keyed by a hash of the rig's and gaits' files and this module's table
-versions (and a jump table's approach), so editing either rebuilds them.
+:func:`cached_arrays`, keyed by a hash of the rig's and gaits' files, the engine's rate the
+tables are measured at and this module's table versions (and a jump table's approach), so
+editing either rebuilds them.
 """
 
 from __future__ import annotations
@@ -256,7 +257,8 @@ def clearance_profile(motion: dict, start: int, direction: np.ndarray, distances
 def jump_table(course, jump_alpha: float = 1.0, speed: float | None = None) -> JumpTable:
     """Jumps of every flight on the grid at ``jump_alpha`` and air ``speed`` (m/s; None: the
     approach's), from the course's approach gait and controls: from the cache (keyed by the
-    rig's and gaits' data, the approach and the jump) or measured, at the engine's rate."""
+    rig's and gaits' data, the approach, the engine's rate and the jump) or measured, at the
+    engine's rate."""
     course = course.at_engine_rate()
     text = (f"{JUMP_TABLE_VERSION}:{course.rig.digest}:{sorted(g.digest for g in course.gaits.values())}:"
             f"{course.gait}:{course.alpha!r}:{course.period!r}:{course.fps!r}:{jump_alpha!r}:{speed!r}:"
