@@ -96,15 +96,17 @@ class BodyFrame:
         leg's girdle and, relative to the root, the legs' anchors (F, A, 4, 4) and the
         mass-weighted sum of the trunk's segment midpoints (F, 3), everything but the legs (all
         with the last twist); without, only the bones between the root and the anchors are
-        posed."""
+        posed. ``legs`` None poses the trunk alone: no paws, and of the extras only what does not
+        need the legs (not the centre of mass nor the legs' roots)."""
         F, J = len(angles), self.rig.bone_count
-        leg_paws, leg_roots, leg_moments = legs
+        leg_paws, leg_roots, leg_moments = legs if legs is not None else ((), None, None)
         paws = [np.empty((F, 4, 3)) for _ in leg_paws]
         anchors = self.ik.anchor_bones
         trunk_points = self.trunk_points_of
-        out = dict(com=np.empty((F, 3)), hips=np.empty((F, 4, 3)), girdle_turn=np.empty((F, 4)),
-                   anchors=np.empty((F, len(anchors), 4, 4)), trunk=np.empty((F, 3)),
+        out = dict(girdle_turn=np.empty((F, 4)), anchors=np.empty((F, len(anchors), 4, 4)), trunk=np.empty((F, 3)),
                    trunk_points=np.empty((F, len(trunk_points), 3))) if extras else {}
+        if extras and legs is not None:
+            out.update(com=np.empty((F, 3)), hips=np.empty((F, 4, 3)))
         parents = self.rig.parent[self.ik.roots]
         rest = self.skeleton.rest[parents, :3, :3]
         trunk = self.trunk_bones
@@ -122,7 +124,6 @@ class BodyFrame:
             for paw, leg_paw in zip(paws, leg_paws):
                 paw[frames] = np.einsum("fkab,fkb->fka", turn, leg_paw[frames]) + shift
             if extras:
-                out["hips"][frames] = np.einsum("fkab,fkb->fka", turn, leg_roots[frames]) + shift
                 girdle = turn @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])
                 out["anchors"][frames] = unroot @ world[:, anchors]
@@ -131,6 +132,9 @@ class BodyFrame:
                 mid = self.skeleton.midpoints(world, trunk)
                 moment = np.einsum("fja,j->fa", mid, self.rig.mass[trunk])
                 out["trunk"][frames] = moment @ unroot[:3, :3].T + unroot[:3, 3] * self.rig.mass[trunk].sum()
+                if legs is None:
+                    continue
+                out["hips"][frames] = np.einsum("fkab,fkb->fka", turn, leg_roots[frames]) + shift
                 moment += np.einsum("fkab,fkb->fa", turn, leg_moments[frames])
                 moment += np.einsum("k,fka->fa", self.leg_masses, shift)
                 out["com"][frames] = moment / self.rig.mass.sum()

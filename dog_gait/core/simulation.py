@@ -163,7 +163,7 @@ class Simulation:
         angles = on.cubic(engine.angles[around])
         yaw = self.yaw[frames]
         body = engine.body
-        _, posed = body.pose(angles, yaw, body.legs_in_anchors(angles, yaw))
+        _, posed = body.pose(angles, yaw, None)            # the trunk: the IK poses the legs
         p, root = engine.placement, self.root[frames]
         contact = self.contact[frames]
         after = np.minimum(on.low + 1, on.count - 1)
