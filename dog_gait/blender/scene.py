@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 
 from ..core.course import (
-    DURATION_RANGE, MAX_ENGINE_SAMPLES, MAX_FRAMES, CourseError, engine_samples, parse_course, with_tracks)
+    DURATION_RANGE, MAX_ENGINE_SAMPLES, MAX_FRAMES, CourseError, parse_course, with_tracks)
 from ..core.gait import GaitError, load_gaits
 from ..core.retarget import Armature, MapError, Retarget, retarget
 from ..core.rigspec import RigError, load_rig
@@ -206,8 +206,7 @@ def build_course(obj, scene):
     rest_com = _start(obj)
     placed = sorted(((hurdle_size(obj, h, rest_com), h) for h in hurdles_of(obj)), key=lambda item: item[0])
     data = {"rig": s.rig or "labrador", "fps": fps, "engine_rate": s.engine_rate, "duration": (end - start) / fps,
-            "gait": s.gait,
-            "alpha": s.alpha, "period": s.period, "turn": math.degrees(s.turn),
+            "gait": s.gait, "alpha": s.alpha, "period": s.period, "turn": math.degrees(s.turn),
             "start": {"position": [float(rest_com[0]), float(rest_com[1])], "heading": 0.0}}
     if placed:
         data["hurdles"] = [{"distance": round(distance, 6), "height": round(height, 6), "width": round(width, 6)}
@@ -239,13 +238,12 @@ def _check_frame_range(obj, scene, fps: float) -> None:
                           f"{end - frames} or earlier, or the scene's End {start + frames} or later")
     frames = min(math.floor(high * fps + 1e-9), MAX_FRAMES - 1)      # frames after the first
     rate = obj.dog_gait.engine_rate
-    if engine_samples(duration, rate) > MAX_ENGINE_SAMPLES:
-        frames = min(frames, math.floor((MAX_ENGINE_SAMPLES - 1) / rate * fps + 1e-9))
-        if end - start > frames:
-            raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:g} s; "
-                              f"at an Engine Rate of {rate} a dog runs at most {frames / fps:g} s: lower Engine "
-                              f"Rate, set Start Frame {end - frames} or later, or the scene's End {start + frames} "
-                              f"or earlier")
+    sampled = math.floor((MAX_ENGINE_SAMPLES - 1) / rate * fps + 1e-9)   # as many as the engine's samples allow
+    if sampled < frames and end - start > sampled:
+        raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:g} s; "
+                          f"at an Engine Rate of {rate} a dog runs at most {sampled / fps:g} s: lower Engine "
+                          f"Rate, set Start Frame {end - sampled} or later, or the scene's End {start + sampled} "
+                          f"or earlier")
     if end - start > frames:
         raise CourseError(f"{obj.name}: from Start Frame {start} to the scene's End {end} is {duration:g} s, "
                           f"{end - start + 1} frames; a dog runs at most {frames * 1.0 / fps:g} s ({frames + 1} frames "

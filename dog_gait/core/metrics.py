@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .flight import ballistic, ballistic_fit
-from .timeline import before, runs
+from .timeline import before, runs, stances
 from .course import MAX_FRAMES
 from .files import MB, check_file, write_atomically
 from .names import PAW_ORDER
@@ -160,17 +160,18 @@ def flight_error(com: np.ndarray, flying: np.ndarray, fps: float) -> tuple[float
     return worst, measured
 
 
-def duty_in_time(motion: dict) -> dict:
-    """Per paw, the share of the course's duration it stands still: from the motion's ``steps``
-    (each stance's first and last planted instants, the same at any frame rate), or without them
-    from the frames (each run of planted frames from its first to its last)."""
-    duration = max(float(motion["time"][-1] - motion["time"][0]), 1e-9)
+def steps_of(motion: dict) -> np.ndarray:
+    """(N, 3) each time a paw stands, its first and last planted instants: the motion's ``steps``
+    (the same at any frame rate), or without them (an older file) its runs of planted frames."""
     if "steps" in motion:
-        steps = motion["steps"]
-        return {paw: float((steps[:, 2] - steps[:, 1])[steps[:, 0] == k].sum() / duration)
-                for k, paw in enumerate(PAW_ORDER)}
-    contact, time = motion["contact"].astype(bool), motion["time"]
-    return {paw: float(sum(time[end - 1] - time[start] for start, end in runs(contact[:, k])) / duration)
+        return motion["steps"]
+    return stances(motion["contact"].astype(bool), motion["time"])
+
+
+def duty_in_time(steps: np.ndarray, time: np.ndarray) -> dict:
+    """Per paw, the share of the course's duration (its ``time``) it stands still, from ``steps``."""
+    duration = max(float(time[-1] - time[0]), 1e-9)
+    return {paw: float((steps[:, 2] - steps[:, 1])[steps[:, 0] == k].sum() / duration)
             for k, paw in enumerate(PAW_ORDER)}
 
 
@@ -188,6 +189,7 @@ def metrics(motion: dict) -> dict:
     planted_height = np.abs(np.where(contact, paws[..., 2], 0.0)).max() * 1e3
 
     fitted = flight_error(com, airborne(motion), fps)
+    steps = steps_of(motion)
     touchdowns = _touchdowns(contact)
     reference = touchdowns[PAW_ORDER.index("LH")]
     strides = np.diff(reference)
@@ -200,16 +202,14 @@ def metrics(motion: dict) -> dict:
         # Along the ground track, so that a dog on a circle has its running speed.
         "speed_m_s": float(np.linalg.norm(np.diff(com[:, :2], axis=0), axis=1).sum() / max((F - 1) / fps, 1e-9)),
         "duty": {paw: float(contact[:, k].mean()) for k, paw in enumerate(PAW_ORDER)},
-        "duty_in_time": duty_in_time(motion),
+        "duty_in_time": duty_in_time(steps, motion["time"]),
     }
     if len(reference) >= 2:
         lh = paws[reference, PAW_ORDER.index("LH"), :2]
         result["stride_m"] = float(np.linalg.norm(np.diff(lh, axis=0), axis=1).mean())
-        result["stride_s"] = float(strides.mean() / fps)
-        if "steps" in motion:       # in time, between frames as the motion has them
-            lh_starts = motion["steps"][motion["steps"][:, 0] == PAW_ORDER.index("LH"), 1]
-            if len(lh_starts) >= 2:
-                result["stride_s"] = float(np.diff(lh_starts).mean())
+        # In time, between frames as the motion has them.
+        lh_starts = steps[steps[:, 0] == PAW_ORDER.index("LH"), 1]
+        result["stride_s"] = float(np.diff(lh_starts).mean()) if len(lh_starts) >= 2 else float(strides.mean() / fps)
         heading = motion["heading"][reference]
         result["heading_per_stride_deg"] = float(np.diff(heading).mean())
         phases = {}

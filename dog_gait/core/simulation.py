@@ -30,7 +30,7 @@ from .legs import LegSolve, LegSolveEach
 from .placement import BodyShape, PawSchedule, Placement, curvature, paw_speed, place_body
 from .sampling import sampling
 from .skeleton import Skeleton
-from .timeline import runs
+from .timeline import runs, stances
 
 BLOCK = 32           # frames per cached block of world poses
 _RUN_CHUNK = 1024    # frames per chunk a run poses at once, to bound memory
@@ -73,6 +73,7 @@ class Simulation:
         self.rate = course.engine_rate
         self.sampling = sampling(self.frame_count, self.fps, self.rate, self.engine.frame_count)
         on, engine = self.sampling, self.engine
+        self._same = self.fps == self.rate and engine.frame_count == self.frame_count   # frames = samples
         # The controls in effect, each frame's contacts and the body's place in the world.
         self.alpha, self.period, self.turn = on.states(engine.alpha), on.states(engine.period), on.states(engine.turn)
         self.contact = on.throughout(engine.placement.contact)
@@ -101,11 +102,6 @@ class Simulation:
                 position, velocity = ballistic_fit(com[first:last], dt)
                 tau = self.time[frames[inside]] - first * dt
                 self.root[frames[inside], :3, 3] = ballistic(position, velocity, tau) - offset[inside]
-
-    @property
-    def _same(self) -> bool:
-        """The frames are the engine's samples, all of them."""
-        return self.fps == self.rate and self.engine.frame_count == self.frame_count
 
     def local_rotations(self, frames=slice(None)) -> np.ndarray:
         """(F, J, 3, 3) each bone's rotation from its rest, relative to its parent, at ``frames``
@@ -137,11 +133,9 @@ class Simulation:
         ``BETWEEN_BLOCKS``, those not posed yet, runs of them at once. Each frame is posed on its
         own, so a frame is the same whatever is posed with it."""
         first = np.unique(np.asarray(rows) // BLOCK // BETWEEN_BLOCKS) * BETWEEN_BLOCKS
-        blocks = (first[:, None] + np.arange(BETWEEN_BLOCKS)).ravel()
-        blocks = blocks[blocks < len(self._posed_blocks)]
-        blocks = blocks[~self._posed_blocks[blocks]]
-        for first, last in runs(np.isin(np.arange(len(self._posed_blocks)), blocks)):
-            self._pose_blocks(range(first, last))
+        wanted = np.zeros(len(self._posed_blocks), dtype=bool)
+        wanted[np.minimum((first[:, None] + np.arange(BETWEEN_BLOCKS)).ravel(), len(wanted) - 1)] = True
+        _pose_missing(self._posed_blocks, wanted, self._pose_blocks)
 
     def _pose_blocks(self, indices: range) -> None:
         frames = np.arange(indices[0] * BLOCK, min(self.frame_count, indices[-1] * BLOCK + BLOCK))
@@ -189,12 +183,7 @@ class Simulation:
         """Every frame, as the motion file's arrays."""
         if self._same:
             return self.engine.run(progress)
-        blocks = len(self._posed_blocks)
-        for first in range(0, blocks, _RUN_CHUNK // BLOCK):
-            span = range(first, min(blocks, first + _RUN_CHUNK // BLOCK))
-            self._pose_frames(np.arange(span[0], span[-1] + 1) * BLOCK)
-            if progress is not None:
-                progress(min(self.frame_count, (span[-1] + 1) * BLOCK), self.frame_count)
+        _pose_all(self._posed_blocks, self._pose_blocks, self.frame_count, progress)
         engine, on = self.engine, self.sampling
         steps = engine.steps()
         steps = steps[steps[:, 1] <= self.time[-1] + 1e-9]           # (the engine runs to the sample
@@ -214,6 +203,25 @@ def _check_frame(frame: int, frame_count: int) -> None:
 def _pose_at(posed: dict, frame: int, root: np.ndarray, contact: np.ndarray) -> Pose:
     return Pose(rotations=posed["rotations"][frame], root=root[frame], points=posed["points"][frame],
                 paws=posed["paws"][frame], contact=contact[frame], com=posed["com"][frame])
+
+
+def _pose_missing(posed_blocks: np.ndarray, wanted: np.ndarray, pose_blocks) -> None:
+    """Pose the blocks ``wanted`` (a mask) that ``posed_blocks`` has not, a run of them at a time
+    (numpy works best on the longer arrays)."""
+    for first, last in runs(wanted & ~posed_blocks):
+        pose_blocks(range(first, last))
+
+
+def _pose_all(posed_blocks: np.ndarray, pose_blocks, frame_count: int, progress) -> None:
+    """Pose every block not posed yet, ``_RUN_CHUNK`` frames at most at once (to bound memory),
+    telling ``progress`` (frames done, of ``frame_count``)."""
+    chunk = _RUN_CHUNK // BLOCK
+    for first in range(0, len(posed_blocks), chunk):
+        wanted = np.zeros(len(posed_blocks), dtype=bool)
+        wanted[first:first + chunk] = True
+        _pose_missing(posed_blocks, wanted, pose_blocks)
+        if progress is not None:
+            progress(min(frame_count, (first + chunk) * BLOCK), frame_count)
 
 
 def _store(posed: dict, rows, values: dict, frame_count: int) -> None:
@@ -342,8 +350,7 @@ class EngineRun:
         (runs of blocks at once)."""
         wanted = np.zeros(len(self._posed_blocks), dtype=bool)
         wanted[np.asarray(frames) // BLOCK] = True
-        for first, last in runs(wanted & ~self._posed_blocks):
-            self._pose_blocks(range(first, last))
+        _pose_missing(self._posed_blocks, wanted, self._pose_blocks)
         return {key: values[frames] for key, values in self._posed.items()}
 
     def hurdles(self) -> np.ndarray:
@@ -366,9 +373,7 @@ class EngineRun:
         """(N, 3) each time a paw stands: the paw (its place in ``PAW_ORDER``) and the first and
         last instants (s) it is planted, in order of the first. The paw holds still between them
         at any frame rate; before and after it is moving."""
-        out = [(k, start / self.fps, (end - 1) / self.fps)
-               for k in range(4) for start, end in runs(self.placement.contact[:, k])]
-        return np.array(sorted(out, key=lambda step: step[1]), dtype=float).reshape(-1, 3)
+        return stances(self.placement.contact, self.time)
 
     def pose(self, frame: int) -> Pose:
         _check_frame(frame, self.frame_count)
@@ -378,13 +383,7 @@ class EngineRun:
 
     def run(self, progress=None) -> dict[str, np.ndarray]:
         """Every sample, as the motion file's arrays."""
-        blocks = range(len(self._posed_blocks))
-        for first in range(0, len(blocks), _RUN_CHUNK // BLOCK):
-            span = blocks[first:first + _RUN_CHUNK // BLOCK]
-            if not self._posed_blocks[span[0]:span[-1] + 1].all():
-                self._pose_blocks(span)
-            if progress is not None:
-                progress(min(self.frame_count, (span[-1] + 1) * BLOCK), self.frame_count)
+        _pose_all(self._posed_blocks, self._pose_blocks, self.frame_count, progress)
         return self.motion(
             self._posed, fps=np.float64(self.fps), time=self.time, contact=self.placement.contact,
             airborne=self.placement.flight, steps=self.steps(), root=self.root,

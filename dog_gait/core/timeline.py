@@ -30,6 +30,13 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
 
 
+def stances(contact: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """(N, 3) each run of ``contact`` (F, 4) frames, a paw standing: the paw (its place in
+    ``PAW_ORDER``) and the ``time`` of its first and last frames, in order of the first."""
+    out = [(k, time[start], time[end - 1]) for k in range(contact.shape[1]) for start, end in runs(contact[:, k])]
+    return np.array(sorted(out, key=lambda stance: stance[1]), dtype=float).reshape(-1, 3)
+
+
 def laid_out(count):
     """Items laid out run after run, ``count`` (K,) of them to each run: each item's run and its
     place in that run, both (count.sum(),)."""
