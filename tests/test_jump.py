@@ -49,7 +49,9 @@ def test_a_jump_holds_its_paws_and_flies_ballistically(gait, period, flight, alp
     airtime = (touchdown - takeoff) / course.fps
     assert abs(airtime - flight) <= 0.12
     z = motion["com"][:, 2]
-    climb = (z[takeoff] - z[takeoff - 1]) * course.fps          # the push gave it this speed up
+    # The push gave it this speed up at its last frame on the ground, where the parabola starts
+    # (the push ends there, smoothly, rather than with a step in speed from the frame before).
+    climb = (z[takeoff + 1] - z[takeoff]) * course.fps + 0.5 * G / course.fps
     apex = climb ** 2 / (2 * G)
     assert climb > 0.5
     assert apex - G / course.fps ** 2 / 8 - 1e-3 <= z[takeoff:touchdown].max() - z[takeoff] <= apex + 1e-6

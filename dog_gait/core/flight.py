@@ -1,11 +1,15 @@
-"""The body off the ground (no bpy): the push that launches a flight, the free fall of the centre
-of mass, and the landing that carries the fall's speed back into the supported body.
+"""The body's height through the ground and the air (no bpy): one curve in time for the supported
+body, its pushes, its flights and its landings.
 
-The body pushes off, in the last frames before take-off, with the vertical speed whose free fall
-meets the supported height at the scheduled touchdown; the centre of mass then falls freely from
-its take-off position and velocity (the paper's section 4.2.3), and the body turns about it at
-its take-off rate; the touchdown ends it, and the difference in vertical speed is absorbed
-before the next take-off.
+The centre of mass falls freely from take-off to touchdown (the paper's section 4.2.3); on the
+ground the body stands where its legs put it, no higher than its planted legs reach. The two
+meet in one least-squares curve over the whole course: close to the supported height, with the
+centre of mass's squared vertical acceleration weighted by ``SMOOTHING_TIME`` ** 4, and exactly
+a free fall in the air. So a push is spread over the steps before take-off and a landing over
+the steps after touchdown, with no frame that drops and pops, and the curve is the same in time
+at any sampling rate. The flight's speed at take-off is whatever carries it from where the push
+leaves it to where the landing takes it (for a planned jump, to its landing height at its
+touchdown instant).
 """
 
 from __future__ import annotations
@@ -13,11 +17,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import solveh_banded
 
 from .gait import G
-from .timeline import laid_out
 
-LANDING_TIME = 0.03        # s; a landing is absorbed within ten of these, or before the next take-off
+LANDING_TIME = 0.03        # s; the corrections after the leg IK ease out over ten of these
+SMOOTHING_TIME = 0.12      # s; the centre of mass bends no faster than this allows [EST]
+LANDING_SMOOTHING_TIME = 0.05  # s, and this over a planned jump's landing: its legs take it stiffly [EST]
+LANDING_WINDOW = 0.2       # s after a planned jump's touchdown: its landing
+_FREE_FALL = 1e6           # weight, beside the smoothing's, that keeps a flight on its parabola
+_PIN = 1e6                 # and that holds the curve to a bound where it binds
+_MAX_PINS = 200            # rounds of binding points; each binds one more per run of violations
+_UNSUPPORTED = 1e-6        # a flight frame's pull towards the supported height (only to be solvable)
 
 
 def ballistic(position: np.ndarray, velocity: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -27,24 +38,12 @@ def ballistic(position: np.ndarray, velocity: np.ndarray, tau: np.ndarray) -> np
 
 
 @dataclass(frozen=True)
-class Launch:
-    """Flights as they leave the ground, each an entry of these (N,) arrays."""
+class Touchdown:
+    """A planned landing between two frames: where the centre of mass is when the first paws land."""
 
-    takeoff: np.ndarray   # the last frame on the ground
-    start: np.ndarray     # the first frame in the air
-    end: np.ndarray       # the touchdown frame
-    lift: np.ndarray      # the centre of mass's height at take-off, m
-    climb: np.ndarray     # and its vertical speed, m/s
-
-
-@dataclass(frozen=True)
-class Landings:
-    """Flights as they meet the ground, each an entry of these (N,) arrays."""
-
-    value: np.ndarray      # the fall's value at the touchdown frame
-    step: np.ndarray       # and its last step into it
-    touchdown: np.ndarray  # the touchdown frame
-    settled: np.ndarray    # the frame by which the landing is absorbed
+    frame: int      # the first frame on the ground again
+    at: float       # the instant, in frames: frame - 1 < at <= frame
+    height: float   # m, the centre of mass's height then
 
 
 def ballistic_fit(points: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -58,69 +57,78 @@ def ballistic_fit(points: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     return position, velocity
 
 
-def fall(height, com_z, launch: Launch, dt):
-    """The flights' free falls written into ``height`` (the centre of mass leaving as
-    ``launch`` says); each one's value at its touchdown frame and its last step into it."""
-    takeoff, start, end = launch.takeoff, launch.start, launch.end
-    F = len(height)
-    stop = np.minimum(end + 1, F)       # the touchdown frame too, to measure the landing's offset
-    count = stop - start
-    flight, step = laid_out(count)
-    frames = start[flight] + step
-    tau = (frames - takeoff[flight]) * dt
-    air = launch.lift[flight] + launch.climb[flight] * tau - 0.5 * G * tau * tau - com_z[frames]
-    inside = frames < end[flight]
-    height[frames[inside]] = air[inside]
-    last = np.cumsum(count) - 1
-    return air[last], air[last] - np.where(count > 1, air[last - 1], height[takeoff])
-
-
-def launch_bends(change, takeoff, first, chosen, dt):
-    """The supported curve's bends over frames ``first``..``takeoff`` of the ``chosen`` flights
-    (cubic Hermite, zero value and rate at the start, zero value at take-off) that make their
-    take-off rates, the backward differences at ``takeoff``, grow by ``change``: (values,
-    frames), the frames increasing."""
-    length = np.where(chosen, takeoff - first, 0)
-    single = length == 1
-    many = np.flatnonzero(length >= 2)
-    count = length[many] + 1
-    run, step = laid_out(count)
-    flight = many[run]
-    u = step / length[flight]
-    amplitude = change[flight] * length[flight] * dt / (1.0 - 1.0 / length[flight]) ** 2
-    frames = np.r_[first[flight] + step, takeoff[single] - 1]
-    values = np.r_[amplitude * (u ** 3 - u ** 2), -(change[single] * dt)]
-    order = np.argsort(frames, kind="stable")
-    return values[order], frames[order]
-
-
-def absorb_landings(curve, original, landings: Landings, dt, floor):
-    """Carry each flight's value and rate at touchdown into the supported ``curve`` and let the
-    difference die away (cubic Hermite), so neither position nor velocity jumps. It is gone, with
-    zero rate, by frame ``settled``, so the next take-off leaves with the gait's own velocity and
-    one landing's error does not feed the next flight; and sooner, a harder landing, where a
-    longer one would fold a planted leg below ``floor``. Measured on the ``original`` curve."""
-    touchdown = landings.touchdown
-    length = np.minimum(landings.settled, touchdown + int(np.ceil(10 * LANDING_TIME / dt))) - touchdown
-    keep = length >= 1
-    air_value, air_step, touchdown, length = landings.value[keep], landings.step[keep], touchdown[keep], length[keep]
-    offset = air_value - original[touchdown]
-    rate = (air_step - (original[touchdown + 1] - original[touchdown])) / dt
-    pending = np.ones(len(touchdown), dtype=bool)
-    while True:
-        # Each landing at its current length: kept if short, or if no planted leg folds too far.
-        count = length + 1
-        landing, step = laid_out(count)
-        u = step / length[landing]
-        change = (offset[landing] * (2 * u ** 3 - 3 * u ** 2 + 1)
-                  + rate[landing] * length[landing] * dt * (u ** 3 - 2 * u ** 2 + u))
-        frames = touchdown[landing] + step
-        low = original[frames] + change < np.minimum(floor[frames], original[frames] + offset[landing])
-        folds = np.zeros(len(touchdown), dtype=bool)
-        np.logical_or.at(folds, landing, low)
-        shorten = pending & folds & (length > 2)
-        if not shorten.any():
+def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -> np.ndarray:
+    """(F,) the body origin's height: near ``supported`` (F,) on the ground and between
+    ``floor`` and ``ceiling`` (F,) there (the ceiling first, where they cross), its centre of
+    mass (``offset`` (F,) above it) in free fall through each run of ``flight`` frames, from
+    the frame before it to the frame after, and smooth in time: the least-squares curve of
+    the module's docstring. ``touchdowns`` put a flight's centre of mass at a height at an
+    instant. Bounds bind a round at a time, the worst point of each run that crosses one, so
+    the curve meets a bound's corners at their tips rather than following them."""
+    F = len(supported)
+    band, rhs = np.zeros((3, F)), np.zeros(F)
+    on_ground = ~flight
+    _add_rows(band, rhs, np.arange(F), np.ones((F, 1)), supported, np.where(on_ground, 1.0, _UNSUPPORTED))
+    if F >= 3:
+        centre = np.arange(1, F - 1)
+        second = np.array([1.0, -2.0, 1.0])
+        bend = offset[:-2] - 2.0 * offset[1:-1] + offset[2:]       # the offset's own second difference
+        tau = np.full(F - 2, SMOOTHING_TIME)                       # at each triple's centre
+        landing = int(round(LANDING_WINDOW / dt))
+        for touchdown in touchdowns:
+            tau[max(touchdown.frame - 1, 0):touchdown.frame - 1 + landing] = LANDING_SMOOTHING_TIME
+        smooth = (tau / dt) ** 4
+        airborne = flight[1:-1]
+        _add_rows(band, rhs, centre - 1, np.tile(second, (F - 2, 1)),
+                  np.where(airborne, -G * dt * dt, 0.0) - bend, np.where(airborne, _FREE_FALL * (1.0 + smooth), smooth))
+    for touchdown in touchdowns:
+        u = float(np.clip(touchdown.at - (touchdown.frame - 1), 0.0, 1.0))
+        k = touchdown.frame
+        if 1 <= k < F:
+            # Between its two frames a free fall is their line plus g dt^2 u (1 - u) / 2.
+            target = (touchdown.height - 0.5 * G * dt * dt * u * (1.0 - u)
+                      - (1.0 - u) * offset[k - 1] - u * offset[k])
+            _add_rows(band, rhs, np.array([k - 1]), np.array([[1.0 - u, u]]), np.array([target]),
+                      np.array([_FREE_FALL * (1.0 + (SMOOTHING_TIME / dt) ** 4)]))
+    low = np.where(on_ground, np.minimum(floor, ceiling), -np.inf)
+    high = np.where(on_ground, ceiling, np.inf)
+    pin = _PIN * band[2].max()
+    pinned, bound = np.zeros(F, dtype=bool), np.zeros(F)
+    for _ in range(_MAX_PINS):
+        held = band.copy()
+        held[2] += np.where(pinned, pin, 0.0)
+        curve = solveh_banded(held, rhs + np.where(pinned, pin * bound, 0.0), check_finite=False)
+        excess = np.maximum(curve - high, low - curve)
+        over = np.flatnonzero((excess > 1e-7) & ~pinned)
+        if not over.size:
             break
-        pending &= shorten
-        length = np.where(shorten, length - 1, length)
-    curve[frames] += change
+        run = np.cumsum(np.r_[True, np.diff(over) > 1])
+        worst = np.lexsort((-excess[over], run))
+        chosen = over[worst[np.r_[True, np.diff(run[worst]) > 0]]]
+        pinned[chosen] = True
+        bound[chosen] = np.where(curve[chosen] > high[chosen], high[chosen], low[chosen])
+    return _exact_falls(np.clip(curve, low, high), offset, flight, dt)
+
+
+def _add_rows(band, rhs, first, coefficients, targets, weights) -> None:
+    """Add the rows ``weights`` * (``coefficients`` . x[first:first + L] - ``targets``)^2 to a
+    least-squares problem in x, as its normal equations: ``band`` the upper bands of the
+    symmetric matrix (``solveh_banded``'s form), ``rhs`` their right-hand side."""
+    width = coefficients.shape[1]
+    for a in range(width):
+        np.add.at(rhs, first + a, weights * coefficients[:, a] * targets)
+        for b in range(a, width):
+            np.add.at(band[2 - (b - a)], first + b, weights * coefficients[:, a] * coefficients[:, b])
+
+
+def _exact_falls(curve, offset, flight, dt):
+    """``curve`` with each flight's frames put exactly on the free fall through its take-off
+    frame and its first frame in the air (the least squares leaves them a hair off it)."""
+    com = curve + offset
+    edges = np.diff(np.r_[0, flight.astype(np.int8), 0])
+    for start, end in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+        if start >= 1 and end - start >= 2:
+            j = np.arange(2, end - start + 1)                  # frames start + 1 .. end - 1
+            fall = com[start - 1] + j * (com[start] - com[start - 1]) - 0.5 * G * dt * dt * j * (j - 1)
+            curve[start + 1:end] = fall - offset[start + 1:end]
+    return curve

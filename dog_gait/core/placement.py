@@ -8,13 +8,14 @@ paws may be planted at once and the period may change at any time:
   planted legs); in flight the body keeps the turning rate it took off with. The straight-ahead
   paw paths are bent around the turn's centre, so that all planted paws slide along arcs about
   it at one rate (the spine, bent by the caller, puts hips and shoulders on the arc);
-- height: a weighted least-squares fit that puts the planted paws on the ground. A paw's weight
-  eases in after touchdown and out before lift-off, so the fit has no jumps when the set of
-  planted paws changes; it never stands so high that a planted leg cannot reach the ground. The
-  trunk stays level: its pitch and roll are the spine's joint angles;
+- height: one curve in time through the ground and the air (:mod:`.flight`): near a weighted
+  least-squares fit that puts the planted paws on the ground (a paw's weight eases in after
+  touchdown and out before lift-off, so the fit has no jumps when the set of planted paws
+  changes), never so high that a planted leg cannot reach the ground nor so low that it folds
+  too far, smooth in time, and in free fall while no paw is planted. The trunk stays level: its
+  pitch and roll are the spine's joint angles;
 - ground track: the body moves so that the planted paws, on average, do not move (exact no-slip
-  increments, summed);
-- flight (no paw planted): :mod:`.flight`'s launch, fall and landing;
+  increments, summed), and in the air at its take-off velocity;
 - the leg IK's targets: each planted paw where it touched down, a swinging paw above the ground,
   with the correction a leg carried at lift-off fading out early in its swing (:mod:`.leg_ik`
   reaches them).
@@ -28,8 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .flight import LANDING_TIME, Landings, Launch, absorb_landings, fall, launch_bends
-from .gait import G
+from .flight import Touchdown, height_curve
 from .leg_ik import IK_TOLERANCE, REACH
 from .timeline import before, hold_last, laid_out, last_index, runs, smoothstep, stride_average
 
@@ -37,8 +37,8 @@ WEIGHT_RAMP = 0.2          # fraction of a stance over which a paw's weight ease
 LIFTOFF_FADE = 0.3         # fraction of a swing over which the stance correction fades out
 HEIGHT_PRIOR = 1e-2        # weight pulling the fit towards the course's running height
 FOLD = 0.62                 # of a leg's straight length, as close as a landing may fold it [EST]
-CEILING_RATE = 0.3         # m/s, how fast the body lowers to let a leg reach
-CEILING_RANGE = 0.1        # m, the largest such lowering eased in
+CEILING_RATE = 0.6         # shortest reaches a second, how fast the body lowers to let a leg reach
+CEILING_RANGE = 0.2        # shortest reaches, the largest such lowering eased in
 _MIN_SPEED = 0.05          # m/s; slower than this a turn has no usable centre
 
 
@@ -210,12 +210,13 @@ def _running_height(paws, stance, period, dt):
 def _reachable_height(across, hips, reach, stance, dt):
     """(F,) the highest body origin from which every planted leg still reaches the ground, its
     paw ``across`` (F, 4) from the hip horizontally; the body starts lowering early, at most
-    ``CEILING_RATE``, rather than drop at a touchdown."""
+    ``CEILING_RATE``, rather than drop at a touchdown (in proportion to the legs, so a bigger dog
+    moves as a scaled one)."""
     drop = np.sqrt(np.maximum(reach[None, :] ** 2 - across ** 2, 0.0))
     ceiling = np.where(stance, drop - hips[..., 2], np.inf).min(axis=1)
-    step = CEILING_RATE * dt
+    step = CEILING_RATE * reach.min() * dt
     eased = ceiling.copy()
-    for shift in range(1, int(np.ceil(CEILING_RANGE / step)) + 1):
+    for shift in range(1, int(np.ceil(CEILING_RANGE * reach.min() / step)) + 1):
         eased[:-shift] = np.minimum(eased[:-shift], ceiling[shift:] + shift * step)
         eased[shift:] = np.minimum(eased[shift:], ceiling[:-shift] + shift * step)
     return eased
@@ -228,75 +229,21 @@ def _foldable_height(across, hips, fold, stance):
 
 
 def _height(paws, com, weights, schedule: PawSchedule, ceiling, floor):
-    """Height of the body origin: the weighted fit that puts the planted paws on the ground, no
-    higher than ``ceiling``, and free fall of the centre of mass while none is planted. A jump's
-    fall brings its first landing paws to the ground at its touchdown instant, not at the
-    frame after it, so that its height grows smoothly with its flight rather than a frame at a
-    time; its landing is absorbed no lower than ``floor``.
-
-    The flights are independent (each one's launch and landing lie between it and the next)
-    and are made all at once, except a flight that takes off on the frame its previous one
-    lands, which leaves from that one's fall: those follow one by one."""
+    """Height of the body origin (:func:`.flight.height_curve`): near the weighted fit that
+    puts the planted paws on the ground, no higher than ``ceiling`` and no lower than ``floor``
+    while a paw is planted, and in free fall while none is. A planned jump's centre of mass
+    reaches its landing height at its touchdown instant, not at the frame after it, so that its
+    height grows smoothly with its flight rather than a frame at a time."""
     stance, period, dt = schedule.stance, schedule.period, 1.0 / schedule.fps
     flight = ~stance.any(axis=1)
     reference = _running_height(paws, stance, period, dt)
-    height = ((weights * -paws[..., 2]).sum(axis=1) + HEIGHT_PRIOR * reference) / (weights.sum(axis=1) + HEIGHT_PRIOR)
-    height = np.minimum(height, ceiling)
-    F = len(height)
-    com_z = com[:, 2]
-    spans = np.array(runs(flight), dtype=np.int64).reshape(-1, 2)
-    since = np.r_[0, spans[:-1, 1]]                        # the previous flight's end
-    settled = np.r_[spans[1:, 0] - 2, F - 1]               # a landing's last frame
-    flown = spans[:, 0] >= 2                               # a course cannot start in the air
-    start, end, since, settled = spans[flown, 0], spans[flown, 1], since[flown], settled[flown]
-    takeoff = start - 1
-    original = height.copy()
-    lift = height[takeoff] + com_z[takeoff]
-    climb = (lift - height[takeoff - 1] - com_z[takeoff - 1]) / dt
-    # Push off so that the free fall meets the supported height at the touchdown; a jump's
-    # first paws to land reach the ground at its touchdown instant.
-    launch = end < F
-    down = np.minimum(end, F - 1)
-    airtime, touchdown = (end - takeoff) * dt, height[down] + com_z[down]
-    matched = ~launch
-    for jump in schedule.jumps:
-        hit = ~matched & (takeoff * dt - 1e-9 < jump.takeoff) & (jump.takeoff <= start * dt + 1e-9)
-        airtime[hit], touchdown[hit] = jump.touchdown - takeoff[hit] * dt, jump.landing_height
-        matched |= hit
-    first = np.maximum(since, takeoff - int(np.ceil(10 * LANDING_TIME / dt)))
-    following = (since == takeoff) & (np.flatnonzero(flown) > 0)
-    launched = launch & ~following
-    needed = (touchdown - lift) / airtime + 0.5 * G * airtime
-    bend, bent = launch_bends(needed - climb, takeoff, first, launched, dt)
-    pushed = np.where(launched, takeoff - 1, 0)
-    before = height[pushed] + np.where(launched, bend[np.searchsorted(bent, pushed)] if bent.size else 0.0, 0.0)
-    climb = np.where(launched, (lift - before - com_z[pushed]) / dt, climb)
-    air_end, air_step = np.zeros(len(start)), np.zeros(len(start))
-    free = ~following
-    air_end[free], air_step[free] = fall(
-        height, com_z, Launch(takeoff=takeoff[free], start=start[free], end=end[free], lift=lift[free],
-                              climb=climb[free]), dt)
-    for n in np.flatnonzero(following):
-        # Down for one frame only, straight after a flight: that frame itself is the push,
-        # placed so that its step launches the flight to the touchdown.
-        t = takeoff[n]
-        lift_n = height[t] + com_z[t]
-        climb_n = (lift_n - height[t - 1] - com_z[t - 1]) / dt
-        if launch[n]:
-            base = lift_n - climb_n * dt
-            push = ((touchdown[n] - base) / airtime[n] + 0.5 * G * airtime[n]) / (1.0 + dt / airtime[n])
-            height[t] += base + push * dt - lift_n
-            lift_n = base + push * dt
-            climb_n = (lift_n - height[t - 1] - com_z[t - 1]) / dt
-        air_end[n:n + 1], air_step[n:n + 1] = fall(
-            height, com_z, Launch(takeoff=takeoff[n:n + 1], start=start[n:n + 1], end=end[n:n + 1],
-                                  lift=np.array([lift_n]), climb=np.array([climb_n])), dt)
-    landed = end < F - 1
-    absorb_landings(height, original, Landings(value=air_end[landed], step=air_step[landed], touchdown=end[landed],
-                                               settled=settled[landed]), dt, floor)
-    if bent.size:
-        height[bent] += bend
-    return height
+    fit = ((weights * -paws[..., 2]).sum(axis=1) + HEIGHT_PRIOR * reference) / (weights.sum(axis=1) + HEIGHT_PRIOR)
+    touchdowns = []
+    for start, end in runs(flight):
+        jump = next((j for j in schedule.jumps if (start - 1) * dt - 1e-9 < j.takeoff <= start * dt + 1e-9), None)
+        if jump is not None and end < len(fit):
+            touchdowns.append(Touchdown(frame=end, at=jump.touchdown / dt, height=jump.landing_height))
+    return height_curve(fit, com[:, 2], flight, ceiling, floor, dt, touchdowns)
 
 
 def _ground_track(R, paws, com, weights, schedule: PawSchedule, start_xy):

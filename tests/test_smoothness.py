@@ -1,0 +1,89 @@
+"""Issue 19, items 2 and 6: the body moves smoothly in time, on the ground, at take-off and at
+landing, whatever the frame rate that samples it."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dog_gait.core.course import parse_course
+from dog_gait.core.metrics import smoothness
+from dog_gait.core.prepare import prepare
+from dog_gait.core.simulation import Simulation
+from support import assert_planted_paws_hold, examples
+
+# Item 2: the centre of mass's vertical acceleration on frames with a paw down, outside jumps, m/s^2.
+VERTICAL_ACCELERATION = {"walk": 5.0, "trot": 15.0, "pace": 15.0, "gallop": 25.0}
+GAIT_CHANGE_S = 1.0     # around a change of gait, the larger of the two gaits' bounds holds
+
+
+def run(course: dict) -> dict:
+    return Simulation(prepare(parse_course(course))).run()
+
+
+def vertical_acceleration(motion: dict) -> np.ndarray:
+    """(F - 2,) the centre of mass's vertical acceleration at frames 1..F-2, m/s^2."""
+    fps = float(motion["fps"])
+    z = motion["com"][:, 2]
+    return (z[2:] - 2.0 * z[1:-1] + z[:-2]) * fps * fps
+
+
+def assert_smooth_on_the_ground(motion: dict) -> None:
+    """Item 2's bound at every frame with a paw down, outside jumps, the frames either side too;
+    within ``GAIT_CHANGE_S`` of a change of gait, the larger of the two gaits' bounds."""
+    fps, gait = float(motion["fps"]), motion["gait"]
+    supported = motion["contact"].any(axis=1) & (gait != "jump")
+    inside = supported[:-2] & supported[1:-1] & supported[2:]
+    bound = np.array([VERTICAL_ACCELERATION.get(name, np.inf) for name in gait])
+    reach = int(round(GAIT_CHANGE_S * fps))
+    padded = np.r_[np.full(reach, -np.inf), bound, np.full(reach, -np.inf)]
+    nearby = np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1).max(axis=1)[1:-1]
+    acceleration = np.abs(vertical_acceleration(motion))
+    over = inside & (acceleration > nearby)
+    assert not over.any(), [(float(motion["time"][f + 1]), str(gait[f + 1]), float(acceleration[f]))
+                            for f in np.flatnonzero(over)[:5]]
+
+
+@pytest.mark.parametrize("fps", [24, 120])
+@pytest.mark.parametrize("gait", sorted(VERTICAL_ACCELERATION))
+def test_a_steady_run_moves_its_centre_of_mass_smoothly(gait, fps):
+    motion = run({"gait": gait, "duration": 6.0, "fps": fps})
+    assert_smooth_on_the_ground(motion)
+    # The figure metrics reports is the one bounded here.
+    measured = smoothness(motion)["com_vertical_acceleration"][gait]
+    assert measured <= VERTICAL_ACCELERATION[gait]
+
+
+@settings(max_examples=examples(10), deadline=None)
+@given(gaits=st.lists(st.sampled_from(sorted(VERTICAL_ACCELERATION)), min_size=2, max_size=2),
+       turns=st.lists(st.floats(-20.0, 20.0), min_size=2, max_size=2), alpha=st.floats(0.8, 1.2),
+       change=st.floats(1.5, 3.5), fps=st.sampled_from([24, 120]))
+def test_random_courses_with_a_gait_change_move_smoothly(gaits, turns, alpha, change, fps):
+    course = {"gait": gaits[0], "duration": 5.0, "turn": turns[0], "alpha": alpha, "fps": fps,
+              "keys": [{"time": change, "gait": gaits[1], "turn": turns[1]}]}
+    motion = run(course)
+    assert_smooth_on_the_ground(motion)
+    assert_planted_paws_hold(motion)
+
+
+def push_and_landing(fps: int) -> tuple[float, float]:
+    """A trot jump's largest vertical acceleration of the centre of mass over its push (the 0.4 s
+    before its last frame on the ground) and over its landing (from just before its touchdown
+    to 0.3 s after), m/s^2."""
+    motion = run({"gait": "trot", "duration": 5.0, "fps": fps, "keys": [{"time": 2.0, "jump": {"flight": 0.45}}]})
+    time, airborne = motion["time"], ~motion["contact"].any(axis=1)
+    edges = np.flatnonzero(np.diff(np.r_[0, airborne.astype(int), 0]))
+    start, end = max(zip(edges[::2], edges[1::2]), key=lambda span: span[1] - span[0])
+    acceleration = np.abs(np.r_[0.0, vertical_acceleration(motion), 0.0])
+    push = (time >= time[start - 1] - 0.4) & (time <= time[start - 1])
+    landing = (time >= time[end] - 0.05) & (time <= time[end] + 0.3)
+    return float(acceleration[push].max()), float(acceleration[landing].max())
+
+
+def test_a_jump_pushes_off_over_its_last_steps_not_in_one_frame():
+    """The push that launches a jump is spread over the frames before take-off: no frame drops
+    and pops (it reached 46 m/s^2 at 30 fps and 77 at 240 when the last step alone made the
+    take-off speed), and it does not sharpen as the frames get finer."""
+    push = {fps: push_and_landing(fps)[0] for fps in (30, 240)}
+    assert push[30] <= 25.0
+    assert push[240] <= 2.0 * push[30]
