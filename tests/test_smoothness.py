@@ -1,5 +1,5 @@
-"""Issue 19, items 2 and 6: the body moves smoothly in time, on the ground, at take-off and at
-landing, whatever the frame rate that samples it."""
+"""Issue 19, items 2, 4 and 6: the body moves smoothly in time, on the ground, at take-off and at
+landing, and stays above the ground, whatever the frame rate that samples it."""
 
 import numpy as np
 import pytest
@@ -15,6 +15,8 @@ from support import assert_planted_paws_hold, examples
 # Item 2: the centre of mass's vertical acceleration on frames with a paw down, outside jumps, m/s^2.
 VERTICAL_ACCELERATION = {"walk": 5.0, "trot": 15.0, "pace": 15.0, "gallop": 25.0}
 GAIT_CHANGE_S = 1.0     # around a change of gait, the larger of the two gaits' bounds holds
+SKIN_MM = 2.0           # item 4: how far any point's skin may go below the ground
+JOINT_MM = 1e-3         # and its centre (the IK's tolerance: planted paws sit on the ground)
 
 
 def run(course: dict) -> dict:
@@ -44,11 +46,22 @@ def assert_smooth_on_the_ground(motion: dict) -> None:
                             for f in np.flatnonzero(over)[:5]]
 
 
+def assert_above_the_ground(motion: dict) -> None:
+    """Item 4: no point's skin (its height less its radius) more than ``SKIN_MM`` below the
+    ground, and no joint centre below it."""
+    skin = motion["points"][..., 2] - motion["radii"][None, :]
+    frame, point = np.unravel_index(int(np.argmin(skin)), skin.shape)
+    assert skin[frame, point] >= -SKIN_MM * 1e-3, (str(motion["point_names"][point]), float(motion["time"][frame]),
+                                                   float(skin[frame, point]))
+    assert motion["points"][..., 2].min() >= -JOINT_MM * 1e-3
+
+
 @pytest.mark.parametrize("fps", [24, 120])
 @pytest.mark.parametrize("gait", sorted(VERTICAL_ACCELERATION))
-def test_a_steady_run_moves_its_centre_of_mass_smoothly(gait, fps):
+def test_a_steady_run_moves_its_centre_of_mass_smoothly_above_the_ground(gait, fps):
     motion = run({"gait": gait, "duration": 6.0, "fps": fps})
     assert_smooth_on_the_ground(motion)
+    assert_above_the_ground(motion)
     # The figure metrics reports is the one bounded here.
     measured = smoothness(motion)["com_vertical_acceleration"][gait]
     assert measured <= VERTICAL_ACCELERATION[gait]
@@ -58,11 +71,12 @@ def test_a_steady_run_moves_its_centre_of_mass_smoothly(gait, fps):
 @given(gaits=st.lists(st.sampled_from(sorted(VERTICAL_ACCELERATION)), min_size=2, max_size=2),
        turns=st.lists(st.floats(-20.0, 20.0), min_size=2, max_size=2), alpha=st.floats(0.8, 1.2),
        change=st.floats(1.5, 3.5), fps=st.sampled_from([24, 120]))
-def test_random_courses_with_a_gait_change_move_smoothly(gaits, turns, alpha, change, fps):
+def test_random_courses_with_a_gait_change_move_smoothly_above_the_ground(gaits, turns, alpha, change, fps):
     course = {"gait": gaits[0], "duration": 5.0, "turn": turns[0], "alpha": alpha, "fps": fps,
               "keys": [{"time": change, "gait": gaits[1], "turn": turns[1]}]}
     motion = run(course)
     assert_smooth_on_the_ground(motion)
+    assert_above_the_ground(motion)
     assert_planted_paws_hold(motion)
 
 

@@ -80,7 +80,8 @@ class LegSolve:
         for _ in range(_LIFT_PASSES):
             paws = self.skeleton.paws(world)
             limbs = self.ik.limb_bones
-            heads = world[:, limbs, 2, 3]
+            # Their skin: each bone's ends less its radius.
+            heads = world[:, limbs, 2, 3] - self.rig.radius[limbs]
             tails = heads + world[:, limbs, 2, 1] * self.rig.length[limbs]
             lowest = np.minimum(paws[..., 2], np.minimum(heads, tails).reshape(len(paws), 4, -1).min(axis=2))
             sunk = swinging & (lowest < 0.0)
