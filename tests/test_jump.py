@@ -151,6 +151,18 @@ def test_a_jump_sized_by_height_or_length_comes_out_within_2_percent(gait, perio
             assert abs(got - spec[size]) <= 0.02 * spec[size], (size, spec, got)
 
 
+@pytest.mark.parametrize("gait", ["trot", "gallop"])
+def test_a_jumps_height_grows_smoothly_with_its_flight(gait):
+    """The jump table's apex over its flights rises ever faster (a parabola's top grows with
+    the square of its time in the air): no flight's landing frame, a step after its touchdown
+    instant, holds its fall back, as a frame within the legs' reach did every other flight."""
+    from dog_gait.core.tables import jump_table
+
+    apex = jump_table(parse_course({"gait": gait, "duration": 6})).apex
+    assert (np.diff(apex) > 0).all()
+    assert (np.diff(apex, 2) >= -1e-3).all(), np.round(np.diff(apex), 4)
+
+
 def test_a_jump_size_out_of_reach_states_the_range():
     with pytest.raises(CourseError, match=r"^<course>: keys\[0\]\.jump\.length: 9 m is out of reach: reachable "
                                           r"\d\.\d{3}-\d\.\d{3} m for a jump at alpha 1 from a trot at alpha 1, "

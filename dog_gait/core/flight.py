@@ -41,7 +41,7 @@ def ballistic(position: np.ndarray, velocity: np.ndarray, tau: np.ndarray) -> np
 class Touchdown:
     """A planned landing between two frames: where the centre of mass is when the first paws land."""
 
-    frame: int      # the first frame on the ground again
+    frame: int      # the first frame on the ground again, two or more after the take-off
     at: float       # the instant, in frames: frame - 1 < at <= frame
     height: float   # m, the centre of mass's height then
 
@@ -79,17 +79,21 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
             tau[max(touchdown.frame - 1, 0):touchdown.frame - 1 + landing] = LANDING_SMOOTHING_TIME
         smooth = (tau / dt) ** 4
         airborne = flight[1:-1]
-        _add_rows(band, rhs, centre - 1, np.tile(second, (F - 2, 1)),
-                  np.where(airborne, -G * dt * dt, 0.0) - bend, np.where(airborne, _FREE_FALL * (1.0 + smooth), smooth))
+        falls = airborne.copy()
+        for touchdown in touchdowns:
+            # Its first frame down is on the ground, past the instant: the fall ends before it,
+            # and the step into it bends as smoothly as the landing allows.
+            falls[touchdown.frame - 2] = False
+        _add_rows(band, rhs, centre - 1, np.tile(second, (F - 2, 1)), np.where(falls, -G * dt * dt, 0.0) - bend,
+                  np.where(falls, _FREE_FALL * (1.0 + smooth), smooth))
     for touchdown in touchdowns:
-        u = float(np.clip(touchdown.at - (touchdown.frame - 1), 0.0, 1.0))
-        k = touchdown.frame
-        if 1 <= k < F:
-            # Between its two frames a free fall is their line plus g dt^2 u (1 - u) / 2.
-            target = (touchdown.height - 0.5 * G * dt * dt * u * (1.0 - u)
-                      - (1.0 - u) * offset[k - 1] - u * offset[k])
-            _add_rows(band, rhs, np.array([k - 1]), np.array([[1.0 - u, u]]), np.array([target]),
-                      np.array([_FREE_FALL * (1.0 + (SMOOTHING_TIME / dt) ** 4)]))
+        # The fall through its last two frames in the air, on to the instant: their line plus
+        # g dt^2 z (z - 1) / 2 below it, z frames on from the first of them.
+        z = float(np.clip(touchdown.at - (touchdown.frame - 2), 1.0, 2.0))
+        k = touchdown.frame - 2
+        target = (touchdown.height - 0.5 * G * dt * dt * z * (1.0 - z) - (1.0 - z) * offset[k] - z * offset[k + 1])
+        _add_rows(band, rhs, np.array([k]), np.array([[1.0 - z, z]]), np.array([target]),
+                  np.array([_FREE_FALL * (1.0 + (SMOOTHING_TIME / dt) ** 4)]))
     low = np.where(on_ground, np.minimum(floor, ceiling), -np.inf)
     high = np.where(on_ground, ceiling, np.inf)
     pin = _PIN * band[2].max()

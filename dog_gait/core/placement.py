@@ -241,7 +241,7 @@ def _height(paws, com, weights, schedule: PawSchedule, ceiling, floor):
     touchdowns = []
     for start, end in runs(flight):
         jump = next((j for j in schedule.jumps if (start - 1) * dt - 1e-9 < j.takeoff <= start * dt + 1e-9), None)
-        if jump is not None and end < len(fit):
+        if jump is not None and end < len(fit) and end - start >= 2:
             touchdowns.append(Touchdown(frame=end, at=jump.touchdown / dt, height=jump.landing_height))
     return height_curve(fit, com[:, 2], flight, ceiling, floor, dt, touchdowns)
 
