@@ -8,8 +8,9 @@ centre of mass's squared vertical acceleration weighted by ``SMOOTHING_TIME`` **
 a free fall in the air. So a push is spread over the steps before take-off and a landing over
 the steps after touchdown, with no frame that drops and pops, and the curve is the same in time
 at any sampling rate. The flight's speed at take-off is whatever carries it from where the push
-leaves it to where the landing takes it (for a planned jump, to its landing height at its
-touchdown instant).
+leaves it to where the landing takes it. A planned jump's fall reaches its landing height at its
+touchdown instant, between frames, and its first frame down is on the ground, within the legs'
+reach, so that the jump's size grows smoothly with its flight.
 """
 
 from __future__ import annotations
@@ -62,9 +63,10 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
     ``floor`` and ``ceiling`` (F,) there (the ceiling first, where they cross), its centre of
     mass (``offset`` (F,) above it) in free fall through each run of ``flight`` frames, from
     the frame before it to the frame after, and smooth in time: the least-squares curve of
-    the module's docstring. ``touchdowns`` put a flight's centre of mass at a height at an
-    instant. Bounds bind a round at a time, the worst point of each run that crosses one, so
-    the curve meets a bound's corners at their tips rather than following them."""
+    the module's docstring. Each of ``touchdowns`` ends its flight's fall at its instant, at
+    its height, the frame after on the ground. Bounds bind a round at a time, the worst point
+    of each run that crosses one, so the curve meets a bound's corners at their tips rather
+    than following them."""
     F = len(supported)
     band, rhs = np.zeros((3, F)), np.zeros(F)
     on_ground = ~flight
