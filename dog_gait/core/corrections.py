@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .flight import LANDING_TIME
 from .legs import LegSolve
 from .placement import Placement
 from .timeline import runs, smoothstep
 
+LANDING_TIME = 0.03         # s; a flight's correction eases out over ten of these after its landing
 _FLIGHT_PASSES = 8
 _FLIGHT_TOLERANCE = 1e-5   # m
 _FLIGHT_GAIN = (0.5, 1.5)  # the range trusted of a body shift's effect on the centre of mass

@@ -22,7 +22,6 @@ from scipy.linalg import solveh_banded
 
 from .gait import G
 
-LANDING_TIME = 0.03        # s; the corrections after the leg IK ease out over ten of these
 SMOOTHING_TIME = 0.12      # s; the centre of mass bends no faster than this allows [EST]
 LANDING_SMOOTHING_TIME = 0.05  # s, and this over a planned jump's landing: its legs take it stiffly [EST]
 LANDING_WINDOW = 0.2       # s after a planned jump's touchdown: its landing
@@ -42,7 +41,7 @@ def ballistic(position: np.ndarray, velocity: np.ndarray, tau: np.ndarray) -> np
 class Touchdown:
     """A planned landing between two frames: where the centre of mass is when the first paws land."""
 
-    frame: int      # the first frame on the ground again, two or more after the take-off
+    frame: int      # the first frame on the ground again, after two or more in the air
     at: float       # the instant, in frames: frame - 1 < at <= frame
     height: float   # m, the centre of mass's height then
 
@@ -84,20 +83,24 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
         falls = airborne.copy()
         for touchdown in touchdowns:
             # Its first frame down is on the ground, past the instant: the fall ends before it,
-            # and the step into it bends as smoothly as the landing allows.
+            # and the step into it bends smoothly.
             falls[touchdown.frame - 2] = False
         _add_rows(band, rhs, centre - 1, np.tile(second, (F - 2, 1)), np.where(falls, -G * dt * dt, 0.0) - bend,
                   np.where(falls, _FREE_FALL * (1.0 + smooth), smooth))
     for touchdown in touchdowns:
-        # The fall through its last two frames in the air, on to the instant: their line plus
-        # g dt^2 z (z - 1) / 2 below it, z frames on from the first of them.
+        # The fall through its last two frames in the air, on to the instant z frames after the
+        # first of them: their line, less g dt^2 z (z - 1) / 2.
         z = float(np.clip(touchdown.at - (touchdown.frame - 2), 1.0, 2.0))
         k = touchdown.frame - 2
         target = (touchdown.height - 0.5 * G * dt * dt * z * (1.0 - z) - (1.0 - z) * offset[k] - z * offset[k + 1])
         _add_rows(band, rhs, np.array([k]), np.array([[1.0 - z, z]]), np.array([target]),
                   np.array([_FREE_FALL * (1.0 + (SMOOTHING_TIME / dt) ** 4)]))
-    low = np.where(on_ground, np.minimum(floor, ceiling), -np.inf)
-    high = np.where(on_ground, ceiling, np.inf)
+    # A touchdown on a frame is that frame's height, within the legs' reach or not (the
+    # corrections after the leg IK bring the body to a paw it cannot reach): no bound holds it.
+    bounded = on_ground.copy()
+    bounded[[touchdown.frame for touchdown in touchdowns if touchdown.at >= touchdown.frame - 1e-9]] = False
+    low = np.where(bounded, np.minimum(floor, ceiling), -np.inf)
+    high = np.where(bounded, ceiling, np.inf)
     pin = _PIN * band[2].max()
     pinned, bound = np.zeros(F, dtype=bool), np.zeros(F)
     for _ in range(_MAX_PINS):

@@ -33,7 +33,8 @@ class LegSolve:
         F = len(angles)
         # As last solved: how far each planted paw is left short of where it touched down, the
         # centre of mass, and how far the IK ended off its targets (inf: not yet solved); the
-        # lowest point of the legs, whether a leg had to be lifted, and the legs' points and paws.
+        # lowest of a swinging leg's skin and its paw, whether a leg had to be lifted, and the legs'
+        # points and paws.
         self.short = np.zeros((F, 4, 3))
         self.com = np.empty((F, 3))
         self.error = np.full(F, np.inf)
