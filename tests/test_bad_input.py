@@ -354,8 +354,10 @@ FOUND = {
     "motion-steps-backwards": (_motion(lambda m: {**m, "steps": m["steps"][:, [0, 2, 1]]}),
                                r"edited\.npz: not a dog_gait motion file: 'steps' must each be a paw \(0-3\) and its "
                                r"first and last planted instants, in that order, within 'time'"),
-    "motion-steps-paw-7": (_motion(lambda m: {**m, "steps": m["steps"] + [7.0, 0.0, 0.0]}),
+    "motion-steps-paw-7": (_motion(lambda m: {**m, "steps": m["steps"] + [7.0, 0.0, 0.0, 0.0, 0.0]}),
                            r"'steps' must each be a paw \(0-3\)"),
+    "motion-steps-four-columns": (_motion(lambda m: {**m, "steps": m["steps"][:, :4]}),
+                                  r"'steps' has shape \(\d+, 4\), not \(S, 5\) as the other fields have"),
     "motion-member-not-an-array": (_npz_members({"fps.npy": b"not an array"}),
                                    r"members\.npz: cannot read motion file \(the magic string is not correct"),
     "motion-header-huge-shape": (_npz_members({"time.npy": _npy_header((100_000_000_000,))}),

@@ -94,3 +94,22 @@ def test_a_comparison_that_cannot_be_made_is_one_line_and_exit_code_2(tmp_path, 
     assert main(["metrics", str(tmp_path / "a.npz"), "--against", str(tmp_path / "missing.npz")]) == 2
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and "missing.npz" in err
+
+
+def test_a_stride_is_measured_between_steps_in_time_and_an_older_files_between_frames(tmp_path):
+    """The stride comes from the engine's steps, where each one stands: the same at 24 fps as
+    at 30, though a left hind step of one sample (0 s planted) after this hurdle falls between
+    24 fps frames. A file written before steps said where still reads, and measures between
+    its planted frames."""
+    from dog_gait.core.metrics import load_motion, metrics, save_motion
+
+    course = {"gait": "trot", "duration": 10.0, "hurdles": [{"distance": 8.0, "height": 0.35}]}
+    strides = {fps: metrics(Simulation(prepare(parse_course({**course, "fps": fps}))).run())["stride_m"]
+               for fps in (24, 30)}
+    assert strides[24] == pytest.approx(strides[30], rel=1e-6)
+    motion = Simulation(prepare(parse_course({**course, "fps": 24}))).run()
+    save_motion(tmp_path / "older.npz", {**motion, "steps": motion["steps"][:, :3]})
+    older = load_motion(tmp_path / "older.npz")
+    assert older["steps"].shape[1] == 3
+    lh = motion["paws"][np.flatnonzero(np.diff(np.r_[0, motion["contact"][:, 2].astype(int)]) == 1), 2, :2]
+    assert metrics(older)["stride_m"] == pytest.approx(np.linalg.norm(np.diff(lh, axis=0), axis=1).mean())

@@ -31,8 +31,10 @@ _SHAPES = {"fps": (), "time": ("F",), "point_names": ("P",), "points": ("F", "P"
            "hurdles": ("H", 5), "events": ("H", 2), "jumps": ("N", 2)}
 # Fields a motion file may leave out, which files written before them do not have: "airborne",
 # frames in free fall (no paw down over the frame's whole step; without it, the frames with no paw
-# planted), and "steps", each time a paw stands (its index, its first and last planted instants).
-_OPTIONAL_SHAPES = {"airborne": ("F",), "steps": ("S", 3)}
+# planted), and "steps", each time a paw stands (its index, its first and last planted instants,
+# and where: x, y; files written before that have the first three only).
+_OPTIONAL_SHAPES = {"airborne": ("F",), "steps": ("S", 5)}
+_OLDER_STEPS = ("S", 3)
 _TEXT = ("point_names", "gait", "bone_names", "rig")
 _FLAGS = ("contact", "airborne")           # bools
 _COUNTS = ("events",)                       # frame numbers
@@ -103,7 +105,10 @@ def load_motion(path: str | Path) -> dict:
     if missing:
         raise MotionError(f"{path}: not a dog_gait motion file (missing {', '.join(missing)})")
     sizes = {}
-    for key, shape in {**_SHAPES, **{k: v for k, v in _OPTIONAL_SHAPES.items() if k in motion}}.items():
+    optional = {k: v for k, v in _OPTIONAL_SHAPES.items() if k in motion}
+    if "steps" in motion and motion["steps"].ndim == 2 and motion["steps"].shape[1] == _OLDER_STEPS[1]:
+        optional["steps"] = _OLDER_STEPS
+    for key, shape in {**_SHAPES, **optional}.items():
         array = motion[key]
         fits = array.ndim == len(shape) and all(
             sizes.setdefault(d, n) == n if isinstance(d, str) else d == n for d, n in zip(shape, array.shape))
@@ -123,7 +128,7 @@ def load_motion(path: str | Path) -> dict:
     if "steps" in motion:
         steps, time = motion["steps"], motion["time"]
         if not (np.isin(steps[:, 0], np.arange(4)).all() and (steps[:, 1] <= steps[:, 2]).all()
-                and (steps[:, 1:] >= time[0] - 1e-9).all() and (steps[:, 1:] <= time[-1] + 1e-9).all()):
+                and (steps[:, 1:3] >= time[0] - 1e-9).all() and (steps[:, 1:3] <= time[-1] + 1e-9).all()):
             refuse("'steps' must each be a paw (0-3) and its first and last planted instants, in that order, "
                    "within 'time'")
     return motion
@@ -161,11 +166,13 @@ def flight_error(com: np.ndarray, flying: np.ndarray, fps: float) -> tuple[float
 
 
 def steps_of(motion: dict) -> np.ndarray:
-    """(N, 3) each time a paw stands, its first and last planted instants: the motion's ``steps``
-    (the same at any frame rate), or without them (an older file) its runs of planted frames."""
-    if "steps" in motion:
-        return motion["steps"]
-    return stances(motion["contact"].astype(bool), motion["time"])
+    """(N, 5) each time a paw stands, its first and last planted instants and where: the motion's
+    ``steps`` (the same at any frame rate), or without them (an older file) its runs of planted
+    frames (where is NaN for an older file's steps, which do not say)."""
+    if "steps" not in motion:
+        return stances(motion["contact"].astype(bool), motion["time"], motion["paws"])
+    steps = motion["steps"]
+    return steps if steps.shape[1] == 5 else np.c_[steps, np.full((len(steps), 2), np.nan)]
 
 
 def duty_in_time(steps: np.ndarray, time: np.ndarray) -> dict:
@@ -205,10 +212,14 @@ def metrics(motion: dict) -> dict:
         "duty_in_time": duty_in_time(steps, motion["time"]),
     }
     if len(reference) >= 2:
-        lh = paws[reference, PAW_ORDER.index("LH"), :2]
+        # In time, between frames as the motion has them: each LH step, where it stands and when
+        # it starts (a step too short for the frames to show is a step all the same).
+        lh_steps = steps[steps[:, 0] == PAW_ORDER.index("LH")]
+        lh = lh_steps[:, 3:5]
+        if len(lh) < 2 or not np.isfinite(lh).all():
+            lh = paws[reference, PAW_ORDER.index("LH"), :2]          # an older file's steps say not where
         result["stride_m"] = float(np.linalg.norm(np.diff(lh, axis=0), axis=1).mean())
-        # In time, between frames as the motion has them.
-        lh_starts = steps[steps[:, 0] == PAW_ORDER.index("LH"), 1]
+        lh_starts = lh_steps[:, 1]
         result["stride_s"] = float(np.diff(lh_starts).mean()) if len(lh_starts) >= 2 else float(strides.mean() / fps)
         heading = motion["heading"][reference]
         result["heading_per_stride_deg"] = float(np.diff(heading).mean())

@@ -370,10 +370,10 @@ class EngineRun:
         return np.array(out, dtype=np.int64).reshape(-1, 2)
 
     def steps(self) -> np.ndarray:
-        """(N, 3) each time a paw stands: the paw (its place in ``PAW_ORDER``) and the first and
-        last instants (s) it is planted, in order of the first. The paw holds still between them
-        at any frame rate; before and after it is moving."""
-        return stances(self.placement.contact, self.time)
+        """(N, 5) each time a paw stands: the paw (its place in ``PAW_ORDER``), the first and last
+        instants (s) it is planted, in order of the first, and where (x, y, m). The paw holds still
+        there between them at any frame rate; before and after it is moving."""
+        return stances(self.placement.contact, self.time, self.placement.targets)
 
     def pose(self, frame: int) -> Pose:
         _check_frame(frame, self.frame_count)

@@ -30,11 +30,13 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
 
 
-def stances(contact: np.ndarray, time: np.ndarray) -> np.ndarray:
-    """(N, 3) each run of ``contact`` (F, 4) frames, a paw standing: the paw (its place in
-    ``PAW_ORDER``) and the ``time`` of its first and last frames, in order of the first."""
-    out = [(k, time[start], time[end - 1]) for k in range(contact.shape[1]) for start, end in runs(contact[:, k])]
-    return np.array(sorted(out, key=lambda stance: stance[1]), dtype=float).reshape(-1, 3)
+def stances(contact: np.ndarray, time: np.ndarray, paws: np.ndarray) -> np.ndarray:
+    """(N, 5) each run of ``contact`` (F, 4) frames, a paw standing: the paw (its place in
+    ``PAW_ORDER``), the ``time`` of its first and last frames and where it stands (x, y of
+    ``paws`` (F, 4, 3) at its first frame), in order of the first."""
+    out = [(k, time[start], time[end - 1], *paws[start, k, :2])
+           for k in range(contact.shape[1]) for start, end in runs(contact[:, k])]
+    return np.array(sorted(out, key=lambda stance: stance[1]), dtype=float).reshape(-1, 5)
 
 
 def laid_out(count):
