@@ -103,11 +103,10 @@ def test_a_stride_is_measured_between_steps_in_time_and_an_older_files_between_f
     its planted frames."""
     from dog_gait.core.metrics import load_motion, metrics, save_motion
 
-    course = {"gait": "trot", "duration": 10.0, "hurdles": [{"distance": 8.0, "height": 0.35}]}
-    strides = {fps: metrics(Simulation(prepare(parse_course({**course, "fps": fps}))).run())["stride_m"]
-               for fps in (24, 30)}
-    assert strides[24] == pytest.approx(strides[30], rel=1e-6)
-    motion = Simulation(prepare(parse_course({**course, "fps": 24}))).run()
+    course = {"gait": "trot", "duration": 6.0, "hurdles": [{"distance": 8.0, "height": 0.35}]}
+    motions = {fps: Simulation(prepare(parse_course({**course, "fps": fps}))).run() for fps in (24, 30)}
+    assert metrics(motions[24])["stride_m"] == pytest.approx(metrics(motions[30])["stride_m"], rel=1e-6)
+    motion = motions[24]
     save_motion(tmp_path / "older.npz", {**motion, "steps": motion["steps"][:, :3]})
     older = load_motion(tmp_path / "older.npz")
     assert older["steps"].shape[1] == 3
