@@ -37,7 +37,7 @@ WEIGHT_RAMP = 0.2          # fraction of a stance over which a paw's weight ease
 LIFTOFF_FADE = 0.3         # fraction of a swing over which the stance correction fades out
 HEIGHT_PRIOR = 1e-2        # weight pulling the fit towards the course's running height
 FOLD = 0.70                # of a leg's straight length, as close as a planted leg may fold it [EST]
-CEILING_RATE = 0.6         # shortest reaches a second, how fast the body lowers to let a leg reach
+CEILING_RATE = 0.45        # shortest reaches a second, how fast the body lowers to let a leg reach
 CEILING_RANGE = 0.2        # shortest reaches, the largest such lowering eased in
 _MIN_SPEED = 0.05          # m/s; slower than this a turn has no usable centre
 
