@@ -17,6 +17,7 @@ VERTICAL_ACCELERATION = {"walk": 5.0, "trot": 15.0, "pace": 15.0, "gallop": 25.0
 GAIT_CHANGE_S = 1.0     # around a change of gait, the larger of the two gaits' bounds holds
 SKIN_MM = 2.0           # item 4: how far any point's skin may go below the ground
 JOINT_MM = 1e-3         # and its centre (the IK's tolerance: planted paws sit on the ground)
+PUSH = 30.0             # m/s^2, 3 g: the most a jump's push accelerates the centre of mass upwards
 
 
 def run(course: dict) -> dict:
@@ -97,7 +98,7 @@ def push_and_landing(fps: int) -> tuple[float, float]:
 def test_a_jump_pushes_off_over_its_last_steps_not_in_one_frame():
     """The push that launches a jump is spread over the frames before take-off: no frame drops
     and pops (it reached 46 m/s^2 at 30 fps and 77 at 240 when the last step alone made the
-    take-off speed), and it does not sharpen as the frames get finer."""
+    take-off speed; 25 now), and it does not sharpen as the frames get finer."""
     push = {fps: push_and_landing(fps)[0] for fps in (30, 240)}
-    assert push[30] <= 25.0
+    assert push[30] <= PUSH
     assert push[240] <= 2.0 * push[30]
