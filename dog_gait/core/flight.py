@@ -21,6 +21,7 @@ import numpy as np
 from scipy.linalg import solveh_banded
 
 from .gait import G
+from .timeline import runs
 
 SMOOTHING_TIME = 0.12      # s; the centre of mass bends no faster than this allows [EST]
 LANDING_SMOOTHING_TIME = 0.05  # s, and this over a planned jump's landing: its legs take it stiffly [EST]
@@ -75,16 +76,14 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
         second = np.array([1.0, -2.0, 1.0])
         bend = offset[:-2] - 2.0 * offset[1:-1] + offset[2:]       # the offset's own second difference
         tau = np.full(F - 2, SMOOTHING_TIME)                       # at each triple's centre
+        falls = flight[1:-1].copy()
         landing = int(round(LANDING_WINDOW / dt))
         for touchdown in touchdowns:
             tau[max(touchdown.frame - 1, 0):touchdown.frame - 1 + landing] = LANDING_SMOOTHING_TIME
-        smooth = (tau / dt) ** 4
-        airborne = flight[1:-1]
-        falls = airborne.copy()
-        for touchdown in touchdowns:
             # Its first frame down is on the ground, past the instant: the fall ends before it,
             # and the step into it bends smoothly.
             falls[touchdown.frame - 2] = False
+        smooth = (tau / dt) ** 4
         _add_rows(band, rhs, centre - 1, np.tile(second, (F - 2, 1)), np.where(falls, -G * dt * dt, 0.0) - bend,
                   np.where(falls, _FREE_FALL * (1.0 + smooth), smooth))
     for touchdown in touchdowns:
@@ -134,8 +133,7 @@ def _exact_falls(curve, offset, flight, dt):
     """``curve`` with each flight's frames put exactly on the free fall through its take-off
     frame and its first frame in the air (the least squares leaves them a hair off it)."""
     com = curve + offset
-    edges = np.diff(np.r_[0, flight.astype(np.int8), 0])
-    for start, end in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+    for start, end in runs(flight):
         if start >= 1 and end - start >= 2:
             j = np.arange(2, end - start + 1)                  # frames start + 1 .. end - 1
             fall = com[start - 1] + j * (com[start] - com[start - 1]) - 0.5 * G * dt * dt * j * (j - 1)

@@ -216,7 +216,7 @@ def _reachable_height(across, hips, reach, stance, dt):
     ceiling = np.where(stance, drop - hips[..., 2], np.inf).min(axis=1)
     step = CEILING_RATE * reach.min() * dt
     eased = ceiling.copy()
-    for shift in range(1, int(np.ceil(CEILING_RANGE * reach.min() / step)) + 1):
+    for shift in range(1, int(np.ceil(CEILING_RANGE / (CEILING_RATE * dt))) + 1):
         eased[:-shift] = np.minimum(eased[:-shift], ceiling[shift:] + shift * step)
         eased[shift:] = np.minimum(eased[shift:], ceiling[:-shift] + shift * step)
     return eased
