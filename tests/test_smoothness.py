@@ -68,6 +68,24 @@ def test_a_steady_run_moves_its_centre_of_mass_smoothly_above_the_ground(gait, f
     assert measured <= VERTICAL_ACCELERATION[gait]
 
 
+@pytest.mark.parametrize("gait", ["trot", "gallop"])
+def test_an_engine_sampling_finer_moves_its_runs_as_smoothly(gait):
+    """The engine's own rate raised (a course's ``engine_rate``), the body's corrections around each
+    of a run's flights still ease in and out without a step in its speed: before, where the next
+    take-off came before a landing's easing was over, the easing was cut off, a jump of the body
+    that the finer rate made sharper (a trot's centre of mass reached 25 m/s^2 at 120 a second, a
+    gallop's 44; 92 and 155 at 240)."""
+    motion = run({"gait": gait, "duration": 4.0, "fps": 120, "engine_rate": 120})
+    assert_smooth_on_the_ground(motion)
+
+
+def test_a_course_that_ends_just_after_a_landing_keeps_to_its_flight_to_the_last_frame():
+    """This trot's last flight lands on its last frame. Its correction eases out as far as the
+    course goes, not to rest in that one frame, which dropped the body 3.8 mm in a frame (218 m/s^2)."""
+    motion = run({"gait": "trot", "duration": 4.0, "fps": 240, "engine_rate": 240})
+    assert np.abs(vertical_acceleration(motion)).max() <= VERTICAL_ACCELERATION["trot"]
+
+
 @settings(max_examples=examples(10), deadline=None)
 @given(gaits=st.lists(st.sampled_from(sorted(VERTICAL_ACCELERATION)), min_size=2, max_size=2),
        turns=st.lists(st.floats(-20.0, 20.0), min_size=2, max_size=2), alpha=st.floats(0.8, 1.2),

@@ -4,6 +4,8 @@ body back onto each flight's parabola, and over the ground to the paws, and solv
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .legs import LegSolve
@@ -19,18 +21,48 @@ _REACH_TOLERANCE = 1e-5    # m a planted paw may be left short of where it touch
 _REACH_EASE = 0.1          # s over which a body moved into a planted leg's reach eases in and out
 
 
-def flight_frames(placement: Placement, fps: float):
-    """The frames each flight's correction moves: ``(frames, weights, sources)``. The two
-    take-off frames and the flight move in full; the run-up before them eases in and the
-    landing after them eases out (gone before the next take-off, so that flights stay
-    independent), each by the shift of the nearest full frame, its source. None without
-    flights."""
+class FlightFrames(NamedTuple):
+    """The frames the flights' corrections move, flight after flight, each flight's run-up,
+    take-off, time in the air and landing in order. A frame moves by ``weights`` times the shift
+    of its ``sources`` (a place in these lists) plus ``slopes`` times the change from that to
+    its ``neighbours``' shift; a frame moved in full is its own source, with no slope."""
+
+    frames: np.ndarray
+    weights: np.ndarray
+    sources: np.ndarray
+    slopes: np.ndarray
+    neighbours: np.ndarray
+
+    @property
+    def full(self) -> np.ndarray:
+        """Which of them move in full: the take-off frames and the flights."""
+        return self.weights >= 1.0
+
+    def subset(self, entries: np.ndarray) -> FlightFrames:
+        """Those of ``entries`` (a mask; whole flights), their sources and neighbours renumbered."""
+        renumbered = np.cumsum(entries) - 1
+        return FlightFrames(self.frames[entries], self.weights[entries], renumbered[self.sources[entries]],
+                            self.slopes[entries], renumbered[self.neighbours[entries]])
+
+
+def flight_frames(placement: Placement, fps: float) -> FlightFrames | None:
+    """The frames each flight's correction moves. The two take-off frames and the flight move in
+    full; the run-up before them eases in and the landing after them eases out (gone before the
+    next take-off, so that flights stay independent), from the shift of the nearest full frame,
+    its source, and the rate the shift changes at there, towards the full frame next to it (its
+    neighbour): a cubic that meets the full frames' shifts in value and rate, so the body's
+    speed does not step where the easing meets them (a step that would grow with the rate the
+    engine samples at). None without flights."""
     fade = max(2, int(np.ceil(10 * LANDING_TIME * fps)))
     flights = np.array([(start, end) for start, end in runs(placement.flight) if start >= 3])
     if not flights.size:
         return None
     takeoff, end = flights[:, 0] - 2, flights[:, 1]
-    landing = np.clip(np.r_[takeoff[1:], len(placement.flight)] - end, 0, fade)     # frames after each
+    # Frames after each flight to ease out over: ``fade``, or where the next take-off is nearer,
+    # the first half of the frames before it (the next flight eases in over the rest), so that
+    # each easing ends at rest, not cut short; the last flight's, over ``fade`` as far as the
+    # course goes (nothing follows it to meet).
+    landing = np.clip(np.minimum(fade, np.r_[(takeoff[1:] - end[:-1]) // 2, len(placement.flight) - end[-1]]), 0, None)
     lead = np.minimum(np.maximum(np.r_[0, end[:-1] + landing[:-1]], takeoff - fade), takeoff)
     # Each flight's frames run from its lead's first to its landing's last.
     length = end + landing - lead
@@ -38,14 +70,21 @@ def flight_frames(placement: Placement, fps: float):
     flight = np.repeat(np.arange(len(flights)), length)
     frames = lead[flight] + np.arange(length.sum()) - first[flight]
     before, after = frames < takeoff[flight], frames >= end[flight]
-    weights = np.where(before, smoothstep((frames - lead[flight] + 1) / (takeoff - lead + 1)[flight]), 1.0)
-    weights = np.where(after, 1.0 - smoothstep((frames - end[flight] + 1) / fade), weights)
+    # In from nothing at rest to the first take-off frame's shift and rate; out from the last
+    # flight frame's to nothing at rest (Hermite's cubic, u along the easing).
+    run_up = (takeoff - lead + 1)[flight]
+    run_out = np.r_[np.maximum(landing[:-1], 1), fade][flight]
+    u = np.where(before, (frames - lead[flight] + 1) / run_up, np.clip((frames - end[flight] + 1) / run_out, 0.0, 1.0))
+    weights = np.where(before, smoothstep(u), np.where(after, 1.0 - smoothstep(u), 1.0))
+    slopes = np.where(before, (u ** 3 - u ** 2) * run_up, np.where(after, -(u - 2 * u ** 2 + u ** 3) * run_out, 0.0))
+    indices = np.arange(len(frames))
     sources = np.where(before, (first + takeoff - lead)[flight],
-                       np.where(after, (first + end - 1 - lead)[flight], np.arange(len(frames))))
-    return frames, weights, sources
+                       np.where(after, (first + end - 1 - lead)[flight], indices))
+    neighbours = np.where(before, sources + 1, np.where(after, sources - 1, indices))
+    return FlightFrames(frames, weights, sources, slopes, neighbours)
 
 
-def keep_flights_ballistic(solve: LegSolve, flights, planned, solve_eased=True):
+def keep_flights_ballistic(solve: LegSolve, flights: FlightFrames, planned, solve_eased=True):
     """The leg IK moves the limbs and so, a little, the centre of mass: shift the body so that
     the centre of mass, as last solved, is where the plan puts it (``planned``) at
     the two take-off frames and through the flight; so it leaves with the planned velocity
@@ -55,8 +94,8 @@ def keep_flights_ballistic(solve: LegSolve, flights, planned, solve_eased=True):
     until the shift is negligible. The frames that ease in and out take their share of
     their flight's whole shift once, at the end: nothing is measured on them (and without
     ``solve_eased`` they are only moved, to be solved later)."""
-    moved, weight, source = flights
-    full = weight >= 1.0
+    moved, weight, source, slope, neighbour = flights
+    full = flights.full
     core, planned = moved[full], planned[full]
     com = solve.com[core]
     total = np.zeros((len(core), 3))     # the body's shift so far at each of the core frames
@@ -80,15 +119,17 @@ def keep_flights_ballistic(solve: LegSolve, flights, planned, solve_eased=True):
         gain[needed] = np.where(measured, np.clip(response, *_FLIGHT_GAIN), gain[needed])
     state, total = kept
     solve.state(core, state)
-    # Each easing frame's source is a core frame: its place among them.
+    # Each easing frame's source and neighbour are core frames: their places among them.
     eased = ~full
-    step = total[(np.cumsum(full) - 1)[source[eased]]] * weight[eased, None]
+    place = np.cumsum(full) - 1
+    at, next_to = total[place[source[eased]]], total[place[neighbour[eased]]]
+    step = at * weight[eased, None] + (next_to - at) * slope[eased, None]
     needed = np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE
     if needed.any():
         solve.shift(moved[eased][needed], step[needed], solve=solve_eased)
 
 
-def keep_planted_paws_in_reach(solve: LegSolve, flights, planned, fps: float):
+def keep_planted_paws_in_reach(solve: LegSolve, flights: FlightFrames | None, planned, fps: float):
     """Where the placement puts the body out of a planted leg's reach (a joint at its limit),
     the IK leaves the paw short of where it touched down, and it would slide: move the body
     over the ground by the planted paws' shortfall there, eased in and out over the frames
@@ -99,8 +140,8 @@ def keep_planted_paws_in_reach(solve: LegSolve, flights, planned, fps: float):
     number = np.zeros(F, dtype=int)                  # each frame's flight, from 1
     place = np.full(F, -1)                           # and its place in ``planned``
     if flights is not None:
-        core = np.flatnonzero(flights[1] >= 1.0)
-        place[flights[0][core]] = core
+        core = np.flatnonzero(flights.full)
+        place[flights.frames[core]] = core
         for n, (start, end) in enumerate(runs(place >= 0)):
             number[start:end] = n + 1
     frames = np.arange(F)
@@ -127,7 +168,5 @@ def keep_planted_paws_in_reach(solve: LegSolve, flights, planned, fps: float):
         if carried.size:
             planned[place[carried]] += step[carried]
             # Those flights, with the frames that ease into and out of them, kept to again.
-            entries = np.isin(number[flights[0][flights[2]]], number[carried])
-            renumbered = np.cumsum(entries) - 1
-            keep_flights_ballistic(solve,
-                (flights[0][entries], flights[1][entries], renumbered[flights[2][entries]]), planned[entries])
+            entries = np.isin(number[flights.frames[flights.sources]], number[carried])
+            keep_flights_ballistic(solve, flights.subset(entries), planned[entries])

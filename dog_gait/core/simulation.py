@@ -308,8 +308,8 @@ class EngineRun:
             if flights is None:
                 self.legs.solve_frames(frames)
             else:
-                moved = flights[0]
-                core = moved[flights[1] >= 1.0]
+                moved = flights.frames
+                core = moved[flights.full]
                 # The flights first, so that the frames easing into and out of them have their
                 # share of the flights' shifts before they are solved at all.
                 self.legs.solve_frames(core)
