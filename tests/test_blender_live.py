@@ -16,8 +16,7 @@ SKELETON = Skeleton(RIG)
 
 def paws_of(bones):
     """(..., 4, 3) the paws' contact points of the dog's bones (..., J, 4, 4)."""
-    paw_bones = bones[..., RIG.paw_bone, :, :]
-    return np.einsum("...kab,kb->...ka", paw_bones[..., :3, :3], SKELETON.paw_local) + paw_bones[..., :3, 3]
+    return SKELETON.contacts(bones[..., RIG.paw_bone, :, :])
 
 
 def play_dog(bpy, frames):

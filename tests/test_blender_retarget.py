@@ -17,13 +17,19 @@ def wolf(blender, empty_scene, rigify):
     return blender.context.active_object
 
 
-def contact_points(obj, simulation):
-    """The paws' contact points in each paw bone's own frame (the armature's bones)."""
+def evaluated_paws(obj, simulation, bones):
+    """(F, 4, 3) the paws' contact points as Blender posed the armature's bones (F, B, 4, 4):
+    each pad's centre, carried by its paw bone, less the pad's height (the core's rule)."""
     rig, mapped = simulation.rig, addon_module("scene").retarget_of(obj)
-    bones = [int(np.flatnonzero(mapped.driven == j)[0]) for j in rig.paw_bone]
-    rest = np.array([np.array(obj.data.bones[b].matrix_local) for b in bones])
-    points = np.c_[rig.tail[rig.paw_bone] + rig.paw_offset, np.ones(4)]
-    return bones, np.einsum("kab,kb->ka", np.linalg.inv(rest), points)[:, :3]
+    paw_bones = [int(np.flatnonzero(mapped.driven == j)[0]) for j in rig.paw_bone]
+    rest = np.array([np.array(obj.data.bones[b].matrix_local) for b in paw_bones])
+    skeleton = simulation.skeleton
+    pads = rig.tail[rig.paw_bone] + rig.paw_offset + np.c_[np.zeros((4, 2)), skeleton.pad_height]
+    local = np.einsum("kab,kb->ka", np.linalg.inv(rest), np.c_[pads, np.ones(4)])[:, :3]
+    paw_world = bones[:, paw_bones]
+    paws = np.einsum("fkab,kb->fka", paw_world[..., :3, :3], local) + paw_world[..., :3, 3]
+    paws[..., 2] -= skeleton.pad_height
+    return paws
 
 
 def test_the_wolf_metarig_maps_exactly_and_runs_a_hurdle_course_live_and_baked(blender, wolf):
@@ -52,10 +58,7 @@ def test_the_wolf_metarig_maps_exactly_and_runs_a_hurdle_course_live_and_baked(b
     np.testing.assert_allclose(bones[:, driven][..., :3, 3], motion["points"][: len(frames), rig_bone], atol=1e-5,
                                rtol=4 * np.finfo(np.float32).eps)
 
-    paw_bones, local = contact_points(wolf, simulation)
-    paw_world = bones[:, paw_bones]
-    paws = np.einsum("fkab,kb->fka", paw_world[..., :3, :3], local) + paw_world[..., :3, 3]
-    assert_evaluated_paws_hold(paws, simulation.contact[: len(frames)])
+    assert_evaluated_paws_hold(evaluated_paws(wolf, simulation, bones), simulation.contact[: len(frames)])
     # Nothing goes below the ground: every bone of the wolf, digits and all, heads and tails.
     lengths = np.array([bone.length for bone in wolf.data.bones])
     tails = bones[..., :3, 3] + bones[..., :3, 1] * lengths[None, :, None]
@@ -91,10 +94,7 @@ def test_rigifys_horse_with_its_metacarpus_unmapped_runs_live_without_a_tracebac
     made = addon_module("cache").entry(horse, scene)
     assert made.error == "" and made.simulation is not None
     assert "error" not in addon_module("panel").readouts(horse, scene)
-    paw_bones, local = contact_points(horse, made.simulation)
-    paw_world = bones[:, paw_bones]
-    paws = np.einsum("fkab,kb->fka", paw_world[..., :3, :3], local) + paw_world[..., :3, 3]
-    assert_evaluated_paws_hold(paws, made.simulation.contact[:120])
+    assert_evaluated_paws_hold(evaluated_paws(horse, made.simulation, bones), made.simulation.contact[:120])
     assert np.ptp(bones[:, 0, 1, 3]) > 5.0          # a horse trots about 5 m/s
 
 

@@ -57,13 +57,17 @@ def test_a_jump_holds_its_paws_and_flies_ballistically(gait, period, flight, alp
     assert apex - G / course.fps ** 2 / 8 - 1e-3 <= z[takeoff:touchdown].max() - z[takeoff] <= apex + 1e-6
 
 
-def test_a_jump_off_the_left_or_the_right_hind_paw_is_the_same_jump():
+@pytest.mark.parametrize("flight", [0.3, 0.4, 0.5])
+def test_a_jump_off_the_left_or_the_right_hind_paw_is_the_same_jump(flight):
     """A trot's next hind step is the left or the right one, wherever the frames fall: both take
-    off at the step itself (between frames) and push for as long, so the jump is the same."""
+    off at the step itself (between frames) and push for as long, so the jump is the same. (The
+    push once took whole frames from the step, cut or drawn out by up to half a frame to leave
+    on one: with the paws rolling on their pads, the left's apex came 1.1-1.4 % below the
+    right's.)"""
     sizes = []
     for time in (1.3, 1.6, 1.75):        # LH, RH and RH half a frame later
         course = parse_course({"gait": "trot", "period": 0.5, "duration": 5,
-                               "keys": [{"time": time, "jump": {"flight": 0.4}}]})
+                               "keys": [{"time": time, "jump": {"flight": flight}}]})
         sizes.append(measured_size(Simulation(prepare(course)).run()))
     np.testing.assert_allclose(sizes, [sizes[0]] * 3, rtol=0.01)
 

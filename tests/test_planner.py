@@ -150,3 +150,15 @@ def test_the_take_off_moves_towards_the_clear_span_nearest_the_bar():
     assert clear_middle(clear, distances, bar=0.93) == pytest.approx(0.715)
     assert clear_middle(clear, distances, bar=2.9) == pytest.approx(3.445)
     assert clear_middle(np.zeros_like(clear), distances, bar=1.0) is None
+
+
+def test_a_clear_span_narrower_than_a_sample_of_travel_is_not_aimed_at():
+    """The take-off falls on an engine sample, so a span the take-off cannot be put inside is
+    no aim: the wolf's 0.35 m hurdle was clear over 1-3 cm, and its take-off swung a sample
+    either side of it until the passes ran out (best 0.36 m, though over a span the body
+    cleared 0.39 m). The jump flies longer instead."""
+    distances = np.arange(0.0, 4.0, 0.01)
+    clear = ((distances >= 1.41) & (distances < 1.44)) | ((distances >= 2.0) & (distances < 2.2))
+    assert clear_middle(clear, distances, bar=1.35) == pytest.approx(1.42)
+    assert clear_middle(clear, distances, bar=1.35, fewest=11) == pytest.approx(2.095)     # 0.1 m wide
+    assert clear_middle(clear, distances, bar=1.35, fewest=31) is None

@@ -123,6 +123,22 @@ def test_fk_is_vectorised_over_frames(chain):
     np.testing.assert_allclose(chain.tails(world)[:, 1], expected, atol=1e-12)
 
 
+def test_a_paw_turned_about_its_pad_keeps_its_contact_point():
+    """The contact point is the pad's lowest point: a digits bone rolled about its pad's centre
+    (toes down, as at heel-off) leaves it where it was, on the ground below the pad."""
+    skeleton = Skeleton(load_rig("labrador"))
+    world = skeleton.rest_pose()
+    bones = world[:, skeleton.rig.paw_bone]
+    before = skeleton.contacts(bones)
+    pads = before + np.c_[np.zeros((4, 2)), skeleton.pad_height]
+    turn = axis_angle_matrix(np.array([1.0, 0.0, 0.0]), np.radians(35.0))
+    rolled = bones.copy()
+    rolled[..., :3, :3] = turn @ bones[..., :3, :3]
+    rolled[..., :3, 3] = pads + np.einsum("ab,fkb->fka", turn, bones[..., :3, 3] - pads)
+    np.testing.assert_allclose(skeleton.contacts(rolled), before, atol=1e-12)
+    np.testing.assert_allclose(before[..., 2], 0.0, atol=1e-9)
+
+
 def test_labrador_stands_on_its_paws():
     skeleton = Skeleton(load_rig("labrador"))
     world = skeleton.rest_pose()

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from dog_gait.core.course import parse_course
 from dog_gait.core.metrics import smoothness
 from dog_gait.core.prepare import prepare
+from dog_gait.core.rigspec import load_rig
 from dog_gait.core.simulation import Simulation
 from support import assert_planted_paws_hold, examples
 
@@ -17,6 +18,7 @@ VERTICAL_ACCELERATION = {"walk": 5.0, "trot": 15.0, "pace": 15.0, "gallop": 25.0
 GAIT_CHANGE_S = 1.0     # around a change of gait, the larger of the two gaits' bounds holds
 SKIN_MM = 2.0           # item 4: how far any point's skin may go below the ground
 JOINT_MM = 1e-3         # and its centre (the IK's tolerance: planted paws sit on the ground)
+RIG = load_rig("labrador")
 PUSH = 30.0             # m/s^2, 3 g: the most a jump's push accelerates the centre of mass upwards
 
 
@@ -97,6 +99,36 @@ def test_random_courses_with_a_gait_change_move_smoothly_above_the_ground(gaits,
     assert_smooth_on_the_ground(motion)
     assert_above_the_ground(motion)
     assert_planted_paws_hold(motion)
+
+
+def test_a_paw_rolling_onto_its_toes_at_a_push_rolls_on_its_pad():
+    """A jump's push rolls the planted hind paws onto their toes. The contact point is the pad's
+    lowest point, straight below its centre, so the pad's skin stays on the ground: a point
+    fixed to the digits put the tip's skin 4.8 mm into it at 24 and at 120 fps."""
+    motion = run({"gait": "trot", "duration": 5.0, "fps": 24, "keys": [{"time": 2.0, "jump": {"flight": 0.45}}]})
+    assert_above_the_ground(motion)
+    names = list(motion["point_names"])
+    digits = [RIG.names[bone] for bone in RIG.paw_bone]
+    tips = motion["points"][:, [names.index(f"{name}.tail") for name in digits]]
+    roots = motion["points"][:, [names.index(name) for name in digits]]
+    planted = motion["contact"]
+    # The push does roll them: a planted digits bone pitched 30 degrees or more, toes down.
+    pitch = np.degrees(np.arcsin((roots[..., 2] - tips[..., 2]) / np.linalg.norm(roots - tips, axis=-1)))
+    assert pitch[planted].max() >= 30.0
+    # And wherever a paw is planted its pad's skin touches the ground where its contact point is.
+    radius = RIG.radius[RIG.paw_bone]
+    np.testing.assert_allclose((tips[..., 2] - radius)[planted], 0.0, atol=1e-5)
+    np.testing.assert_allclose(tips[..., :2][planted], motion["paws"][..., :2][planted], atol=1e-5)
+
+
+@settings(max_examples=examples(10), deadline=None)
+@given(gait=st.sampled_from(["trot", "gallop"]), flight=st.floats(0.25, 0.6), time=st.floats(1.2, 2.5),
+       alpha=st.floats(0.9, 1.1), fps=st.sampled_from([24, 120]))
+def test_random_jumps_keep_every_point_s_skin_above_the_ground(gait, flight, time, alpha, fps):
+    """Item 4 through a jump's push, flight and landing, as well as on the ground."""
+    motion = run({"gait": gait, "duration": 5.0, "alpha": alpha, "fps": fps,
+                  "keys": [{"time": time, "jump": {"flight": flight}}]})
+    assert_above_the_ground(motion)
 
 
 def push_and_landing(fps: int) -> tuple[float, float]:

@@ -216,7 +216,10 @@ def limb_samples(gait, side, paw):
     turn_of = inclination(digit_vector) - rest[-1]
 
     def contact_arm(digit_inclination):
-        """The contact point's offset from the digits' base when the digits lie at this angle."""
+        """The contact point's offset from the digits' base when the digits lie at this angle: a
+        point fixed to the digits. The engine's contact point is the pad's lowest point instead
+        (Skeleton.contacts); the two agree while the digits lie flat, as they do planted here,
+        and differ in swing (by up to 15 mm with the digits curled 35 degrees)."""
         return np.linalg.norm(digit_vector) * unit(digit_inclination + turn_of)
     neutral = rest_contact[0] + (spec.get("fore_shift", -0.02) if fore else spec.get("hind_shift", 0.01))
     pivots, pitch = girdle(gait, f"{names[0]}.{side}")

@@ -51,14 +51,15 @@ class BodyFrame:
 
     def legs_in_anchors(self, angles, yaw):
         """The legs posed in the frames of the body bones they hang from, untwisted and twisted
-        by ``yaw`` (F, 4): ``(paws, roots, moments)``, the paws (F, 4, 3) for each, the legs'
-        roots (F, 4, 3) and, twisted, each leg's mass-weighted sum of its segments' midpoints
-        (F, 4, 3). A twist turns the leg below its bone about that bone's head, so the legs
-        are posed once, untwisted."""
+        by ``yaw`` (F, 4): ``(pads, roots, moments)``, the paws' pads' centres (F, 4, 3) for each
+        (points fixed to the paws, in the anchors' frames; the contact points below them are
+        found in the body's), the legs' roots (F, 4, 3) and, twisted, each leg's mass-weighted
+        sum of its segments' midpoints (F, 4, 3). A twist turns the leg below its bone about that
+        bone's head, so the legs are posed once, untwisted."""
         F, J = len(angles), self.rig.bone_count
         legs, anchors = self.ik.leg_bones, self.ik.anchor_bones
         twisting = self.track.twist_bones
-        paws, head = np.empty((F, 4, 3)), np.empty((F, 4, 3))
+        pads, head = np.empty((F, 4, 3)), np.empty((F, 4, 3))
         pivot, frame = np.empty((F, 4, 3)), np.empty((F, 4, 3, 3))
         moments = np.empty((2, F, 4, 3))
         # Each leg's bones' masses, as (bones, legs) matrices: those the twist turns, and the rest.
@@ -75,7 +76,7 @@ class BodyFrame:
             world[:, anchors] = np.eye(4)
             world[:, legs, 3, 3] = 1.0
             self.skeleton.refresh(world, self.compose(angles[frames], np.zeros((frames.stop - start, 4)), legs), legs)
-            paws[frames] = self.skeleton.paws(world)
+            pads[frames] = self.skeleton.pads(world[:, self.rig.paw_bone])
             head[frames] = world[:, self.ik.roots][..., :3, 3]
             pivot[frames] = world[:, twisting][..., :3, 3]
             frame[frames] = world[:, self.rig.parent[twisting]][..., :3, :3] @ rest
@@ -83,10 +84,10 @@ class BodyFrame:
             moments[:, frames] = np.swapaxes(mass, -1, -2)[:, None] @ mid[None]
         # (Not quite orthonormal: Blender's rest frames of bones close to -Y are not.)
         twist = frame @ self.compose_bones(np.zeros((F, 4, 3)), yaw, twisting) @ np.linalg.inv(frame)
-        twisted = np.einsum("fkab,fkb->fka", twist, paws - pivot) + pivot
+        twisted = np.einsum("fkab,fkb->fka", twist, pads - pivot) + pivot
         turned = mass[0].sum(axis=0)[:, None] * pivot
         moment = np.einsum("fkab,fkb->fka", twist, moments[0] - turned) + turned + moments[1]
-        return (paws, twisted), head, moment
+        return (pads, twisted), head, moment
 
     def pose(self, angles, yaw, legs, extras=True):
         """In the body frame, the paws (F, 4, 3) for each twist of ``legs``, the legs as
@@ -121,8 +122,9 @@ class BodyFrame:
                 self.skeleton.refresh(world, self.compose(angles[frames], yaw[frames], bones), bones)
             girdles = world[:, parents]                                                 # each leg's anchor
             turn, shift = girdles[..., :3, :3], girdles[..., :3, 3]
-            for paw, leg_paw in zip(paws, leg_paws):
-                paw[frames] = np.einsum("fkab,fkb->fka", turn, leg_paw[frames]) + shift
+            for paw, leg_pads in zip(paws, leg_paws):
+                paw[frames] = np.einsum("fkab,fkb->fka", turn, leg_pads[frames]) + shift
+                paw[frames, :, 2] -= self.skeleton.pad_height      # the body frame's z is the world's
             if extras:
                 girdle = turn @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])

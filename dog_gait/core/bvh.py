@@ -332,7 +332,8 @@ def _numbers(values) -> str:
 
 def write_simulation(path, simulation, units: str = "cm") -> None:
     """The simulation's motion as BVH: one joint per bone at its head, an End Site at each leaf's
-    tip (a paw's at its contact point), rotations as the bones turn from rest."""
+    tip (a paw's at its contact point in the rest pose: fixed to the digits, it stays the pad's
+    lowest point while they lie as at rest), rotations as the bones turn from rest."""
     rig, skeleton = simulation.rig, simulation.skeleton
     leaves = skeleton.leaves.tolist()
     names = list(rig.names) + [f"{rig.names[j]}.end" for j in leaves]

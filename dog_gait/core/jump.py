@@ -105,9 +105,12 @@ class JumpPostures:
         """The jump's clock at ``alpha``: a push that takes the body from the
         ``approach`` speed to the ``air`` speed (m/s, over the ground), ``flight`` seconds in the
         air, and a landing that brings it back to the approach speed, each speed changing evenly
-        with time. With a frame step ``dt``, the push is drawn out or cut (by half a frame at
-        most) so that the jump, begun ``lag`` seconds before a frame, leaves the ground exactly on
-        a frame: wherever the frames fall, the last frame down is then as far through the push."""
+        with time. With a frame step ``dt``, the push waits (less than a frame, u held at 0) so
+        that the jump, begun ``lag`` seconds before a frame, leaves the ground exactly on a frame:
+        wherever the frames fall, the push is as long and the last frame down as far through it.
+        (The one frame that can fall in the wait shows the gait the jump leaves: the jump blends
+        in from it.) A push that would leave the paws down for fewer than ``PUSH_FRAMES`` frames
+        is drawn out to them instead."""
         gait = self.gait
         takeoff = max(gait.contact[paw][0][1] for paw in PAW_ORDER if girdle(paw) == HIND)
         touchdown = min(gait.contact[paw][1][0] for paw in PAW_ORDER)
@@ -122,7 +125,12 @@ class JumpPostures:
             back = np.maximum.accumulate(sweep[inside])      # where a planted paw has swept to
             length = float(np.clip(2.0 * (back[-1] - back[0]) / (v0 + v1), *bounds))
             if a == 0.0 and dt > 0.0:
-                length = max(float(np.round((length - lag) / dt)), PUSH_FRAMES) * dt + lag
+                down = float(np.ceil((length - lag) / dt - 1e-9))        # frames from the first to the take-off
+                if down < PUSH_FRAMES:
+                    length = PUSH_FRAMES * dt + lag
+                elif down * dt + lag > length:
+                    seconds.append(np.array([down * dt + lag - length]))
+                    u.append(np.zeros(1))
             swept = v0 * share + 0.5 * (v1 - v0) * share ** 2   # the speed changes evenly with time
             # Strictly increasing for the inverse; where the sweep stalls, u runs evenly.
             key = back + 1e-6 * (back[-1] - back[0] + 1e-3) * np.linspace(0.0, 1.0, len(back))

@@ -47,11 +47,11 @@ class LegIK:
                      for k, limb in enumerate(limbs)]
         # The body bones the legs hang from: the IK poses the legs from these alone.
         self.anchor_bones = np.array(sorted(set(rig.parent[self.leg_bones]) - set(self.leg_bones)))
-        # How far each leg reaches from its root: the bones from its paw up to it and the pad,
-        # short of straight.
+        # How far each leg reaches from its root: the bones from its paw up to it, and from the
+        # digits' tail to the pad's centre and down to its contact point; short of straight.
         self.reach = np.empty(4)
         for k, bone in enumerate(rig.paw_bone):
-            length = np.linalg.norm(rig.paw_offset[k])
+            length = np.linalg.norm(rig.paw_offset[k, :2]) + skeleton.pad_height[k]
             while True:
                 length += rig.length[bone]
                 if bone == self.roots[k]:
@@ -98,7 +98,8 @@ class LegIK:
                 angles[rows[:, None], leg.joint_bones, leg.joint_axes] = own[:, leg.joint_positions, leg.joint_axes]
                 break
             paw = world[:, leg.paw]
-            paws = paw[:, :3, :3] @ leg.paw_local + paw[:, :3, 3]
+            pads = paw[:, :3, :3] @ leg.pad_local + paw[:, :3, 3]
+            paws = pads - (0.0, 0.0, leg.pad_height)
             digits = paw[:, :3, 1]
             tipped = np.where(flat[rows], np.maximum(digits[:, 2] - leg.digits_rest_z, 0.0), 0.0)
             error = np.concatenate([np.where(pinned[rows], targets[rows] - paws, 0.0),
@@ -106,7 +107,7 @@ class LegIK:
             live = np.abs(error).max(axis=1) >= IK_TOLERANCE
             # Rows already on target drop out, so the hard ones can take more iterations cheaply.
             if not iteration:
-                rows, world, paws, digits, error = rows[live], world[live], paws[live], digits[live], error[live]
+                rows, world, pads, digits, error = rows[live], world[live], pads[live], digits[live], error[live]
                 own = angles[rows[:, None], leg.chain.bones]                      # (F, n, 3)
                 turns = leg.turns(local[rows[:, None], leg.among_legs], own)
             elif not live.all():
@@ -115,14 +116,15 @@ class LegIK:
                 solved = own[~live]
                 angles[done[:, None], leg.joint_bones, leg.joint_axes] = solved[:, leg.joint_positions, leg.joint_axes]
                 rows, own, world = rows[live], own[live], world[live]
-                paws, digits, error = paws[live], digits[live], error[live]
+                pads, digits, error = pads[live], digits[live], error[live]
                 turns = [turns[0][live], turns[1][:, live], turns[2][live], turns[3][live]]
             # The root's Euler z axis sits outside its x and y turns: world @ R^T @ e_z, R's last row.
             x, y = own[:, 0, 0], own[:, 0, 1]
             last_row = np.stack([-np.sin(y), np.sin(x) * np.cos(y), np.cos(x) * np.cos(y)], axis=-1)
             direction = world[..., :3, 0][:, leg.joint_entries]                      # (F, n, 3)
             direction[:, 0] = np.einsum("fab,fb->fa", world[:, leg.joint_entries[0], :3, :3], last_row)
-            moved = _cross(direction, paws[:, None] - world[..., :3, 3][:, leg.joint_entries])
+            # The contact point moves as its pad's centre does, a fixed height above it.
+            moved = _cross(direction, pads[:, None] - world[..., :3, 3][:, leg.joint_entries])
             turned = _cross(direction, np.broadcast_to(digits[:, None], direction.shape))[..., 2]
             jac = np.concatenate([np.swapaxes(moved, -1, -2), (turned * leg.digits_length)[:, None]], axis=1)
             current = own[:, leg.joint_positions, leg.joint_axes]                    # (F, n)
@@ -170,7 +172,7 @@ class _Leg:
         self.low = rig.limits[self.joint_bones, self.joint_axes, 0]
         self.high = rig.limits[self.joint_bones, self.joint_axes, 1]
         self.paw = self.chain.entry[int(rig.paw_bone[k])]
-        self.paw_local = skeleton.paw_local[k]
+        self.pad_local, self.pad_height = skeleton.pad_local[k], skeleton.pad_height[k]
         self.digits_length = rig.length[rig.paw_bone[k]]
         self.digits_rest_z = skeleton.rest[rig.paw_bone[k], 2, 1]
 

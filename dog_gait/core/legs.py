@@ -67,9 +67,9 @@ class LegSolve:
 
     def _solve(self, frames, angles):
         """Leg IK onto the placement's targets, planted digits kept from tipping back; then a
-        swinging leg that the IK left with its paw or any joint below the ground is lifted by
-        that much, its path given up. The angles; the centre of mass they give and the planted
-        paws' shortfalls are kept."""
+        swinging leg that the IK left with its paw or any bone's skin below the ground (by more
+        than the IK's tolerance) is lifted by that much, its path given up. The angles; the
+        centre of mass they give and the planted paws' shortfalls are kept."""
         p, yaw, anchors = self.placement, self.yaw[frames], self.anchored(frames)
         angles, world = self.ik.solve(angles, yaw, anchors, p.targets[frames], p.pinned[frames], p.contact[frames])
         if self.retry_from_before:
@@ -85,7 +85,9 @@ class LegSolve:
             heads = world[:, limbs, 2, 3] - self.rig.radius[limbs]
             tails = heads + world[:, limbs, 2, 1] * self.rig.length[limbs]
             lowest = np.minimum(paws[..., 2], np.minimum(heads, tails).reshape(len(paws), 4, -1).min(axis=2))
-            sunk = swinging & (lowest < 0.0)
+            # A swinging paw the IK holds on the ground sits within its tolerance either side of
+            # it: lifting that by the margin would follow the rounding (a rig's other rolls).
+            sunk = swinging & (lowest < -IK_TOLERANCE)
             if not sunk.any():
                 break
             rows = np.flatnonzero(sunk.any(axis=1))

@@ -154,16 +154,21 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
         clear = float(np.interp(bar, distances, profile))
         if clear >= wanted:
             break
-        middle = clear_middle(profile >= wanted, distances, bar)
+        # The take-off falls on one of the engine's samples: it can be put no closer than the
+        # ground the dog covers in one, so a bar is aimed at only where the body clears it over
+        # that much, ``window`` of the profile's distances (a narrower clear span swung the
+        # take-off from sample to sample), and ``held`` is the most it clears over such a span.
+        window = min(len(distances), int(np.ceil(free / period / fps / (distances[1] - distances[0]))) + 1)
+        held = float(np.lib.stride_tricks.sliding_window_view(profile, window).min(axis=1).max())
+        middle = clear_middle(profile >= wanted, distances, bar, window)
         if middle is not None:  # move the take-off so that the bar falls mid-way over a clear span
             miss = (hurdle["distance"] - middle) - at
             ideal += float(np.clip(miss, -0.3 * free, 0.3 * free))   # a step at a time, no skipped step
         else:                  # fly longer by what the clearance lacks (the table's slope)
-            flight = float(np.clip(flight + (wanted - profile.max()) / jumps.slope(flight) + 0.01,
-                                   FLIGHTS[0], FLIGHTS[-1]))
+            flight = float(np.clip(flight + (wanted - held) / jumps.slope(flight) + 0.01, FLIGHTS[0], FLIGHTS[-1]))
     else:
         raise PlanError(f"{where}: no jump from this approach clears {hurdle['height']:g} m with "
-                        f"{MARGIN:g} m to spare (best {profile.max() - MARGIN:.2f} m)")
+                        f"{MARGIN:g} m to spare (best {held - MARGIN:.2f} m)")
     landed = (motion["com"][jump_end - 1, :2] - start) @ direction
     after = jump_end / fps + 1.0 / fps
     return trial + [{"time": after, "alpha": course.alpha, "period": course.period}], landed
@@ -193,12 +198,13 @@ def _controls_for(strides, stride, speed, period, where):
         raise PlanError(f"{where}: the stride adjustment needs a {exc}") from None
 
 
-def clear_middle(clear: np.ndarray, distances: np.ndarray, bar: float) -> float | None:
+def clear_middle(clear: np.ndarray, distances: np.ndarray, bar: float, fewest: int = 1) -> float | None:
     """Of the spans of ``distances`` where the body clears the bar (``clear``), the middle of the
     one nearest the bar's distance ``bar`` (None without any): the body can clear a bar in two
     spans, over its forehand and over its hindquarters, and aiming at the middle of both would
-    swing the take-off from one to the other."""
-    spans = runs(clear)
+    swing the take-off from one to the other. Spans of fewer than ``fewest`` distances are not
+    aimed at: the take-off cannot be put that close."""
+    spans = [(first, last) for first, last in runs(clear) if last - first >= fewest]
     if not spans:
         return None
     middles = [0.5 * (distances[first] + distances[last - 1]) for first, last in spans]

@@ -188,9 +188,14 @@ class Skeleton:
         for j, p in enumerate(rig.parent):  # parents come first in a Rig
             depth[j] = depth[p] + 1 if p >= 0 else 0
         self.depth = depth
-        # Each paw's contact point in its bone's local frame.
-        self.paw_local = np.stack([
-            self.rest_inverse[b] @ np.append(rig.tail[b] + rig.paw_offset[k], 1.0)
+        # Each paw's pad: the centre of its rounded tip, in its bone's local frame, as high above
+        # the rest contact point as that is below the bone's tail, and that height. The contact
+        # point is the pad's lowest point, straight below its centre however the digits turn: a
+        # paw rolling onto its toes rolls on the pad, where a point fixed to the bone would press
+        # the pad's skin into the ground (4.8 mm at a jump's push).
+        self.pad_height = np.maximum(-rig.paw_offset[:, 2], 0.0)
+        self.pad_local = np.stack([
+            self.rest_inverse[b] @ np.append(rig.tail[b] + rig.paw_offset[k] + (0.0, 0.0, self.pad_height[k]), 1.0)
             for k, b in enumerate(rig.paw_bone)
         ])[:, :3]
 
@@ -293,8 +298,19 @@ class Skeleton:
 
     def paws(self, world: np.ndarray) -> np.ndarray:
         """(F, 4, 3) world contact points, LF, RF, LH, RH."""
-        bone_world = world[:, self.rig.paw_bone]
-        return np.einsum("fkab,kb->fka", bone_world[..., :3, :3], self.paw_local) + bone_world[..., :3, 3]
+        return self.contacts(world[:, self.rig.paw_bone])
+
+    def contacts(self, paw_bones: np.ndarray) -> np.ndarray:
+        """(..., 4, 3) the contact points of the paws' bones' world matrices (..., 4, 4, 4): each
+        pad's centre, less its height (``world`` z up: the ground's)."""
+        pads = self.pads(paw_bones)
+        pads[..., 2] -= self.pad_height
+        return pads
+
+    def pads(self, paw_bones: np.ndarray) -> np.ndarray:
+        """(..., 4, 3) the pads' centres of the paws' bones' matrices (..., 4, 4, 4), in any frame:
+        points fixed to their bones, unlike the contact points below them."""
+        return np.einsum("...kab,kb->...ka", paw_bones[..., :3, :3], self.pad_local) + paw_bones[..., :3, 3]
 
     def rest_pose(self, frames: int = 1) -> np.ndarray:
         """World matrices of the rest pose, repeated over ``frames``."""
