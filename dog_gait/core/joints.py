@@ -85,7 +85,7 @@ class JointTrack:
         F = len(alpha)
         J = self.rig.bone_count
         dt = 1.0 / fps
-        phase = accumulate_phase(period, dt, start_phase)
+        phase = accumulate_phase(_eased_across_gait_changes(gait_names, period, dt), dt, start_phase)
 
         arrays = JointArrays(phase=phase, shift=np.zeros(F), alpha=alpha, turn=turn, angles=np.zeros((F, J, 3)),
                              yaw=np.zeros((F, 4)), stance=np.zeros((F, 4), dtype=bool), progress=np.zeros((F, 4)),
@@ -311,3 +311,17 @@ class JointTrack:
         twist = np.concatenate([np.cos(half), np.sin(half) * up_local], axis=-1)       # (F, 4, 4)
         quaternions[:, self.twist_bones] = quaternion_product(twist, quaternions[:, self.twist_bones])
         return np.where(quaternions[..., :1] < 0.0, -quaternions, quaternions)
+
+
+def _eased_across_gait_changes(gait_names, period, dt: float):
+    """The period the phase runs at: across a change of gait it eases from the old period to the
+    new over the blend (one stride of the new gait), its rate weighted as the postures are.
+    Stepped at the change, the old gait's steps ran at the new cadence before the new gait took
+    over: a walk's swing into a trot ran 43 % faster than a walk's, a pop."""
+    eased = period.copy()
+    for change in np.flatnonzero(gait_names[1:] != gait_names[:-1]) + 1:
+        length = max(2, int(round(period[change] / dt)))
+        frames = np.arange(change, min(len(period), change + length))
+        w = smoothstep((frames - change + 1) / length)
+        eased[frames] = 1.0 / ((1.0 - w) / period[change - 1] + w / period[frames])
+    return eased
