@@ -123,8 +123,8 @@ class BodyFrame:
             girdles = world[:, parents]                                                 # each leg's anchor
             turn, shift = girdles[..., :3, :3], girdles[..., :3, 3]
             for paw, leg_pads in zip(paws, leg_paws):
-                paw[frames] = np.einsum("fkab,fkb->fka", turn, leg_pads[frames]) + shift
-                paw[frames, :, 2] -= self.skeleton.pad_height      # the body frame's z is the world's
+                # (The body frame's z is the world's.)
+                paw[frames] = self.skeleton.below(np.einsum("fkab,fkb->fka", turn, leg_pads[frames]) + shift)
             if extras:
                 girdle = turn @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])

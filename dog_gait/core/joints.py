@@ -181,13 +181,12 @@ class JointTrack:
         its length."""
         phase, shift, alpha, turn = arrays.phase, arrays.shift, arrays.alpha, arrays.turn
         angles, yaw, stance, progress, active = arrays.angles, arrays.yaw, arrays.stance, arrays.progress, arrays.active
-        length = max(2, int(round(period[start] / dt)))
-        stop = min(end, start + length)
+        w = _blend_weights(period, start, end, dt)
+        stop = start + len(w)
         frames = slice(start, stop)
         old_shift = shift[start - 1]
         old_angles, old_yaw, old_stance, old_progress = self._steady(
             old, phase[frames] + old_shift, alpha[frames], turn[frames])
-        w = smoothstep((np.arange(start, stop) - start + 1) / length)
         angles[frames] = (1.0 - w)[:, None, None] * old_angles + w[:, None, None] * angles[frames]
         yaw[frames] = (1.0 - w)[:, None] * old_yaw + w[:, None] * yaw[frames]
         early = w < 0.5
@@ -319,9 +318,16 @@ def _eased_across_gait_changes(gait_names, period, dt: float):
     Stepped at the change, the old gait's steps ran at the new cadence before the new gait took
     over: a walk's swing into a trot ran 43 % faster than a walk's, a pop."""
     eased = period.copy()
-    for change in np.flatnonzero(gait_names[1:] != gait_names[:-1]) + 1:
-        length = max(2, int(round(period[change] / dt)))
-        frames = np.arange(change, min(len(period), change + length))
-        w = smoothstep((frames - change + 1) / length)
+    changes = np.flatnonzero(gait_names[1:] != gait_names[:-1]) + 1
+    for change, end in zip(changes, np.r_[changes[1:], len(period)]):
+        w = _blend_weights(period, change, end, dt)
+        frames = slice(change, change + len(w))
         eased[frames] = 1.0 / ((1.0 - w) / period[change - 1] + w / period[frames])
     return eased
+
+
+def _blend_weights(period, start: int, end: int, dt: float) -> np.ndarray:
+    """The new gait's weight at each frame of a change of gait's blend, from ``start`` over one
+    stride of the new gait (at least two frames), cut at ``end``."""
+    length = max(2, int(round(period[start] / dt)))
+    return smoothstep((np.arange(start, min(end, start + length)) - start + 1) / length)

@@ -303,9 +303,12 @@ class Skeleton:
     def contacts(self, paw_bones: np.ndarray) -> np.ndarray:
         """(..., 4, 3) the contact points of the paws' bones' world matrices (..., 4, 4, 4): each
         pad's centre, less its height (``world`` z up: the ground's)."""
-        pads = self.pads(paw_bones)
-        pads[..., 2] -= self.pad_height
-        return pads
+        return self.below(self.pads(paw_bones))
+
+    def below(self, pads: np.ndarray) -> np.ndarray:
+        """(..., 4, 3) the contact points below the pads' centres ``pads`` (..., 4, 3), given in a
+        frame whose z is the world's."""
+        return pads - np.c_[np.zeros((4, 2)), self.pad_height]
 
     def pads(self, paw_bones: np.ndarray) -> np.ndarray:
         """(..., 4, 3) the pads' centres of the paws' bones' matrices (..., 4, 4, 4), in any frame:
