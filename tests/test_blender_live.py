@@ -86,6 +86,23 @@ def test_a_keyframed_joint_ratio_lengthens_the_stride_from_its_frame_on(blender,
     np.testing.assert_allclose(entry_of(live_dog).simulation.alpha[99:], 1.2, atol=1e-6)
 
 
+@pytest.mark.parametrize("end", [-45.0, 45.0])
+def test_the_turn_slider_at_its_end_runs_and_bakes(blender, live_dog, end):
+    """Blender keeps the Turn slider's ends as float32 radians, 45.0000017 degrees, and the dog
+    at either end stood still with "turn: 45 is out of range [-45, 45]", set or keyed."""
+    settings = live_dog.dog_gait
+    settings.turn = math.radians(end)
+    bones, _ = play_dog(blender, range(1, 41))
+    assert entry_of(live_dog).error == ""
+    assert np.ptp(bones[:, 0, 1, 3]) > 0.5                       # it travels
+    settings.turn = 0.0
+    settings.keyframe_insert("turn", frame=1)
+    settings.turn = math.radians(end)
+    settings.keyframe_insert("turn", frame=100)
+    assert blender.ops.dog_gait.bake() == {"FINISHED"}
+    assert entry_of(live_dog).error == ""
+
+
 @pytest.mark.parametrize("name, first, last", [("alpha", 1.0, 1.13), ("turn", 0.0, math.radians(10.0)),
                                                ("period", 0.5, 0.6)])
 def test_a_slider_eased_between_two_keys_runs_the_dog(blender, live_dog, name, first, last):

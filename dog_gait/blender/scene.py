@@ -124,8 +124,15 @@ def _tracks(obj, scene, course) -> dict:
         fcurve = fcurve_for(obj, f"dog_gait.{name}")
         if fcurve is not None:
             values = np.array([fcurve.evaluate(frame) for frame in at])
-            tracks[name] = np.degrees(values) if name == "turn" else values
+            tracks[name] = _degrees(values) if name == "turn" else values
     return tracks
+
+
+def _degrees(radians):
+    """A turn in degrees from Blender's radians, to the float's own precision: Blender keeps the
+    slider's ends, 45 degrees either way, as float32 radians, 45.0000017 degrees, which the
+    course's range refused."""
+    return np.round(np.degrees(radians), 5)
 
 
 def _keys_of(fcurve) -> bytes:
@@ -206,7 +213,7 @@ def build_course(obj, scene):
     rest_com = _start(obj)
     placed = sorted(((hurdle_size(obj, h, rest_com), h) for h in hurdles_of(obj)), key=lambda item: item[0])
     data = {"rig": s.rig or "labrador", "fps": fps, "engine_rate": s.engine_rate, "duration": (end - start) / fps,
-            "gait": s.gait, "alpha": s.alpha, "period": s.period, "turn": math.degrees(s.turn),
+            "gait": s.gait, "alpha": s.alpha, "period": s.period, "turn": float(_degrees(s.turn)),
             "start": {"position": [float(rest_com[0]), float(rest_com[1])], "heading": 0.0}}
     if placed:
         data["hurdles"] = [{"distance": round(distance, 6), "height": round(height, 6), "width": round(width, 6)}
