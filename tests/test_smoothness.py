@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.optimize import lsq_linear
 
 from dog_gait.core.course import parse_course
+from dog_gait.core.flight import SMOOTHING_TIME, height_curve
 from dog_gait.core.metrics import smoothness
 from dog_gait.core.prepare import prepare
 from dog_gait.core.rigspec import load_rig
@@ -173,3 +175,38 @@ def test_a_jump_pushes_off_over_its_last_steps_not_in_one_frame():
     push = {fps: push_and_landing(fps)[0] for fps in (30, 240)}
     assert push[30] <= PUSH
     assert push[240] <= 2.0 * push[30]
+
+
+def test_a_walk_held_under_its_legs_reach_bends_no_more_for_a_slightly_longer_stride():
+    """Found by the random gait-change courses: at alpha 1.185-1.19 a walk's centre of mass reached
+    5.2 m/s^2 at its first hind touchdown (4.0 at 1.18 and 1.195). The body's height rides under its
+    legs' reach there, and the bound held it at two frames where the smoothest curve leaves it."""
+    for alpha in (1.18, 1.1875, 1.195):
+        motion = run({"gait": "walk", "duration": 2.5, "alpha": alpha, "fps": 120})
+        assert_smooth_on_the_ground(motion)
+
+
+@settings(max_examples=examples(40), deadline=None)
+@given(frames=st.integers(8, 60), seed=st.integers(0, 2**32 - 1), lift=st.floats(-0.08, 0.05))
+def test_the_supported_height_is_the_least_squares_curve_within_its_bounds(frames, seed, lift):
+    """``height_curve`` on the ground is the constrained least-squares optimum its docstring states
+    (checked against scipy's bounded least squares): near the supported height, the centre of mass's
+    second difference weighted by the smoothing time, between the legs' fold and their reach."""
+    rng = np.random.default_rng(seed)
+    dt = 1.0 / 30.0
+    supported = -0.05 + lift + 0.01 * rng.standard_normal(frames)
+    offset = 0.1 + 0.005 * rng.standard_normal(frames)
+    # A reach that dips in V's, as at a touchdown, and a fold below it: the supported height
+    # (lifted or lowered) crosses one or the other.
+    ceiling = -0.08 + np.abs(np.sin(np.arange(frames) * rng.uniform(0.1, 0.5))) * rng.uniform(0.0, 0.05)
+    floor = ceiling - rng.uniform(0.005, 0.04, frames)
+    curve = height_curve(supported, offset, np.zeros(frames, dtype=bool), ceiling, floor, dt)
+    smooth = (SMOOTHING_TIME / dt) ** 2
+    second = np.zeros((frames - 2, frames))
+    for k, c in enumerate((1.0, -2.0, 1.0)):
+        second[np.arange(frames - 2), np.arange(frames - 2) + k] = c
+    design = np.vstack([np.eye(frames), smooth * second])
+    target = np.r_[supported, -smooth * (second @ offset)]
+    optimum = lsq_linear(design, target, bounds=(floor, ceiling), method="bvls", tol=1e-14, max_iter=50 * frames)
+    assert optimum.status > 0       # converged
+    np.testing.assert_allclose(curve, optimum.x, atol=1e-6)

@@ -29,6 +29,7 @@ LANDING_WINDOW = 0.2       # s after a planned jump's touchdown: its landing
 _FREE_FALL = 1e6           # weight, beside the smoothing's, that keeps a flight on its parabola
 _PIN = 1e6                 # and that holds the curve to a bound where it binds
 _MAX_PINS = 200            # rounds of binding points; each binds one more per run of violations
+                           # (and the active-set steps after them, beyond two a frame)
 _UNSUPPORTED = 1e-6        # a flight frame's pull towards the supported height (only to be solvable)
 
 
@@ -64,9 +65,8 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
     mass (``offset`` (F,) above it) in free fall through each run of ``flight`` frames, from
     the frame before it to the frame after, and smooth in time: the least-squares curve of
     the module's docstring. Each of ``touchdowns`` ends its flight's fall at its instant, at
-    its height, the frame after on the ground. Bounds bind a round at a time, the worst point
-    of each run that crosses one, so the curve meets a bound's corners at their tips rather
-    than following them."""
+    its height, the frame after on the ground. Within the bounds it is the least-squares
+    optimum (:func:`_bounded_least_squares`)."""
     F = len(supported)
     band, rhs = np.zeros((3, F)), np.zeros(F)
     on_ground = ~flight
@@ -100,12 +100,26 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
     bounded[[touchdown.frame for touchdown in touchdowns if touchdown.at >= touchdown.frame - 1e-9]] = False
     low = np.where(bounded, np.minimum(floor, ceiling), -np.inf)
     high = np.where(bounded, ceiling, np.inf)
+    return _exact_falls(_bounded_least_squares(band, rhs, low, high), offset, flight, dt)
+
+
+def _bounded_least_squares(band, rhs, low, high) -> np.ndarray:
+    """The least-squares problem (``band``, ``rhs``: :func:`_add_rows`'s normal equations) solved
+    within ``low`` <= x <= ``high``. Bounds bind first a round at a time, the worst point of each
+    run that crosses one, so the curve meets a bound's corners at their tips rather than
+    following them; from there the primal active-set method lets go, one at a time, of a bound
+    that holds the curve towards itself rather than off, stepping only as far as the next bound
+    it meets. So the curve is the constrained optimum, which moves continuously with its inputs."""
     pin = _PIN * band[2].max()
-    pinned, bound = np.zeros(F, dtype=bool), np.zeros(F)
-    for _ in range(_MAX_PINS):
+    pinned, above = np.zeros(len(rhs), dtype=bool), np.zeros(len(rhs), dtype=bool)
+
+    def solve():
         held = band.copy()
         held[2] += np.where(pinned, pin, 0.0)
-        curve = solveh_banded(held, rhs + np.where(pinned, pin * bound, 0.0), check_finite=False)
+        return solveh_banded(held, rhs + np.where(pinned, pin * np.where(above, high, low), 0.0), check_finite=False)
+
+    for _ in range(_MAX_PINS):
+        curve = solve()
         excess = np.maximum(curve - high, low - curve)
         over = np.flatnonzero((excess > 1e-7) & ~pinned)
         if not over.size:
@@ -114,8 +128,39 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
         worst = np.lexsort((-excess[over], run))
         chosen = over[worst[np.r_[True, np.diff(run[worst]) > 0]]]
         pinned[chosen] = True
-        bound[chosen] = np.where(curve[chosen] > high[chosen], high[chosen], low[chosen])
-    return _exact_falls(np.clip(curve, low, high), offset, flight, dt)
+        above[chosen] = curve[chosen] > high[chosen]
+    curve = np.clip(curve, low, high)
+    releasable = low < high
+    tolerance = 1e-9 * band[2]          # of a bound's force: rounding, at the point's own scale
+    for _ in range(_MAX_PINS + 2 * len(rhs)):
+        target = solve()
+        step = target - curve
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(step > 0.0, (high - curve) / step, (low - curve) / step)
+        room = np.where(pinned | (step == 0.0), np.inf, np.maximum(room, 0.0))
+        blocking = int(np.argmin(room))
+        if room[blocking] < 1.0:
+            curve = curve + room[blocking] * step
+            pinned[blocking], above[blocking] = True, step[blocking] > 0.0
+            continue
+        curve = target
+        # A bound's force on the curve: towards the inside where it holds the curve off it.
+        force = (rhs - _banded_product(band, curve)) * np.where(above, 1.0, -1.0)
+        wrong = np.flatnonzero(pinned & releasable & (force < -tolerance))
+        if not wrong.size:
+            break
+        pinned[wrong[np.argmin(force[wrong] / band[2][wrong])]] = False
+    return np.clip(curve, low, high)
+
+
+def _banded_product(band, x) -> np.ndarray:
+    """The symmetric banded matrix ``band`` (``solveh_banded``'s upper form) times ``x``."""
+    product = band[2] * x
+    for offset in (1, 2):
+        upper = band[2 - offset, offset:]
+        product[:-offset] += upper * x[offset:]
+        product[offset:] += upper * x[:-offset]
+    return product
 
 
 def _add_rows(band, rhs, first, coefficients, targets, weights) -> None:
