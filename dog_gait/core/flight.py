@@ -29,7 +29,7 @@ LANDING_WINDOW = 0.2       # s after a planned jump's touchdown: its landing
 _FREE_FALL = 1e6           # weight, beside the smoothing's, that keeps a flight on its parabola
 _PIN = 1e6                 # and that holds the curve to a bound where it binds
 _MAX_PINS = 200            # rounds of binding points; each binds one more per run of violations
-                           # (and the active-set steps after them, beyond two a frame)
+_STEPS_A_FRAME = 2         # and active-set steps after them, a frame, beyond those (each one feasible)
 _UNSUPPORTED = 1e-6        # a flight frame's pull towards the supported height (only to be solvable)
 
 
@@ -105,11 +105,11 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
 
 def _bounded_least_squares(band, rhs, low, high) -> np.ndarray:
     """The least-squares problem (``band``, ``rhs``: :func:`_add_rows`'s normal equations) solved
-    within ``low`` <= x <= ``high``. Bounds bind first a round at a time, the worst point of each
-    run that crosses one, so the curve meets a bound's corners at their tips rather than
-    following them; from there the primal active-set method lets go, one at a time, of a bound
-    that holds the curve towards itself rather than off, stepping only as far as the next bound
-    it meets. So the curve is the constrained optimum, which moves continuously with its inputs."""
+    within ``low`` <= x <= ``high``: the constrained optimum, which moves continuously with its
+    inputs. Bounds bind first a round at a time, the worst point of each run that crosses one (a
+    start near the optimum in a few solves); from there the primal active-set method lets go, one
+    at a time, of a bound that holds the curve towards itself rather than off, stepping only as
+    far as the next bound it meets, so every step is feasible and no worse than the last."""
     pin = _PIN * band[2].max()
     pinned, above = np.zeros(len(rhs), dtype=bool), np.zeros(len(rhs), dtype=bool)
 
@@ -132,7 +132,7 @@ def _bounded_least_squares(band, rhs, low, high) -> np.ndarray:
     curve = np.clip(curve, low, high)
     releasable = low < high
     tolerance = 1e-9 * band[2]          # of a bound's force: rounding, at the point's own scale
-    for _ in range(_MAX_PINS + 2 * len(rhs)):
+    for _ in range(_MAX_PINS + _STEPS_A_FRAME * len(rhs)):
         target = solve()
         step = target - curve
         with np.errstate(divide="ignore", invalid="ignore"):
