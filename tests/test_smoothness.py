@@ -187,13 +187,14 @@ def test_a_walk_held_under_its_legs_reach_bends_no_more_for_a_slightly_longer_st
 
 
 @settings(max_examples=examples(40), deadline=None)
-@given(frames=st.integers(8, 60), seed=st.integers(0, 2**32 - 1), lift=st.floats(-0.08, 0.05))
-def test_the_supported_height_is_the_least_squares_curve_within_its_bounds(frames, seed, lift):
+@given(frames=st.integers(8, 60), seed=st.integers(0, 2**32 - 1), lift=st.floats(-0.08, 0.05),
+       rate=st.sampled_from([24, 30, 120]))
+def test_the_supported_height_is_the_least_squares_curve_within_its_bounds(frames, seed, lift, rate):
     """``height_curve`` on the ground is the constrained least-squares optimum its docstring states
     (checked against scipy's bounded least squares): near the supported height, the centre of mass's
     second difference weighted by the smoothing time, between the legs' fold and their reach."""
     rng = np.random.default_rng(seed)
-    dt = 1.0 / 30.0
+    dt = 1.0 / rate
     supported = -0.05 + lift + 0.01 * rng.standard_normal(frames)
     offset = 0.1 + 0.005 * rng.standard_normal(frames)
     # A reach that dips in V's, as at a touchdown, and a fold below it: the supported height
