@@ -177,6 +177,16 @@ def test_a_jump_pushes_off_over_its_last_steps_not_in_one_frame():
     assert push[240] <= 2.0 * push[30]
 
 
+def test_a_jump_lands_decelerating_over_the_steps_after_its_touchdown():
+    """Item 6: the landing takes the fall's speed off over the legs' compression, from the instant
+    the paws land. It reached 37 m/s^2 at 30 fps and 67 at 240 when the landing bent stiffly
+    in the step the touchdown fell in and the frames between samples cut across it; 24 and 38
+    now. It still sharpens a little as the frames get finer, and no more than this."""
+    landing = {fps: push_and_landing(fps)[1] for fps in (30, 240)}
+    assert landing[30] <= PUSH
+    assert landing[240] <= 1.6 * landing[30]
+
+
 def test_a_walk_held_under_its_legs_reach_bends_no_more_for_a_slightly_longer_stride():
     """Found by the random gait-change courses: at alpha 1.185-1.19 a walk's centre of mass reached
     5.2 m/s^2 at its first hind touchdown (4.0 at 1.18 and 1.195). The body's height rides under its

@@ -7,10 +7,13 @@ meet in one least-squares curve over the whole course: close to the supported he
 centre of mass's squared vertical acceleration weighted by ``SMOOTHING_TIME`` ** 4, and exactly
 a free fall in the air. So a push is spread over the steps before take-off and a landing over
 the steps after touchdown, with no frame that drops and pops, and the curve is the same in time
-at any sampling rate. The flight's speed at take-off is whatever carries it from where the push
-leaves it to where the landing takes it. A planned jump's fall reaches its landing height at its
-touchdown instant, between frames, and its first frame down is on the ground, within the legs'
-reach, so that the jump's size grows smoothly with its flight.
+at any sampling rate: a planned jump's landing is smoothed from the fall's own velocity at its
+touchdown instant, so that it decelerates over the steps after it, as the frames between
+samples show it, rather than in the step it falls in. The flight's speed at take-off is
+whatever carries it from where the push leaves it to where the landing takes it. A planned
+jump's fall reaches its landing height at its touchdown instant, between frames, and its first
+frame down is on the ground, within the legs' reach, so that the jump's size grows smoothly
+with its flight.
 """
 
 from __future__ import annotations
@@ -24,12 +27,11 @@ from .gait import G
 from .timeline import runs
 
 SMOOTHING_TIME = 0.12      # s; the centre of mass bends no faster than this allows [EST]
-LANDING_SMOOTHING_TIME = 0.05  # s, and this over a planned jump's landing: its legs take it stiffly [EST]
-LANDING_WINDOW = 0.2       # s after a planned jump's touchdown: its landing
 _FREE_FALL = 1e6           # weight, beside the smoothing's, that keeps a flight on its parabola
 _PIN = 1e6                 # and that holds the curve to a bound where it binds
 _MAX_PINS = 200            # rounds of binding points; each binds one more per run of violations
 _STEPS_A_FRAME = 2         # and active-set steps after them, a frame, beyond those (each one feasible)
+_SHORTEST_LANDING = 0.05   # of a frame, the least a landing's first step is weighed as lasting
 _UNSUPPORTED = 1e-6        # a flight frame's pull towards the supported height (only to be solvable)
 
 
@@ -37,6 +39,23 @@ def ballistic(position: np.ndarray, velocity: np.ndarray, tau: np.ndarray) -> np
     """(M, 3) free-fall positions ``tau`` (M,) seconds after leaving ``position`` at ``velocity``."""
     tau = np.asarray(tau)[:, None]
     return position + velocity * tau - 0.5 * np.array([0.0, 0.0, G]) * tau * tau
+
+
+@dataclass(frozen=True)
+class Fall:
+    """A free fall under gravity: where the centre of mass is, and its velocity, at ``start`` (s)."""
+
+    start: float
+    place: np.ndarray      # (3,) m
+    launch: np.ndarray     # (3,) m/s
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        """(M, 3) where it is at the instants ``t`` (M,), s."""
+        return ballistic(self.place, self.launch, np.asarray(t) - self.start)
+
+    def velocity(self, t: float) -> np.ndarray:
+        """(3,) its velocity at the instant ``t``, s."""
+        return self.launch - np.array([0.0, 0.0, G]) * (t - self.start)
 
 
 @dataclass(frozen=True)
@@ -65,27 +84,46 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
     mass (``offset`` (F,) above it) in free fall through each run of ``flight`` frames, from
     the frame before it to the frame after, and smooth in time: the least-squares curve of
     the module's docstring. Each of ``touchdowns`` ends its flight's fall at its instant, at
-    its height, the frame after on the ground. Within the bounds it is the least-squares
-    optimum (:func:`_bounded_least_squares`)."""
+    its height, the frame after on the ground, and the landing's acceleration smoothed there is
+    the one from the fall's velocity at the instant, so that it cannot bend sharply between
+    the two frames where their own second difference does not see it.
+    Within the bounds it is the least-squares optimum (:func:`_bounded_least_squares`)."""
     F = len(supported)
-    band, rhs = np.zeros((3, F)), np.zeros(F)
+    band, rhs = np.zeros((4, F)), np.zeros(F)
     on_ground = ~flight
     _add_rows(band, rhs, np.arange(F), np.ones((F, 1)), supported, np.where(on_ground, 1.0, _UNSUPPORTED))
     if F >= 3:
         centre = np.arange(1, F - 1)
         second = np.array([1.0, -2.0, 1.0])
         bend = offset[:-2] - 2.0 * offset[1:-1] + offset[2:]       # the offset's own second difference
-        tau = np.full(F - 2, SMOOTHING_TIME)                       # at each triple's centre
         falls = flight[1:-1].copy()
-        landing = int(round(LANDING_WINDOW / dt))
+        target, weight = np.where(falls, -G * dt * dt, 0.0), np.ones(F - 2)
+        first_down = []
         for touchdown in touchdowns:
-            tau[max(touchdown.frame - 1, 0):touchdown.frame - 1 + landing] = LANDING_SMOOTHING_TIME
-            # Its first frame down is on the ground, past the instant: the fall ends before it,
-            # and the step into it bends smoothly.
-            falls[touchdown.frame - 2] = False
-        smooth = (tau / dt) ** 4
-        _add_rows(band, rhs, centre - 1, np.tile(second, (F - 2, 1)), np.where(falls, -G * dt * dt, 0.0) - bend,
-                  np.where(falls, _FREE_FALL * (1.0 + smooth), smooth))
+            k = touchdown.frame - 2
+            falls[k] = False
+            z = float(np.clip(touchdown.at - k, 1.0, 2.0 - _SHORTEST_LANDING))
+            # Its first frame down is past the instant, d = 2 - z frames on: from the instant the
+            # body goes on at the fall's velocity, less what the landing takes off it. That
+            # acceleration, 2 r / d^2 with r the second difference across the instant less the
+            # fall's share of it, is smoothed as any other over the d frames it lasts.
+            d = 2.0 - z
+            target[k] = -0.5 * G * dt * dt * (4.0 * z - z * z - 2.0)
+            weight[k] = 4.0 / d ** 3
+            if k + 3 < F:
+                # And at the first frame down its acceleration is from the instant to the frame
+                # after (a second difference over steps d and 1), with the fall's place at the
+                # instant in place of the frame before, which falls short of the landing.
+                scale = 2.0 / (1.0 + d)
+                coefficients = scale * np.array([(1.0 - z) / d, z / d, -1.0 - 1.0 / d, 1.0])
+                falling = -scale / d * 0.5 * G * dt * dt * z * (z - 1.0)
+                first_down.append((k, coefficients, -falling - coefficients @ offset[k:k + 4], 0.5 * (1.0 + d)))
+                weight[k + 1] = 0.0
+        smooth = (SMOOTHING_TIME / dt) ** 4
+        _add_rows(band, rhs, centre - 1, np.tile(second, (F - 2, 1)), target - bend,
+                  np.where(falls, _FREE_FALL * (1.0 + smooth), weight * smooth))
+        for k, coefficients, at, share in first_down:
+            _add_rows(band, rhs, np.array([k]), coefficients[None, :], np.array([at]), np.array([share * smooth]))
     for touchdown in touchdowns:
         # The fall through its last two frames in the air, on to the instant z frames after the
         # first of them: their line, less g dt^2 z (z - 1) / 2.
@@ -110,12 +148,12 @@ def _bounded_least_squares(band, rhs, low, high) -> np.ndarray:
     start near the optimum in a few solves); from there the primal active-set method lets go, one
     at a time, of a bound that holds the curve towards itself rather than off, stepping only as
     far as the next bound it meets, so every step is feasible and no worse than the last."""
-    pin = _PIN * band[2].max()
+    pin = _PIN * band[-1].max()
     pinned, above = np.zeros(len(rhs), dtype=bool), np.zeros(len(rhs), dtype=bool)
 
     def solve():
         held = band.copy()
-        held[2] += np.where(pinned, pin, 0.0)
+        held[-1] += np.where(pinned, pin, 0.0)
         return solveh_banded(held, rhs + np.where(pinned, pin * np.where(above, high, low), 0.0), check_finite=False)
 
     for _ in range(_MAX_PINS):
@@ -131,7 +169,7 @@ def _bounded_least_squares(band, rhs, low, high) -> np.ndarray:
         above[chosen] = curve[chosen] > high[chosen]
     curve = np.clip(curve, low, high)
     releasable = low < high
-    tolerance = 1e-9 * band[2]          # of a bound's force: rounding, at the point's own scale
+    tolerance = 1e-9 * band[-1]          # of a bound's force: rounding, at the point's own scale
     for _ in range(_MAX_PINS + _STEPS_A_FRAME * len(rhs)):
         target = solve()
         step = target - curve
@@ -149,15 +187,16 @@ def _bounded_least_squares(band, rhs, low, high) -> np.ndarray:
         wrong = np.flatnonzero(pinned & releasable & (force < -tolerance))
         if not wrong.size:
             break
-        pinned[wrong[np.argmin(force[wrong] / band[2][wrong])]] = False
+        pinned[wrong[np.argmin(force[wrong] / band[-1][wrong])]] = False
     return np.clip(curve, low, high)
 
 
 def _banded_product(band, x) -> np.ndarray:
     """The symmetric banded matrix ``band`` (``solveh_banded``'s upper form) times ``x``."""
-    product = band[2] * x
-    for offset in (1, 2):
-        upper = band[2 - offset, offset:]
+    diagonal = len(band) - 1
+    product = band[diagonal] * x
+    for offset in range(1, diagonal + 1):
+        upper = band[diagonal - offset, offset:]
         product[:-offset] += upper * x[offset:]
         product[offset:] += upper * x[:-offset]
     return product
@@ -171,7 +210,7 @@ def _add_rows(band, rhs, first, coefficients, targets, weights) -> None:
     for a in range(width):
         np.add.at(rhs, first + a, weights * coefficients[:, a] * targets)
         for b in range(a, width):
-            np.add.at(band[2 - (b - a)], first + b, weights * coefficients[:, a] * coefficients[:, b])
+            np.add.at(band[len(band) - 1 - (b - a)], first + b, weights * coefficients[:, a] * coefficients[:, b])
 
 
 def _exact_falls(curve, offset, flight, dt):

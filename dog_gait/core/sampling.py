@@ -64,10 +64,14 @@ class Sampling:
         shape = (-1,) + (1,) * (p1.ndim - 1)
         p0 = np.where((self.low == 0).reshape(shape), 2.0 * p1 - p2, p0)
         p3 = np.where((self.low + 2 > self.count - 1).reshape(shape), 2.0 * p2 - p1, p3)
-        m1, m2 = 0.5 * (p2 - p0), 0.5 * (p3 - p1)
-        s = self.weight.reshape(shape)
-        s2, s3 = s * s, s * s * s
-        return (2 * s3 - 3 * s2 + 1) * p1 + (s3 - 2 * s2 + s) * m1 + (3 * s2 - 2 * s3) * p2 + (s3 - s2) * m2
+        return hermite(self.weight.reshape(shape), p1, 0.5 * (p2 - p0), p2, 0.5 * (p3 - p1))
+
+    def hermite(self, samples: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+        """Per-frame values on the cubic Hermite through ``samples`` (S, ...) with ``tangents``
+        (S, ..., per sample step) at them; with :func:`catmull_rom_tangents`, :meth:`cubic`'s."""
+        after = np.minimum(self.low + 1, self.count - 1)
+        s = self.weight.reshape((-1,) + (1,) * (samples.ndim - 1))
+        return hermite(s, samples[self.low], tangents[self.low], samples[after], tangents[after])
 
     def states(self, samples: np.ndarray) -> np.ndarray:
         """Per-frame values of ``samples`` (S, ...) that do not blend: the nearer sample's."""
@@ -118,6 +122,25 @@ class Sampling:
         out[..., :3, 3] = self.values(samples[..., :3, 3])
         out[..., 3, 3] = 1.0
         return out
+
+
+def hermite(s, p1, m1, p2, m2):
+    """The cubic from ``p1`` to ``p2`` with the tangents ``m1`` and ``m2`` (per unit of ``s``), at ``s``."""
+    s2, s3 = s * s, s * s * s
+    return (2 * s3 - 3 * s2 + 1) * p1 + (s3 - 2 * s2 + s) * m1 + (3 * s2 - 2 * s3) * p2 + (s3 - s2) * m2
+
+
+def catmull_rom_tangents(samples: np.ndarray) -> np.ndarray:
+    """(S, ...) Catmull-Rom's tangent at each of ``samples`` (S, ...), per sample step: half the
+    change across it, and at the first and last the step beside it (the course goes on as it was
+    going, as :meth:`Sampling.cubic` extends it)."""
+    tangents = np.empty_like(samples, dtype=float)
+    if len(samples) < 2:
+        tangents[:] = 0.0
+        return tangents
+    tangents[1:-1] = 0.5 * (samples[2:] - samples[:-2])
+    tangents[0], tangents[-1] = samples[1] - samples[0], samples[-1] - samples[-2]
+    return tangents
 
 
 def sampling(frame_count: int, fps: float, rate: float, sample_count: int) -> Sampling:

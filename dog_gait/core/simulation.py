@@ -23,12 +23,12 @@ import numpy as np
 from .body_frame import BodyFrame
 from .corrections import flight_frames, keep_flights_ballistic, keep_planted_paws_in_reach
 from .course import Course
-from .flight import ballistic, ballistic_fit
+from .flight import Fall, ballistic_fit
 from .joints import JointTrack
 from .leg_ik import LegIK
 from .legs import LegSolve, LegSolveEach
 from .placement import BodyShape, PawSchedule, Placement, curvature, paw_speed, place_body
-from .sampling import sampling
+from .sampling import catmull_rom_tangents, sampling
 from .skeleton import Skeleton
 from .timeline import runs, stances
 
@@ -86,22 +86,33 @@ class Simulation:
         self._posed_blocks = np.zeros((self.frame_count + BLOCK - 1) // BLOCK, dtype=bool)
 
     def _fly_ballistic(self) -> None:
-        """Carry the body of each frame in the air between two samples so that its centre of mass
-        is on the free fall through the flight's samples: the cubic's curve is not a parabola
-        where the samples around it are on the ground. The centre of mass's offset from the root
-        (the swinging legs) follows the samples' cubic."""
+        """Carry the body of each frame between two samples so that its centre of mass is on the
+        free fall through each flight's samples (from the one it leaves the ground at) between its
+        first and last samples in the air, and lands from there without a kink: elsewhere it is
+        on the cubic Hermite through the samples whose tangent at a flight's last sample is the
+        fall's velocity (at every other sample Catmull-Rom's, so that away from landings it is
+        :mod:`.sampling`'s cubic). With Catmull-Rom's tangent there, the centre of mass's speed
+        broke at every landing, and the landing's deceleration grew with the frame rate. The
+        centre of mass's offset from the root (the swinging legs) follows the samples' cubic."""
         engine, on = self.engine, self.sampling
-        frames = np.flatnonzero(self.airborne & (on.weight > 0.0))
+        frames = np.flatnonzero(on.weight > 0.0)
         if not frames.size:
             return
-        com, dt = engine.legs.com, 1.0 / self.rate
-        offset = on[frames].values(com - engine.root[:, :3, 3])
+        com, dt, count = engine.legs.com, 1.0 / self.rate, engine.frame_count
+        tangents = catmull_rom_tangents(com)
+        falls = []
         for first, last in runs(engine.placement.flight):
-            inside = (on.low[frames] >= first) & (on.low[frames] < last - 1)
-            if inside.any():
-                position, velocity = ballistic_fit(com[first:last], dt)
-                tau = self.time[frames[inside]] - first * dt
-                self.root[frames[inside], :3, 3] = ballistic(position, velocity, tau) - offset[inside]
+            leaves, ends = max(first - 1, 0), last - 1
+            fall = Fall(leaves * dt, *ballistic_fit(com[leaves:last], dt))
+            falls.append((fall, first * dt, ends * dt))
+            if last < count:
+                tangents[ends] = fall.velocity(ends * dt) * dt
+        time = self.time[frames]
+        curve = on[frames].hermite(com, tangents)
+        for fall, begins, ends in falls:
+            inside = (time > begins) & (time < ends)
+            curve[inside] = fall.position(time[inside])
+        self.root[frames, :3, 3] = curve - on[frames].values(com - engine.root[:, :3, 3])
 
     def local_rotations(self, frames=slice(None)) -> np.ndarray:
         """(F, J, 3, 3) each bone's rotation from its rest, relative to its parent, at ``frames``
