@@ -154,11 +154,11 @@ def test_a_change_of_gait_eases_its_cadence_and_steps_little_past_the_steady_gai
     assert largest_step(change) <= 1.07 * steady
 
 
-def push_and_landing(fps: int) -> tuple[float, float]:
+def push_and_landing(fps: int, flight: float = 0.45) -> tuple[float, float]:
     """A trot jump's largest vertical acceleration of the centre of mass over its push (the 0.4 s
     before its last frame on the ground) and over its landing (from just before its touchdown
     to 0.3 s after), m/s^2."""
-    motion = run({"gait": "trot", "duration": 5.0, "fps": fps, "keys": [{"time": 2.0, "jump": {"flight": 0.45}}]})
+    motion = run({"gait": "trot", "duration": 5.0, "fps": fps, "keys": [{"time": 2.0, "jump": {"flight": flight}}]})
     time, airborne = motion["time"], ~motion["contact"].any(axis=1)
     edges = np.flatnonzero(np.diff(np.r_[0, airborne.astype(int), 0]))
     start, end = max(zip(edges[::2], edges[1::2]), key=lambda span: span[1] - span[0])
@@ -171,7 +171,7 @@ def push_and_landing(fps: int) -> tuple[float, float]:
 def test_a_jump_pushes_off_over_its_last_steps_not_in_one_frame():
     """The push that launches a jump is spread over the frames before take-off: no frame drops
     and pops (it reached 46 m/s^2 at 30 fps and 77 at 240 when the last step alone made the
-    take-off speed; 25 now), and it does not sharpen as the frames get finer."""
+    take-off speed; 21 now), and it does not sharpen as the frames get finer."""
     push = {fps: push_and_landing(fps)[0] for fps in (30, 240)}
     assert push[30] <= PUSH
     assert push[240] <= 2.0 * push[30]
@@ -180,11 +180,19 @@ def test_a_jump_pushes_off_over_its_last_steps_not_in_one_frame():
 def test_a_jump_lands_decelerating_over_the_steps_after_its_touchdown():
     """Item 6: the landing takes the fall's speed off over the legs' compression, from the instant
     the paws land. It reached 37 m/s^2 at 30 fps and 67 at 240 when the landing bent stiffly
-    in the step the touchdown fell in and the frames between samples cut across it; 24 and 38
-    now. It still sharpens a little as the frames get finer, and no more than this."""
+    in the step the touchdown fell in and the frames between samples cut across it; 23 and 35
+    now. It still sharpens as the frames get finer, and for this flight no more than this."""
     landing = {fps: push_and_landing(fps)[1] for fps in (30, 240)}
     assert landing[30] <= PUSH
     assert landing[240] <= 1.6 * landing[30]
+
+
+@pytest.mark.parametrize("flight", [0.436, 0.464, 0.466])
+def test_a_jump_lands_as_softly_wherever_its_touchdown_falls_between_samples(flight):
+    """Found by the review: with the touchdown just before a sample, the legs' reach held that
+    first sample down, and stopped the fall within a fraction of a frame (60.6 m/s^2 at 30 fps
+    for a 0.466 s flight, 44.6 with the landing's own rows). It goes on from the fall now."""
+    assert push_and_landing(30, flight)[1] <= PUSH
 
 
 def test_a_walk_held_under_its_legs_reach_bends_no_more_for_a_slightly_longer_stride():

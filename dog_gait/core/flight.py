@@ -8,8 +8,8 @@ centre of mass's squared vertical acceleration weighted by ``SMOOTHING_TIME`` **
 a free fall in the air. So a push is spread over the steps before take-off and a landing over
 the steps after touchdown, with no frame that drops and pops, and the curve is the same in time
 at any sampling rate: a planned jump's landing is smoothed from the fall's own velocity at its
-touchdown instant, so that it decelerates over the steps after it, as the frames between
-samples show it, rather than in the step it falls in. The flight's speed at take-off is
+touchdown instant, so that it decelerates over the steps after it rather than in the step the
+instant falls in. The flight's speed at take-off is
 whatever carries it from where the push leaves it to where the landing takes it. A planned
 jump's fall reaches its landing height at its touchdown instant, between frames, and its first
 frame down is on the ground, within the legs' reach, so that the jump's size grows smoothly
@@ -106,10 +106,11 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
             # Its first frame down is past the instant, d = 2 - z frames on: from the instant the
             # body goes on at the fall's velocity, less what the landing takes off it. That
             # acceleration, 2 r / d^2 with r the second difference across the instant less the
-            # fall's share of it, is smoothed as any other over the d frames it lasts.
+            # fall's share of it, is smoothed as any other over the first half of the d frames
+            # it lasts (the first frame down's own row takes the second half).
             d = 2.0 - z
             target[k] = -0.5 * G * dt * dt * (4.0 * z - z * z - 2.0)
-            weight[k] = 4.0 / d ** 3
+            weight[k] = 2.0 / d ** 3
             if k + 3 < F:
                 # And at the first frame down its acceleration is from the instant to the frame
                 # after (a second difference over steps d and 1), with the fall's place at the
@@ -132,10 +133,11 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
         target = (touchdown.height - 0.5 * G * dt * dt * z * (1.0 - z) - (1.0 - z) * offset[k] - z * offset[k + 1])
         _add_rows(band, rhs, np.array([k]), np.array([[1.0 - z, z]]), np.array([target]),
                   np.array([_FREE_FALL * (1.0 + (SMOOTHING_TIME / dt) ** 4)]))
-    # A touchdown on a frame is that frame's height, within the legs' reach or not (the
-    # corrections after the leg IK bring the body to a paw it cannot reach): no bound holds it.
+    # A landing's first frame down goes on from the fall, within the legs' reach or not (the
+    # corrections after the leg IK bring the body to a paw it cannot reach): no bound holds it,
+    # or the bound would stop the fall in the fraction of a frame after the instant.
     bounded = on_ground.copy()
-    bounded[[touchdown.frame for touchdown in touchdowns if touchdown.at >= touchdown.frame - 1e-9]] = False
+    bounded[[touchdown.frame for touchdown in touchdowns]] = False
     low = np.where(bounded, np.minimum(floor, ceiling), -np.inf)
     high = np.where(bounded, ceiling, np.inf)
     return _exact_falls(_bounded_least_squares(band, rhs, low, high), offset, flight, dt)

@@ -92,8 +92,10 @@ class Simulation:
         on the cubic Hermite through the samples whose tangent at a flight's last sample is the
         fall's velocity (at every other sample Catmull-Rom's, so that away from landings it is
         :mod:`.sampling`'s cubic). With Catmull-Rom's tangent there, the centre of mass's speed
-        broke at every landing, and the landing's deceleration grew with the frame rate. The
-        centre of mass's offset from the root (the swinging legs) follows the samples' cubic."""
+        broke at every landing, and the landing's deceleration grew with the frame rate. A
+        planned jump's touchdown instant falls inside that last step, so its frames there begin
+        to slow the fall a fraction of a frame early. The centre of mass's offset from the root
+        (the swinging legs) follows the samples' cubic."""
         engine, on = self.engine, self.sampling
         frames = np.flatnonzero(on.weight > 0.0)
         if not frames.size:
@@ -103,6 +105,8 @@ class Simulation:
         falls = []
         for first, last in runs(engine.placement.flight):
             leaves, ends = max(first - 1, 0), last - 1
+            if last - leaves < 2:
+                continue                       # a course that starts in the air for one sample
             fall = Fall(leaves * dt, *ballistic_fit(com[leaves:last], dt))
             falls.append((fall, first * dt, ends * dt))
             if last < count:
