@@ -12,7 +12,7 @@ from dog_gait.core.leg_ik import IK_TOLERANCE
 from dog_gait.core.metrics import metrics
 from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.prepare import prepare
-from dog_gait.core.sampling import sampling
+from dog_gait.core.sampling import catmull_rom_tangents, sampling
 from dog_gait.core.simulation import Simulation
 from dog_gait.core.skeleton import quaternion_matrix
 from support import assert_planted_paws_hold, examples
@@ -156,6 +156,19 @@ def test_the_cubic_between_samples_carries_a_parabola_exactly_and_a_turn_closely
     expected[:, 0, 0] = expected[:, 1, 1] = np.cos(angle)
     expected[:, 1, 0], expected[:, 0, 1], expected[:, 2, 2] = np.sin(angle), -np.sin(angle), 1.0
     np.testing.assert_allclose(turned, expected, atol=2e-6)
+
+
+@settings(max_examples=examples(40), deadline=None)
+@given(samples=st.integers(2, 12), fps=st.sampled_from([7.0, 24.0, 60.0, 100.0, 240.0]),
+       rate=st.sampled_from([30.0, 33.0]), seed=st.integers(0, 2**32 - 1), shape=st.sampled_from([(), (3,), (2, 4)]))
+def test_the_hermite_with_catmull_rom_tangents_is_the_cubic_between_samples(samples, fps, rate, seed, shape):
+    """The frames between samples that carry a flight's landing use the Hermite cubic with some
+    tangents set; with Catmull-Rom's everywhere it is the cubic every other frame takes, first
+    and last steps included."""
+    values = np.random.default_rng(seed).standard_normal((samples,) + shape)
+    frames = int((samples - 1) * fps / rate) + 1
+    on = sampling(frames, fps, rate, samples)
+    np.testing.assert_allclose(on.hermite(values, catmull_rom_tangents(values)), on.values(values), atol=1e-12)
 
 
 def test_a_state_holds_over_a_frame_only_if_it_holds_at_both_its_samples():

@@ -2,6 +2,8 @@
 of gait, at take-off and at landing, and stays above the ground, whatever the frame rate that
 samples it."""
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -9,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.optimize import lsq_linear
 
 from dog_gait.core.course import parse_course
-from dog_gait.core.flight import SMOOTHING_TIME, height_curve
+from dog_gait.core.flight import SMOOTHING_TIME, Touchdown, height_curve
 from dog_gait.core.metrics import smoothness
 from dog_gait.core.prepare import prepare
 from dog_gait.core.rigspec import load_rig
@@ -193,6 +195,26 @@ def test_a_jump_lands_as_softly_wherever_its_touchdown_falls_between_samples(fli
     first sample down, and stopped the fall within a fraction of a frame (60.6 m/s^2 at 30 fps
     for a 0.466 s flight, 44.6 with the landing's own rows). It goes on from the fall now."""
     assert push_and_landing(30, flight)[1] <= PUSH
+
+
+@pytest.mark.parametrize("rate", [24, 30, 120, 240])
+def test_a_landing_moves_on_smoothly_as_its_touchdown_crosses_a_sample(rate):
+    """Found by the review: as a planned touchdown's instant crossed a sample (on it, then just
+    after it, with its first frame down one later), the curve after it jumped, 60-83 mm before
+    the landing's own rows, 16-20 mm with the part-step weighed twice over, and still 3-4 mm at
+    24-30 fps with the instant held 0.05 frame off the sample. A free fall onto the ground:"""
+    dt, frames, takeoff = 1.0 / rate, int(1.5 * rate), int(0.5 * rate)
+    at = float(takeoff + int(0.45 * rate))
+
+    def curve(instant):
+        first_down = math.ceil(instant - 1e-12)
+        flight = np.zeros(frames, dtype=bool)
+        flight[takeoff:first_down] = True
+        return height_curve(np.full(frames, -0.05), np.full(frames, 0.5), flight, np.full(frames, 0.05),
+                            np.full(frames, -0.2), dt, (Touchdown(frame=first_down, at=instant, height=0.45),))
+
+    on, after = curve(at), curve(at + 1e-6)
+    assert np.abs(on[int(at) + 2:] - after[int(at) + 2:]).max() <= 0.5e-3
 
 
 def test_a_walk_held_under_its_legs_reach_bends_no_more_for_a_slightly_longer_stride():

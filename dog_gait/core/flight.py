@@ -31,7 +31,7 @@ _FREE_FALL = 1e6           # weight, beside the smoothing's, that keeps a flight
 _PIN = 1e6                 # and that holds the curve to a bound where it binds
 _MAX_PINS = 200            # rounds of binding points; each binds one more per run of violations
 _STEPS_A_FRAME = 2         # and active-set steps after them, a frame, beyond those (each one feasible)
-_SHORTEST_LANDING = 0.05   # of a frame, the least a landing's first step is weighed as lasting
+_SHORTEST_LANDING = 1e-3   # of a frame, the nearest a touchdown instant is taken to the first frame down
 _UNSUPPORTED = 1e-6        # a flight frame's pull towards the supported height (only to be solvable)
 
 
