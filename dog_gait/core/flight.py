@@ -9,11 +9,10 @@ a free fall in the air. So a push is spread over the steps before take-off and a
 the steps after touchdown, with no frame that drops and pops, and the curve is the same in time
 at any sampling rate: a planned jump's landing is smoothed from the fall's own velocity at its
 touchdown instant, so that it decelerates over the steps after it rather than in the step the
-instant falls in. The flight's speed at take-off is
-whatever carries it from where the push leaves it to where the landing takes it. A planned
-jump's fall reaches its landing height at its touchdown instant, between frames, and its first
-frame down is on the ground, within the legs' reach, so that the jump's size grows smoothly
-with its flight.
+instant falls in. The flight's speed at take-off is whatever carries it from where the push
+leaves it to where the landing takes it. A planned jump's fall reaches its landing height at its
+touchdown instant, between frames, and its first frame down goes on from it, so that the jump's
+size grows smoothly with its flight.
 """
 
 from __future__ import annotations
