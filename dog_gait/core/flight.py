@@ -91,17 +91,19 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
     band, rhs = np.zeros((4, F)), np.zeros(F)
     on_ground = ~flight
     _add_rows(band, rhs, np.arange(F), np.ones((F, 1)), supported, np.where(on_ground, 1.0, _UNSUPPORTED))
-    if F >= 3:
+    if F >= 3:           # (as any touchdown has: its last two frames in the air and its first down)
         centre = np.arange(1, F - 1)
         second = np.array([1.0, -2.0, 1.0])
         bend = offset[:-2] - 2.0 * offset[1:-1] + offset[2:]       # the offset's own second difference
         falls = flight[1:-1].copy()
         target, weight = np.where(falls, -G * dt * dt, 0.0), np.ones(F - 2)
-        first_down = []
+        smooth = (SMOOTHING_TIME / dt) ** 4
+        landings = []        # (first, coefficients, target, weight): each touchdown's own rows
         for touchdown in touchdowns:
             k = touchdown.frame - 2
             falls[k] = False
-            z = float(np.clip(touchdown.at - k, 1.0, 2.0 - _SHORTEST_LANDING))
+            exact = float(np.clip(touchdown.at - k, 1.0, 2.0))
+            z = min(exact, 2.0 - _SHORTEST_LANDING)
             # Its first frame down is past the instant, d = 2 - z frames on: from the instant the
             # body goes on at the fall's velocity, less what the landing takes off it. That
             # acceleration, 2 r / d^2 with r the second difference across the instant less the
@@ -113,25 +115,22 @@ def height_curve(supported, offset, flight, ceiling, floor, dt, touchdowns=()) -
             if k + 3 < F:
                 # And at the first frame down its acceleration is from the instant to the frame
                 # after (a second difference over steps d and 1), with the fall's place at the
-                # instant in place of the frame before, which falls short of the landing.
+                # instant in place of the frame before, which falls short of the landing: this
+                # row takes the place of that frame's own.
                 scale = 2.0 / (1.0 + d)
                 coefficients = scale * np.array([(1.0 - z) / d, z / d, -1.0 - 1.0 / d, 1.0])
                 falling = -scale / d * 0.5 * G * dt * dt * z * (z - 1.0)
-                first_down.append((k, coefficients, -falling - coefficients @ offset[k:k + 4], 0.5 * (1.0 + d)))
+                landings.append((k, coefficients, -falling - coefficients @ offset[k:k + 4], 0.5 * (1.0 + d) * smooth))
                 weight[k + 1] = 0.0
-        smooth = (SMOOTHING_TIME / dt) ** 4
+            # The fall through its last two frames in the air, on to the instant z frames after
+            # the first of them: their line, less g dt^2 z (z - 1) / 2.
+            landings.append((k, np.array([1.0 - exact, exact]),
+                             touchdown.height - 0.5 * G * dt * dt * exact * (1.0 - exact)
+                             - (1.0 - exact) * offset[k] - exact * offset[k + 1], _FREE_FALL * (1.0 + smooth)))
         _add_rows(band, rhs, centre - 1, np.tile(second, (F - 2, 1)), target - bend,
                   np.where(falls, _FREE_FALL * (1.0 + smooth), weight * smooth))
-        for k, coefficients, at, share in first_down:
-            _add_rows(band, rhs, np.array([k]), coefficients[None, :], np.array([at]), np.array([share * smooth]))
-    for touchdown in touchdowns:
-        # The fall through its last two frames in the air, on to the instant z frames after the
-        # first of them: their line, less g dt^2 z (z - 1) / 2.
-        z = float(np.clip(touchdown.at - (touchdown.frame - 2), 1.0, 2.0))
-        k = touchdown.frame - 2
-        target = (touchdown.height - 0.5 * G * dt * dt * z * (1.0 - z) - (1.0 - z) * offset[k] - z * offset[k + 1])
-        _add_rows(band, rhs, np.array([k]), np.array([[1.0 - z, z]]), np.array([target]),
-                  np.array([_FREE_FALL * (1.0 + (SMOOTHING_TIME / dt) ** 4)]))
+        for k, coefficients, at, row_weight in landings:
+            _add_rows(band, rhs, np.array([k]), coefficients[None, :], np.array([at]), np.array([row_weight]))
     # A landing's first frame down goes on from the fall, within the legs' reach or not (the
     # corrections after the leg IK bring the body to a paw it cannot reach): no bound holds it,
     # or the bound would stop the fall in the fraction of a frame after the instant.

@@ -111,12 +111,12 @@ class Simulation:
             falls.append((fall, first * dt, ends * dt))
             if last < count:
                 tangents[ends] = fall.velocity(ends * dt) * dt
-        time = self.time[frames]
-        curve = on[frames].hermite(com, tangents)
+        time, between = self.time[frames], on[frames]
+        curve = between.hermite(com, tangents)
         for fall, begins, ends in falls:
             inside = (time > begins) & (time < ends)
             curve[inside] = fall.position(time[inside])
-        self.root[frames, :3, 3] = curve - on[frames].values(com - engine.root[:, :3, 3])
+        self.root[frames, :3, 3] = curve - between.values(com - engine.root[:, :3, 3])
 
     def local_rotations(self, frames=slice(None)) -> np.ndarray:
         """(F, J, 3, 3) each bone's rotation from its rest, relative to its parent, at ``frames``
