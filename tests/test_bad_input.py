@@ -552,7 +552,7 @@ def test_a_clip_with_a_byte_order_mark_or_old_mac_line_endings_reads_as_the_plai
 
 def test_a_clip_in_the_wrong_units_is_refused_not_written_as_a_gait_no_course_can_load(tmp_path, clip, capsys):
     assert run(extract_args(clip, str(clip / "trot.bvh"), tmp_path, "--units", "m")) == 2
-    assert re.search(r"trot\.bvh: it travels 1[89]\d\.\d m/s; a gait runs at most 30 m/s \(are the clip's units right\? "
+    assert re.search(r"trot\.bvh: it travels (19|20)\d\.\d m/s; a gait runs at most 30 m/s \(are the clip's units right\? "
                      r"--units\)", capsys.readouterr().err)
     assert not (tmp_path / "out.toml").exists()
 

@@ -222,6 +222,9 @@ def test_a_gait_extracted_from_an_action_runs_like_the_gait_it_came_from(blender
     scene = blender.context.scene
     scene.render.fps, scene.frame_start, scene.frame_end = 120, 1, 960
     dog.dog_gait.period = 0.515                 # strides of no whole number of frames
+    # The engine at the Action's rate, as a mocap-like clip is made (README, Gaits from motion
+    # capture): at 30 a second its stances stand a sample short of the gait's duty factor.
+    dog.dog_gait.engine_rate = 120
     dog.dog_gait.live = True
     assert blender.ops.dog_gait.bake() == {"FINISHED"}
     path = tmp_path / "trot2.toml"

@@ -105,6 +105,24 @@ def test_noise_and_single_frame_glitches_move_no_contact_by_more_than_a_frame(tm
         assert np.abs(edges_clean - edges_noisy).max() <= 1, PAW_ORDER[k]
 
 
+@pytest.mark.parametrize("fps", [60.0, 120.0, 240.0])
+def test_a_paw_that_sets_down_softly_is_down_from_its_landing_not_before(fps):
+    """A retracted swing comes down still over the ground, its last millimetres at 0.25 m/s. The
+    paw is down from the frame it lands on (or the one before, by rounding): before, its speed
+    along the ground alone, over a thirtieth of a second, counted the frames of its last 7 mm
+    down as planted. Rising, as a planted paw's point does when it rolls onto its toes, it is
+    down until it is clear of the ground's band (0.6 m/s through 6.8 mm here)."""
+    time = np.arange(int(fps)) / fps
+    land, leave = 0.4, 0.7
+    height = np.where(time < land, 0.25 * (land - time), 0.6 * np.maximum(time - leave, 0.0)).clip(0.0, 0.08)
+    paws = np.zeros((len(time), 4, 3))
+    paws[..., 0] = 0.1 * np.arange(4)
+    paws[..., 2] = height[:, None]
+    down = np.flatnonzero(detect_contacts(paws, 1.9, fps)[:, 0])
+    assert round(land * fps) - 1 <= down[0] <= round(land * fps), down[0]
+    assert round(leave * fps) <= down[-1] <= (leave + 0.0068 / 0.6) * fps, down[-1]
+
+
 def test_strides_off_the_median_are_rejected_and_reported(tmp_path):
     course = {"gait": "trot", "duration": 8, "fps": 120, "keys": [{"time": 3.0, "period": 0.66}, {"time": 4.5, "period": 0.5}]}
     simulation = Simulation(prepare(parse_course(course)))

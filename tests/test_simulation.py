@@ -138,6 +138,19 @@ def test_a_run_is_the_forward_kinematics_of_its_angles(course):
                                atol=1e-12, rtol=0)
 
 
+@pytest.mark.parametrize("fps", [24, 30])
+def test_a_key_leaves_the_motion_well_before_it_as_it_was(fps):
+    """A course keyed at 4.1 s moves as the same course without the key until 2 s before it
+    (to a micrometre, where the smoothing of the body's height has died away). The passes that
+    keep each flight on its parabola went on for every flight until the worst one converged,
+    so a flight's shift depended on the flights after it: 8 micrometres off at the start."""
+    course = {"gait": "trot", "duration": 199 / 24, "fps": fps}
+    free = run(course)
+    keyed = run(dict(course, keys=[{"time": 99 / 24, "alpha": 1.3}]))
+    before = free["time"] < 99 / 24 - 2.0
+    assert np.abs(free["points"][before] - keyed["points"][before]).max() < 1e-6
+
+
 def test_seek_equals_sequential():
     course = parse_course({"gait": "trot", "duration": 3, "turn": 8, "keys": [{"time": 1.2, "alpha": 1.2}]})
     sequential = Simulation(prepare(course)).run()

@@ -1,6 +1,6 @@
-"""Issue 19, items 2, 3, 4 and 6: the body moves smoothly in time, on the ground, through a change
-of gait, at take-off and at landing, and stays above the ground, whatever the frame rate that
-samples it."""
+"""Issue 19, items 2 to 6: the body moves smoothly in time, on the ground, through a change of
+gait, at take-off and at landing, and stays above the ground, and the paws lift off and set down
+rather than skid, whatever the frame rate that samples it."""
 
 import math
 
@@ -13,9 +13,12 @@ from scipy.optimize import lsq_linear
 from dog_gait.core.course import parse_course
 from dog_gait.core.flight import SMOOTHING_TIME, Touchdown, height_curve
 from dog_gait.core.metrics import smoothness
+from dog_gait.core.placement import FOOTPRINT_TIME, HOLD_HEIGHT, LIFT_SPEED, SET_DOWN_SPEED, paw_holds
 from dog_gait.core.prepare import prepare
 from dog_gait.core.rigspec import load_rig
+from dog_gait.core.sampling import sampling
 from dog_gait.core.simulation import Simulation
+from dog_gait.core.timeline import smootherstep
 from support import assert_planted_paws_hold, examples
 
 # Item 2: the centre of mass's vertical acceleration on frames with a paw down, outside jumps, m/s^2.
@@ -25,6 +28,7 @@ SKIN_MM = 2.0           # item 4: how far any point's skin may go below the grou
 JOINT_MM = 1e-3         # and its centre (the IK's tolerance: planted paws sit on the ground)
 RIG = load_rig("labrador")
 PUSH = 30.0             # m/s^2, 3 g: the most a jump's push accelerates the centre of mass upwards
+SKID = 0.1              # item 5: m/s, the fastest a paw within NEAR_GROUND of the ground moves along it
 
 
 def run(course: dict) -> dict:
@@ -64,15 +68,60 @@ def assert_above_the_ground(motion: dict) -> None:
     assert motion["points"][..., 2].min() >= -JOINT_MM * 1e-3
 
 
+def assert_paws_do_not_skid(motion: dict) -> None:
+    """Item 5: a paw within ``NEAR_GROUND`` of the ground at both ends of a frame step, planted or
+    not, moves along it slower than ``SKID`` (the figure metrics reports)."""
+    skid = smoothness(motion)["paw_speed_near_ground"]
+    assert skid is None or skid["m_s"] < SKID, skid
+
+
 @pytest.mark.parametrize("fps", [24, 120])
 @pytest.mark.parametrize("gait", sorted(VERTICAL_ACCELERATION))
 def test_a_steady_run_moves_its_centre_of_mass_smoothly_above_the_ground(gait, fps):
+    """Also, its paws lift off and set down without skidding: before, the swing's paths came
+    down to the ground a sample or two before their touchdowns, moving at about the body's
+    speed (2.9, 3.1, 3.1 and 5.5 m/s at a walk, trot, pace and gallop at 120 fps)."""
     motion = run({"gait": gait, "duration": 6.0, "fps": fps})
     assert_smooth_on_the_ground(motion)
     assert_above_the_ground(motion)
+    assert_paws_do_not_skid(motion)
     # The figure metrics reports is the one bounded here.
     measured = smoothness(motion)["com_vertical_acceleration"][gait]
     assert measured <= VERTICAL_ACCELERATION[gait]
+
+
+@settings(max_examples=examples(40), deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), fps=st.sampled_from([24.0, 30.0, 120.0, 240.0]))
+def test_a_swinging_paw_is_held_near_the_ground_continuously_in_time(seed, fps):
+    """How a swinging paw is held near the ground is a function of time: a frame on a sample
+    gets that sample's holds, so the frames between samples go on from them without a step.
+    The height rises from the last sample down at no more than ``LIFT_SPEED`` and falls to the
+    next at no more than ``SET_DOWN_SPEED``, up to ``HOLD_HEIGHT``, and lifts no paw planted
+    over its whole step; the paw comes onto its footprint more and more as its touchdown
+    nears, fully at it, and never in a jump."""
+    rng = np.random.default_rng(seed)
+    rate, samples = 30.0, 40
+    stance = np.repeat(rng.random((samples // 4, 4)) < 0.5, 4, axis=0)   # stances and swings 4 samples long
+    jumping = np.repeat(rng.random(samples // 8) < 0.3, 8)
+    frames = int((samples - 1) * fps / rate) + 1
+    on = sampling(frames, fps, rate, samples)
+    time = np.arange(frames) / fps
+    held, coming, lands_at, _ = paw_holds(stance, jumping, on.low, time, 1.0 / rate)
+    at_samples = paw_holds(stance, jumping, np.arange(samples), np.arange(samples) / rate, 1.0 / rate)
+    on_sample = on.weight == 0.0
+    for framed, sampled in zip((held, coming, lands_at), at_samples):
+        np.testing.assert_allclose(framed[on_sample], sampled[on.low[on_sample]], atol=1e-12)
+    assert held.min() >= 0.0 and held.max() <= HOLD_HEIGHT
+    assert np.abs(np.diff(held, axis=0)).max() <= max(LIFT_SPEED, SET_DOWN_SPEED) / fps * (1 + 1e-9)
+    assert held[on.throughout(stance)].max(initial=0.0) < 1e-12        # (the rounding of a sample's time)
+    assert coming.min() >= 0.0 and coming.max() <= 1.0
+    assert not coming[jumping[lands_at]].any()
+    # Nearer its touchdown, further onto its footprint, all the way at it.
+    until = lands_at / rate - time[:, None]
+    coming_down = (coming[..., 0] > 0.0) & (until > 0.0)
+    step, paw = np.nonzero(coming_down[:-1] & coming_down[1:] & (lands_at[1:] == lands_at[:-1]))
+    assert (coming[step + 1, paw, 0] >= coming[step, paw, 0]).all()
+    np.testing.assert_allclose(1.0 - coming[..., 0][coming_down], smootherstep(until[coming_down] / FOOTPRINT_TIME))
 
 
 @pytest.mark.parametrize("gait", ["trot", "gallop"])
@@ -104,6 +153,16 @@ def test_random_courses_with_a_gait_change_move_smoothly_above_the_ground(gaits,
     assert_smooth_on_the_ground(motion)
     assert_above_the_ground(motion)
     assert_planted_paws_hold(motion)
+
+
+@pytest.mark.parametrize("fps", [24, 120])
+@pytest.mark.parametrize("old, new", [("walk", "trot"), ("walk", "gallop"), ("trot", "gallop"), ("gallop", "pace"),
+                                      ("trot", "walk"), ("gallop", "trot"), ("pace", "walk")])
+def test_a_change_of_gait_lifts_and_sets_down_its_paws_without_skidding(old, new, fps):
+    """Item 5 through a change of gait (before: 2-6 m/s at 120 fps). Random changes with turns
+    and other alphas mostly hold it too, but not all: 3 of 84 reached 0.19-0.41 m/s at 120 fps
+    (README, Known limitations), so the random courses above do not assert it."""
+    assert_paws_do_not_skid(run({"gait": old, "duration": 5.0, "fps": fps, "keys": [{"time": 2.0, "gait": new}]}))
 
 
 def test_a_paw_rolling_onto_its_toes_at_a_push_rolls_on_its_pad():

@@ -33,17 +33,21 @@ OUT = Path(__file__).resolve().parents[1] / "rigs" / "labrador" / "gaits"
 SAMPLES = 24  # per stride; a gait may ask for more (its 'samples')
 SHOULDER_HOLD = 4.0  # weight of the one-peak shoulder curve against the pantograph; a gait may set its own [EST]
 FORE_VAULT = 0.8  # the forequarters ride over the planted forepaw [EST]
+RETRACTION = 1.0  # of the body's speed, how fast a paw moves back at lift-off and touchdown [EST]
 SHOULDER_RISE = 4.0  # degrees the shoulder extends through stance [EST]
 
 FORE = ("scapula", "humerus", "radius", "metacarpus", "fore_digits")
 HIND = ("femur", "tibia", "metatarsus", "hind_digits")
 
 # Per gait: timing [V] from dog-kinematics.md section 3, stride from speed * period, swing lift and
-# the axial curves [EST]. Literature ranges are written into each file for the tests.
+# the axial curves [EST]. Literature ranges are written into each file for the tests. The drop and
+# the hind paws' place (hind_shift, m behind the rest pose's) keep a planted hind leg within the
+# engine's leg reach (leg_ik.REACH, 0.88 of its length) at touchdown, so that the body runs at the
+# height the swing's paths were made for [EST].
 GAITS = {
     "walk": dict(
         period=0.70, period_range=[0.50, 1.10], speed=0.9, froude=[0.0, 0.25],
-        footfall={"LH": 0.0, "LF": 0.22, "RH": 0.50, "RF": 0.72}, duty=0.65, lift=0.05, drop=0.05, hind_shift=0.0,
+        footfall={"LH": 0.0, "LF": 0.22, "RH": 0.50, "RF": 0.72}, duty=0.65, lift=0.05, drop=0.065, hind_shift=0.04,
         literature=dict(duty=[0.60, 0.75], phase={"LF": [0.19, 0.25], "RH": [0.45, 0.55], "RF": [0.69, 0.75]}),
         source="Walk: lateral sequence LH 0, LF 0.19-0.25, RH 0.50, RF 0.69-0.75, duty 0.60-0.75 "
                "(Usherwood & Smith 2018) [V]; walk up to 0.93-1.21 m/s (gait transitions, 22 dogs) [V].",
@@ -53,7 +57,7 @@ GAITS = {
     ),
     "trot": dict(
         period=0.50, period_range=[0.36, 0.70], speed=2.0, froude=[0.25, 1.3],
-        footfall={"LH": 0.0, "RF": 0.0, "RH": 0.50, "LF": 0.50}, duty=0.40, lift=0.08, drop=0.04,
+        footfall={"LH": 0.0, "RF": 0.0, "RH": 0.50, "LF": 0.50}, duty=0.40, lift=0.08, drop=0.06, hind_shift=0.045,
         literature=dict(duty=[0.35, 0.45], phase={"RF": [-0.05, 0.05], "RH": [0.45, 0.55], "LF": [0.45, 0.55]}),
         source="Trot: diagonal pairs in phase, 0.5 between pairs, duty 0.35-0.45 with suspension "
                "(40 German Shepherds, VCOT Open 2020) [V]; trot to gallop at 1.5-2.6 m/s [V].",
@@ -63,7 +67,7 @@ GAITS = {
     ),
     "pace": dict(
         period=0.50, period_range=[0.38, 0.70], speed=1.5, froude=[0.0, 0.0],
-        footfall={"LH": 0.0, "LF": 0.03, "RH": 0.50, "RF": 0.53}, duty=0.55, lift=0.07, drop=0.04,
+        footfall={"LH": 0.0, "LF": 0.03, "RH": 0.50, "RF": 0.53}, duty=0.55, lift=0.07, drop=0.06, hind_shift=0.045,
         literature=dict(duty=[0.50, 0.60], phase={"LF": [0.0, 0.10], "RH": [0.45, 0.55], "RF": [0.50, 0.60]}),
         source="Pace: lateral pairs nearly in phase, duty 0.5-0.6 (dog-kinematics.md section 3).",
         axial={"spine.001.z": (3.0, 1, 0.0), "spine.002.z": (3.0, 1, 0.0), "spine.003.z": (2.0, 1, 0.0),
@@ -71,10 +75,12 @@ GAITS = {
     ),
     "gallop": dict(
         period=0.44, period_range=[0.40, 0.55], speed=4.5, froude=[1.3, 20.0],
-        footfall={"RH": 0.90, "LH": 0.0, "LF": 0.36, "RF": 0.47}, duty=0.18, lift=0.09, drop=0.03,
+        # drop: low enough that a hind leg lands bent; nearer straight, the knee turns fast to take the landing
+        footfall={"RH": 0.90, "LH": 0.0, "LF": 0.36, "RF": 0.47}, duty=0.18, lift=0.09, drop=0.04,
         samples=72,  # a stance is 0.18 of the stride: enough samples to resolve it
         bounce=True,
         shoulder_hold=2.0,  # the short stance and the swinging thorax leave the pantograph less room
+        retraction=0.4,  # a short stance's speed kept through the long swing overreaches the hind leg
         literature=dict(duty=[0.15, 0.25], order=["RH", "LH", "LF", "RF"], frequency=[2.2, 2.3]),
         source="Rotary gallop RH -> LH -> LF -> RF, duty 0.15-0.25, stride frequency 2.2-2.3 Hz "
                "(Zink & Van Dyke 2018; Maes 2008, J Exp Biol 211:138) [V].",
@@ -106,10 +112,12 @@ def rest_inclinations(bones):
     return np.array([inclination(sagittal(RIG.tail[b] - RIG.head[b])) for b in bones])
 
 
-def paw_path(phase_local, duty, stride, lift, neutral, drop, vault=0.0, leg=0.5):
+def paw_path(phase_local, duty, stride, lift, neutral, drop, vault=0.0, leg=0.5, retraction=0.0):
     """Contact point (y, z) in the body frame over the paw's own phase (0 = touchdown); the body
     runs ``drop`` lower than it stands, as dogs do in motion [EST]. With ``vault`` the body rises
-    over the planted paw by that fraction of the arc a rigid leg of length ``leg`` would swing."""
+    over the planted paw by that fraction of the arc a rigid leg of length ``leg`` would swing.
+    With ``retraction`` the swing leaves and returns at that fraction of the stance's backward
+    speed (1: the paw's speed over the ground is zero at both ends)."""
     stance_length = stride * duty        # the body travels this far while the paw is planted
     if phase_local < duty:
         s = phase_local / duty
@@ -117,7 +125,11 @@ def paw_path(phase_local, duty, stride, lift, neutral, drop, vault=0.0, leg=0.5)
         rise = vault * sagitta * (1.0 - (2.0 * s - 1.0) ** 2)
         return np.array([neutral - stance_length / 2 + stance_length * s, drop - rise]), True, s
     s = (phase_local - duty) / (1 - duty)
-    eased = 0.5 - 0.5 * math.cos(math.pi * s)
+    # Forward through the swing on a cubic whose ends move back at the stance's rate times
+    # ``retraction``: the paw leaves the ground and comes down on it moving with it, not skidding
+    # (the cosine it replaces stopped against the body, so the paw moved at the body's speed).
+    slope = -retraction * (1 - duty) / duty
+    eased = 3 * s ** 2 - 2 * s ** 3 + slope * (2 * s ** 3 - 3 * s ** 2 + s)
     point = np.array([neutral + stance_length / 2 - stance_length * eased, drop + lift * math.sin(math.pi * s) ** 1.5])
     return point, False, s
 
@@ -231,7 +243,8 @@ def limb_samples(gait, side, paw):
             pivot = pivots[i]
             local = (i / N - offset) % 1.0
             point, planted, s = paw_path(local, spec["duty"], stride, spec["lift"], neutral, spec["drop"],
-                                         FORE_VAULT if fore else 0.0, RIG.head[bones[0]][2] - spec["drop"])
+                                         FORE_VAULT if fore else 0.0, RIG.head[bones[0]][2] - spec["drop"],
+                                         spec.get("retraction", RETRACTION))
             point[1] -= bounce(gait, i / N)
             # The digits stay flat while planted and curl in swing [EST].
             digit_turn = 0.0 if planted else math.radians(35.0) * math.sin(math.pi * s)

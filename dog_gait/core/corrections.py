@@ -91,26 +91,37 @@ def keep_flights_ballistic(solve: LegSolve, flights: FlightFrames, planned, solv
     and flies the planned parabola to the planned touchdown. The IK after a shift moves the
     limbs again (a planted leg keeps part of its mass back), so this repeats, for all flights
     at once, each frame's shift scaled by how far the last one moved its centre of mass,
-    until the shift is negligible. The frames that ease in and out take their share of
+    until each flight's shift is negligible. The frames that ease in and out take their share of
     their flight's whole shift once, at the end: nothing is measured on them (and without
     ``solve_eased`` they are only moved, to be solved later)."""
     moved, weight, source, slope, neighbour = flights
     full = flights.full
     core, planned = moved[full], planned[full]
+    flight = np.cumsum(np.diff(core, prepend=core[:1] - 2) != 1) - 1      # each core frame's run
     com = solve.com[core]
     total = np.zeros((len(core), 3))     # the body's shift so far at each of the core frames
-    best, kept = np.inf, None
+    best = np.full(flight[-1] + 1 if len(core) else 0, np.inf)
+    kept = (solve.state(core), total.copy())
     gain = np.ones((len(core), 3))
     for n in range(_FLIGHT_PASSES + 1):
         shift = planned - com
-        off = np.abs(shift).max()
-        if off < best:   # the legs' lifts can make the passes wander: keep the closest
-            best, kept = off, (solve.state(core), total.copy())
-        if off < _FLIGHT_TOLERANCE or n == _FLIGHT_PASSES:
+        off = np.zeros(len(best))
+        np.maximum.at(off, flight, np.abs(shift).max(axis=1))
+        # The legs' lifts can make the passes wander: each flight keeps its closest pass, and one
+        # within the tolerance is done (so that a flight's shift does not depend on how the
+        # others converge, nor an early flight on what comes after it).
+        better = (off < best)[flight]
+        best = np.minimum(best, off)
+        if better.any():
+            for array, values in zip(kept[0], solve.state(core[better])):
+                array[better] = values
+            kept[1][better] = total[better]
+        going = best[flight] >= _FLIGHT_TOLERANCE
+        if not going.any() or n == _FLIGHT_PASSES:
             break
         step = shift / gain
         # Frames already where they belong need no new IK.
-        needed = np.flatnonzero(np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE)
+        needed = np.flatnonzero(going & (np.abs(step).max(axis=1) > 0.1 * _FLIGHT_TOLERANCE))
         before = com[needed]
         com[needed] = solve.shift(core[needed], step[needed])
         total[needed] += step[needed]

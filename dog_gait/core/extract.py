@@ -86,10 +86,14 @@ def detect_contacts(paws: np.ndarray, body_speed: float, fps: float) -> np.ndarr
     height = paws[..., 2]
     ground = np.percentile(height, 2, axis=0)
     lift = np.percentile(height, 98, axis=0) - ground
-    # Speed over a thirtieth of a second, so that noise counts for as little at any frame rate;
-    # a paw that lands or lifts moves on one side of the frame only.
-    k = int(np.clip(round(fps / 30.0), 1, len(paws) - 1))
-    step = np.linalg.norm(paws[k:, :, :2] - paws[:-k, :, :2], axis=2) * fps / k
+    # Speed over a 120th of a second (noise counts for as little at any frame rate), along the
+    # ground or down: a paw that comes down softly, nearly still over the ground, is not down
+    # until it lands, while a planted paw that rolls onto its toes rises. A paw that lands or
+    # lifts moves on one side of the frame only.
+    k = int(np.clip(round(fps / 120.0), 1, len(paws) - 1))
+    moved = paws[k:] - paws[:-k]
+    moved[..., 2] = np.minimum(moved[..., 2], 0.0)
+    step = np.linalg.norm(moved, axis=2) * fps / k
     speed = np.minimum(np.r_[np.repeat(step[:1], k, 0), step], np.r_[step, np.repeat(step[-1:], k, 0)])
     down = (height - ground < _LOW * lift + 2e-3) & (speed < _STILL * body_speed)
     typical = np.median([b - a for k in range(down.shape[1]) for a, b in _runs(down[:, k])] or [0])

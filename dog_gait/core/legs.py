@@ -69,14 +69,15 @@ class LegSolve:
         """Leg IK onto the placement's targets, planted digits kept from tipping back; then a
         swinging leg that the IK left with its paw or any bone's skin below the ground (by more
         than the IK's tolerance) is lifted by that much, its path given up. The angles; the
-        centre of mass they give and the planted paws' shortfalls are kept."""
+        centre of mass they give and the planted paws' shortfalls are kept. A swinging paw is also
+        lifted to the placement's ``held_above``."""
         p, yaw, anchors = self.placement, self.yaw[frames], self.anchored(frames)
         angles, world = self.ik.solve(angles, yaw, anchors, p.targets[frames], p.pinned[frames], p.contact[frames])
         if self.retry_from_before:
             angles = self._warm_retry(frames, angles, world)
         else:
             self.error[frames] = self._ik_error(frames, world)
-        swinging = ~p.contact[frames]
+        swinging, held = ~p.contact[frames], p.held_above[frames]
         lifted = np.zeros(len(frames), dtype=bool)
         for _ in range(_LIFT_PASSES):
             paws = self.skeleton.paws(world)
@@ -85,9 +86,11 @@ class LegSolve:
             heads = world[:, limbs, 2, 3] - self.rig.radius[limbs]
             tails = heads + world[:, limbs, 2, 1] * self.rig.length[limbs]
             lowest = np.minimum(paws[..., 2], np.minimum(heads, tails).reshape(len(paws), 4, -1).min(axis=2))
-            # A swinging paw the IK holds on the ground sits within its tolerance either side of
-            # it: lifting that by the margin would follow the rounding (a rig's other rolls).
-            sunk = swinging & (lowest < -IK_TOLERANCE)
+            # A swinging paw the IK holds on the ground (or at its held height) sits within its
+            # tolerance either side of it: lifting that by the margin would follow the rounding (a
+            # rig's other rolls).
+            short = np.maximum(_LIFT_MARGIN - lowest, held - paws[..., 2])
+            sunk = swinging & ((lowest < -IK_TOLERANCE) | (paws[..., 2] < held - IK_TOLERANCE))
             if not sunk.any():
                 break
             rows = np.flatnonzero(sunk.any(axis=1))
@@ -95,7 +98,7 @@ class LegSolve:
             lift = np.zeros((len(rows), 4, 3), dtype=bool)
             lift[..., 2] = sunk[rows]
             targets = paws[rows].copy()
-            targets[..., 2] -= np.where(sunk[rows], lowest[rows] - _LIFT_MARGIN, 0.0)
+            targets[..., 2] += np.where(sunk[rows], short[rows], 0.0)
             angles[rows], world[rows] = self.ik.solve(angles[rows], yaw[rows], anchors[rows], targets, lift)
         # The lifts move swinging legs only: the planted paws are where ``paws`` has them.
         planted = p.contact[frames][..., None] & p.pinned[frames]
@@ -151,15 +154,18 @@ class LegSolve:
         self.placement.translation[moved] += shift
         targets, pinned = self.placement.targets, self.placement.pinned
         swing = ~self.placement.contact[moved]
-        targets[moved] += np.where(swing[..., None], shift[:, None, :], 0.0)
-        below = swing & (targets[moved, :, 2] < 0.0)
-        targets[moved, :, 2] = np.where(below, 0.0, targets[moved, :, 2])
-        pinned[moved, :, :2] &= ~below[..., None]
+        # (What is on a footprint stays there: only the rest of a target moves with the body.)
+        on_footprint = self.placement.on_footprint[moved]
+        targets[moved] += np.where(swing[..., None], (1.0 - on_footprint) * shift[:, None, :], 0.0)
+        held = self.placement.held_above[moved]
+        below = swing & (targets[moved, :, 2] < held)
+        targets[moved, :, 2] = np.where(below, held, targets[moved, :, 2])
+        pinned[moved, :, :2] &= ~below[..., None] | (on_footprint[..., :2] > 0.0)
         pinned[moved, :, 2] |= below
         if solve:
             # A body in the air, its legs solved and clear of the ground before and after, moves
             # as a whole: the IK would give its legs again as they are.
-            rigid = (swing.all(axis=1) & ~below.any(axis=1) & ~self.lifted[moved]
+            rigid = (swing.all(axis=1) & ~below.any(axis=1) & ~self.lifted[moved] & ~on_footprint.any(axis=(1, 2))
                      & (self.error[moved] < IK_TOLERANCE) & (self.lowest[moved] + shift[:, 2] >= 0.0))
             self.com[moved[rigid]] += shift[rigid]
             self.leg_points[moved[rigid]] += shift[rigid, None]

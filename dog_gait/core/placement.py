@@ -17,21 +17,24 @@ paws may be planted at once and the period may change at any time:
 - ground track: the body moves so that the planted paws, on average, do not move (exact no-slip
   increments, summed), and in the air at its take-off velocity;
 - the leg IK's targets: each planted paw where it touched down, a swinging paw above the ground,
-  with the correction a leg carried at lift-off fading out early in its swing (:mod:`.leg_ik`
-  reaches them).
+  with the correction a leg carried at lift-off fading out early in its swing, held clear of
+  the ground near its lift-off and touchdown and coming onto its footprint before it lands, at
+  each instant's own time (:func:`paw_holds`; :mod:`.leg_ik` reaches them);
+- the end: the course is placed as if it went on, its last stride repeated, so that nothing
+  near its end is shaped by where it stops.
 
 Everything is vectorised over frames; the only loops run over flights and free spans.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .flight import Touchdown, height_curve
 from .leg_ik import IK_TOLERANCE, REACH
-from .timeline import before, hold_last, laid_out, last_index, runs, smoothstep, stride_average
+from .timeline import before, hold_last, laid_out, last_index, runs, smootherstep, smoothstep, stride_average
 
 WEIGHT_RAMP = 0.2          # fraction of a stance over which a paw's weight eases in and out
 LIFTOFF_FADE = 0.3         # fraction of a swing over which the stance correction fades out
@@ -39,6 +42,13 @@ HEIGHT_PRIOR = 1e-2        # weight pulling the fit towards the course's running
 FOLD = 0.70                # of a leg's straight length, as close as a planted leg may fold it [EST]
 CEILING_RATE = 0.45        # shortest reaches a second, how fast the body lowers to let a leg reach
 CEILING_RANGE = 0.2        # shortest reaches, the largest such lowering eased in
+HOLD_HEIGHT = 0.02         # m, the highest a swinging paw is held above the ground near it [EST]
+LIFT_SPEED = 0.6           # m/s, how fast that height rises from a lift-off [EST]
+SET_DOWN_SPEED = 0.25      # m/s, and falls onto a touchdown: softly, so the legs do not jolt the body [EST]
+FOOTPRINT_TIME = 0.02      # s before a touchdown from which a paw comes onto its footprint [EST]
+SET_DOWN_TIME = 0.06       # s, and from which it settles onto the ground [EST]
+LIFT_TIME = 0.04           # s after a lift-off that frames between samples follow the samples' paws
+RUN_ON = 0.5               # s past its end that a course is placed as if it went on
 _MIN_SPEED = 0.05          # m/s; slower than this a turn has no usable centre
 
 
@@ -52,6 +62,9 @@ class Placement:
     flight: np.ndarray         # (F,) bool, no paw planted
     targets: np.ndarray        # (F, 4, 3) world targets for the paws
     pinned: np.ndarray         # (F, 4, 3) bool, the IK must bring this paw's coordinate to its target
+    held_above: np.ndarray     # (F, 4) m, the least height of a swinging paw above the ground (0 planted)
+    on_footprint: np.ndarray   # (F, 4, 3) how far a swinging paw's target is on a footprint, not its path
+    run_on: Placement | None = None   # the R samples placed past the end (``RUN_ON``)
 
     def matrix(self) -> np.ndarray:
         m = np.zeros((len(self.heading), 4, 4))
@@ -118,7 +131,33 @@ class PawSchedule:
 
 def place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading: float) -> Placement:
     """Place the body frame at every frame, from the point ``start_xy`` (m) and the heading
-    ``start_heading`` (radians, 0 faces -Y)."""
+    ``start_heading`` (radians, 0 faces -Y). The course is placed as if it went on past its end
+    for ``RUN_ON`` s, its last stride repeated, so that the body's height and the paws' next
+    footfalls near the end are what they would be in a longer course, not shaped by where it
+    stops."""
+    F = len(shape.paws)
+    placed = _place_body(*_run_on(shape, schedule), start_xy, start_heading)
+    fields = [name for name in placed.__dataclass_fields__ if name != "run_on"]
+    return Placement(**{name: getattr(placed, name)[:F] for name in fields},
+                     run_on=Placement(**{name: getattr(placed, name)[F:] for name in fields}))
+
+
+def _run_on(shape: BodyShape, schedule: PawSchedule) -> tuple[BodyShape, PawSchedule]:
+    """``shape`` and ``schedule`` with ``RUN_ON`` s more samples: the last stride again and again."""
+    F = len(shape.paws)
+    stride = max(1, min(F, int(round(schedule.period[-1] * schedule.fps))))
+    more = F - stride + np.arange(int(np.ceil(RUN_ON * schedule.fps))) % stride
+
+    def on(values):
+        return np.concatenate([values, values[more]])
+
+    return (replace(shape, paws=on(shape.paws), posed=on(shape.posed), com=on(shape.com), hips=on(shape.hips),
+                    girdle_turn=on(shape.girdle_turn)),
+            replace(schedule, stance=on(schedule.stance), progress=on(schedule.progress), yaw=on(schedule.yaw),
+                    period=on(schedule.period), curve=on(schedule.curve)))
+
+
+def _place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading: float) -> Placement:
     paws, posed, com, hips, girdle_turn, reach = (shape.paws, shape.posed, shape.com, shape.hips, shape.girdle_turn,
                                                   shape.reach)
     stance, progress, yaw, curve = schedule.stance, schedule.progress, schedule.yaw, schedule.curve
@@ -145,9 +184,10 @@ def place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading:
 
     world = turn(R, paws) + translation[:, None, :]
     reached = turn(R, posed) + translation[:, None, :]
-    targets, pinned = _paw_targets(world, reached, stance, progress)
-    return Placement(heading=heading, translation=translation, contact=stance.copy(),
-                     flight=flight, targets=targets, pinned=pinned)
+    holds = paw_holds(stance, jumping_samples(schedule.jumps, F), np.arange(F), np.arange(F) * dt, dt)
+    targets, pinned, on_footprint = _paw_targets(world, reached, stance, progress, holds)
+    return Placement(heading=heading, translation=translation, contact=stance.copy(), flight=flight,
+                     targets=targets, pinned=pinned, held_above=holds[0], on_footprint=on_footprint)
 
 
 def _bend(paws, girdles, girdle_turn, curve):
@@ -290,10 +330,60 @@ def _ground_track(R, paws, com, weights, schedule: PawSchedule, start_xy):
     return np.asarray(start_xy, dtype=float) + np.cumsum(step, axis=0)
 
 
-def _paw_targets(world, reached, stance, progress):
+def jumping_samples(jumps, count) -> np.ndarray:
+    """(count,) the samples inside any of ``jumps`` (:class:`~.jump.JumpTiming`)."""
+    jumping = np.zeros(count, dtype=bool)
+    for jump in jumps:
+        jumping[jump.first:jump.end] = True
+    return jumping
+
+
+def paw_holds(stance, jumping, low, time, dt):
+    """How a swinging paw is held near the ground, at each of ``time`` (N,) s, which lies in the
+    step after sample ``low`` (N,) of the samples' ``stance`` (F, 4) and ``jumping`` (F,),
+    ``dt`` apart:
+
+    - (N, 4) the least height it is held above the ground: rising at ``LIFT_SPEED`` from its
+      last sample down and falling at ``SET_DOWN_SPEED`` onto its next, up to ``HOLD_HEIGHT``,
+      and 0 while it is down over the whole step. A path that comes down to the ground before
+      its touchdown (or leaves it after its lift-off) would otherwise drag the paw along it;
+    - (N, 4, 3) how far it is on the footprint it comes down on, per coordinate: 1 at its
+      touchdown, easing to 0 ``FOOTPRINT_TIME`` before it along the ground and
+      ``SET_DOWN_TIME`` before it in height (outside jumps, whose postures place the paws), so
+      that it neither skids onto the ground nor drops onto it;
+    - (N, 4) the sample it comes down at (the last one where it has none);
+    - (N, 4) how long it has been up (s; inf before its first lift-off, 0 while down).
+    """
+    F = len(stance)
+    last_down = last_index(stance)[low]
+    next_down = (F - 1 - last_index(stance[::-1])[::-1])[np.minimum(low + 1, F - 1)]
+    swinging = ~(stance[low] & stance[np.minimum(low + 1, F - 1)])
+    since = np.where(last_down >= 0, time[:, None] - last_down * dt, np.inf)
+    until = np.where(next_down < F, next_down * dt - time[:, None], np.inf)
+    rising = np.tanh(LIFT_SPEED / HOLD_HEIGHT * since) * np.tanh(SET_DOWN_SPEED / HOLD_HEIGHT * until)
+    held = np.where(swinging, HOLD_HEIGHT * rising, 0.0)
+    lands_at = np.minimum(next_down, F - 1)
+    coming = np.where((swinging & ~jumping[lands_at])[..., None],
+                      1.0 - smootherstep(until[..., None] / np.array([FOOTPRINT_TIME, FOOTPRINT_TIME, SET_DOWN_TIME])),
+                      0.0)
+    return held, coming, lands_at, np.where(swinging, since, 0.0)
+
+
+def on_footprint(path, held, coming, lands):
+    """(N, 4, 3) swinging paws' targets ``path`` moved onto the footprints ``lands`` (N, 4, 3)
+    they come down on, as far as ``coming`` (:func:`paw_holds`), held ``held`` above them, and
+    (N, 4, 3) where that moves them."""
+    lands = lands.copy()
+    lands[..., 2] = held
+    on = coming > 0.0
+    return np.where(on, (1.0 - coming) * path + coming * lands, path), on
+
+
+def _paw_targets(world, reached, stance, progress, holds):
     """Targets for the leg IK: planted paws where they touched down, on the ground; swinging paws
-    where the body puts them (``world``; the joint angles put them at ``reached``), above the
-    ground, with the lift-off correction fading out."""
+    where the body puts them (``world``; the joint angles put them at ``reached``), with the
+    lift-off correction fading out, and held near the ground as :func:`paw_holds` has them."""
+    held, coming, lands_at, _ = holds
     touchdown = stance & ~before(stance)
     since = last_index(touchdown)                                  # (F, 4)
     anchors = world[np.maximum(since, 0), np.arange(4)[None, :]]
@@ -309,10 +399,16 @@ def _paw_targets(world, reached, stance, progress):
     fade = np.where(has, 1.0 - smoothstep(progress / LIFTOFF_FADE), 0.0)
     swing = ~stance
     targets = np.where(swing[..., None], world + fade[..., None] * carried, targets)
-    below = swing & (targets[..., 2] < 0.0)
-    targets[..., 2] = np.where(below, 0.0, targets[..., 2])
+    # Before its touchdown (outside jumps) the paw comes onto its footprint and settles onto it:
+    # the path gives way, so that the paw neither skids along the ground nor drops onto it.
+    paws = np.arange(4)[None, :]
+    targets, footprint = on_footprint(targets, held, coming, targets[lands_at, paws])
+    footprint &= swing[..., None]
+    below = swing & (targets[..., 2] < held)
+    targets[..., 2] = np.where(below, held, targets[..., 2])
     moved = np.abs(targets - reached).max(axis=2) > IK_TOLERANCE
-    # A paw kept off the ground is only lifted: where it is off its path gives way to that.
-    pinned |= (swing & moved & ~below)[..., None]
+    # A paw kept off the ground is only lifted, where it is off its path giving way to that; but
+    # not while the correction it carried off the ground fades out (it leaves from where it was).
+    pinned |= (swing & moved & (~below | (fade > 0.0)))[..., None] | footprint
     pinned[..., 2] |= below
-    return targets, pinned
+    return targets, pinned, np.where(footprint, coming, 0.0)

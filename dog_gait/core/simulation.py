@@ -27,7 +27,8 @@ from .flight import Fall, ballistic_fit
 from .joints import JointTrack
 from .leg_ik import LegIK
 from .legs import LegSolve, LegSolveEach
-from .placement import BodyShape, PawSchedule, Placement, curvature, paw_speed, place_body
+from .placement import (LIFT_TIME, BodyShape, PawSchedule, Placement, curvature, jumping_samples, on_footprint,
+                        paw_holds, paw_speed, place_body)
 from .sampling import catmull_rom_tangents, sampling
 from .skeleton import Skeleton
 from .timeline import runs, stances
@@ -176,11 +177,29 @@ class Simulation:
         p, root = engine.placement, self.root[frames]
         contact = self.contact[frames]
         after = np.minimum(on.low + 1, on.count - 1)
+        # (With the samples placed past the end, as the samples were.)
+        contact_on = np.concatenate([p.contact, p.run_on.contact])
+        targets_on = np.concatenate([p.targets, p.run_on.targets])
+        holds = paw_holds(contact_on, jumping_samples(engine.joints.timings, len(contact_on)), on.low,
+                          self.time[frames], 1.0 / self.rate)
+        held, coming, lands_at, since = holds
+        targets, pinned = p.targets[on.low], p.pinned[on.low] & p.pinned[after] & contact[..., None]
+        if engine.solved:
+            # A paw near a footprint is held to it along the ground, from where the samples' legs
+            # put the paw (its height is the legs', lifted to ``held``); one just off the ground
+            # follows the samples' paws (lifted by the legs alone, it would flick its digits).
+            paws = np.arange(4)[None, :]
+            solved = on.values(engine.legs.paws)
+            near, footprint = on_footprint(solved, held, coming, targets_on[lands_at, paws])
+            footprint[..., 2] = False
+            lifting = ((since > 0.0) & (since < LIFT_TIME))[..., None] & ~footprint
+            targets = np.where(footprint, near, np.where(lifting, solved, targets))
+            pinned = pinned | footprint | lifting
         # (Only the shifts of the corrections, which frames between samples do not take, move the
         # placement's heading and translation: the root carries the body.)
         placement = Placement(heading=on.values(p.heading), translation=on.values(p.translation), contact=contact,
-                              flight=self.airborne[frames], targets=p.targets[on.low],
-                              pinned=p.pinned[on.low] & p.pinned[after] & contact[..., None])
+                              flight=self.airborne[frames], targets=targets, pinned=pinned, held_above=held,
+                              on_footprint=np.zeros(targets.shape))
         legs = LegSolveEach(body, placement, root, angles, yaw, posed["anchors"], posed["trunk"])
         if engine.solved:
             legs.solve_frames(np.arange(len(frames)))

@@ -11,6 +11,12 @@ def smoothstep(u: np.ndarray) -> np.ndarray:
     return u * u * (3.0 - 2.0 * u)
 
 
+def smootherstep(u: np.ndarray) -> np.ndarray:
+    """The quintic ease: flat to its second derivative at both ends."""
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * u * (u * (6.0 * u - 15.0) + 10.0)
+
+
 def last_index(mask: np.ndarray) -> np.ndarray:
     """For each frame, the index of the latest frame at or before it where ``mask`` holds (-1 if none)."""
     index = np.where(mask, np.arange(len(mask)).reshape((-1,) + (1,) * (mask.ndim - 1)), -1)
