@@ -171,6 +171,22 @@ def test_the_hermite_with_catmull_rom_tangents_is_the_cubic_between_samples(samp
     np.testing.assert_allclose(on.hermite(values, catmull_rom_tangents(values)), on.values(values), atol=1e-12)
 
 
+@pytest.mark.parametrize("gait", ["walk", "trot", "gallop"])
+def test_a_frame_a_hair_off_a_sample_is_posed_as_the_sample(gait):
+    """At a frame rate a hair below the engine's, each frame falls just before a sample (up to
+    4e-5 s): its paws are where the sample's are, less the way they move in that time (to
+    0.3 mm). The frames between samples put a paw coming down onto its footprint again on top
+    of the samples' own share of it, 0.5-4.6 mm from the sample."""
+    rate = 120.0
+    course = {"gait": gait, "duration": 2.0, "engine_rate": rate}
+    on = Simulation(prepare(parse_course(dict(course, fps=rate)))).run()
+    off = Simulation(prepare(parse_course(dict(course, fps=rate / (1 - 2e-5))))).run()
+    n = min(len(on["time"]), len(off["time"]))
+    lag = on["time"][:n] - off["time"][:n]
+    speed = np.linalg.norm(np.gradient(on["paws"][:n], axis=0), axis=2) * rate
+    assert (np.linalg.norm(on["paws"][:n] - off["paws"][:n], axis=2) - speed * lag[:, None]).max() < 3e-4
+
+
 def test_a_state_holds_over_a_frame_only_if_it_holds_at_both_its_samples():
     on = sampling(5, 20.0, 30.0, 7)                      # frames at samples 0, 1.5, 3, 4.5, 6
     planted = np.array([True, True, False, True, True, True, False])

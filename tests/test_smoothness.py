@@ -106,7 +106,7 @@ def test_a_swinging_paw_is_held_near_the_ground_continuously_in_time(seed, fps):
     frames = int((samples - 1) * fps / rate) + 1
     on = sampling(frames, fps, rate, samples)
     time = np.arange(frames) / fps
-    held, coming, lands_at, _ = paw_holds(stance, jumping, on.low, time, 1.0 / rate)
+    held, coming, lands_at = paw_holds(stance, jumping, on.low, time, 1.0 / rate)
     at_samples = paw_holds(stance, jumping, np.arange(samples), np.arange(samples) / rate, 1.0 / rate)
     on_sample = on.weight == 0.0
     for framed, sampled in zip((held, coming, lands_at), at_samples):

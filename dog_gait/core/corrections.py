@@ -25,13 +25,15 @@ class FlightFrames(NamedTuple):
     """The frames the flights' corrections move, flight after flight, each flight's run-up,
     take-off, time in the air and landing in order. A frame moves by ``weights`` times the shift
     of its ``sources`` (a place in these lists) plus ``slopes`` times the change from that to
-    its ``neighbours``' shift; a frame moved in full is its own source, with no slope."""
+    its ``neighbours``' shift; a frame moved in full is its own source, with no slope. ``flights``
+    numbers each frame's flight."""
 
     frames: np.ndarray
     weights: np.ndarray
     sources: np.ndarray
     slopes: np.ndarray
     neighbours: np.ndarray
+    flights: np.ndarray
 
     @property
     def full(self) -> np.ndarray:
@@ -42,7 +44,7 @@ class FlightFrames(NamedTuple):
         """Those of ``entries`` (a mask; whole flights), their sources and neighbours renumbered."""
         renumbered = np.cumsum(entries) - 1
         return FlightFrames(self.frames[entries], self.weights[entries], renumbered[self.sources[entries]],
-                            self.slopes[entries], renumbered[self.neighbours[entries]])
+                            self.slopes[entries], renumbered[self.neighbours[entries]], self.flights[entries])
 
 
 def flight_frames(placement: Placement, fps: float) -> FlightFrames | None:
@@ -81,7 +83,7 @@ def flight_frames(placement: Placement, fps: float) -> FlightFrames | None:
     sources = np.where(before, (first + takeoff - lead)[flight],
                        np.where(after, (first + end - 1 - lead)[flight], indices))
     neighbours = np.where(before, sources + 1, np.where(after, sources - 1, indices))
-    return FlightFrames(frames, weights, sources, slopes, neighbours)
+    return FlightFrames(frames, weights, sources, slopes, neighbours, flight)
 
 
 def keep_flights_ballistic(solve: LegSolve, flights: FlightFrames, planned, solve_eased=True):
@@ -94,13 +96,12 @@ def keep_flights_ballistic(solve: LegSolve, flights: FlightFrames, planned, solv
     until each flight's shift is negligible. The frames that ease in and out take their share of
     their flight's whole shift once, at the end: nothing is measured on them (and without
     ``solve_eased`` they are only moved, to be solved later)."""
-    moved, weight, source, slope, neighbour = flights
+    moved, weight, source, slope, neighbour, flight = flights
     full = flights.full
-    core, planned = moved[full], planned[full]
-    flight = np.cumsum(np.diff(core, prepend=core[:1] - 2) != 1) - 1      # each core frame's run
+    core, planned, flight = moved[full], planned[full], np.unique(flight[full], return_inverse=True)[1]
     com = solve.com[core]
     total = np.zeros((len(core), 3))     # the body's shift so far at each of the core frames
-    best = np.full(flight[-1] + 1 if len(core) else 0, np.inf)
+    best = np.full(flight.max(initial=-1) + 1, np.inf)
     kept = (solve.state(core), total.copy())
     gain = np.ones((len(core), 3))
     for n in range(_FLIGHT_PASSES + 1):

@@ -86,10 +86,10 @@ def detect_contacts(paws: np.ndarray, body_speed: float, fps: float) -> np.ndarr
     height = paws[..., 2]
     ground = np.percentile(height, 2, axis=0)
     lift = np.percentile(height, 98, axis=0) - ground
-    # Speed over a 120th of a second (noise counts for as little at any frame rate), along the
-    # ground or down: a paw that comes down softly, nearly still over the ground, is not down
-    # until it lands, while a planted paw that rolls onto its toes rises. A paw that lands or
-    # lifts moves on one side of the frame only.
+    # Speed over a 120th of a second, or a frame where frames are further apart, along the ground
+    # or down: a paw that comes down softly, nearly still over the ground, is not down until it
+    # lands, while a planted paw that rolls onto its toes rises. A paw that lands or lifts moves
+    # on one side of the frame only.
     k = int(np.clip(round(fps / 120.0), 1, len(paws) - 1))
     moved = paws[k:] - paws[:-k]
     moved[..., 2] = np.minimum(moved[..., 2], 0.0)

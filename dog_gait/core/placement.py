@@ -47,7 +47,6 @@ LIFT_SPEED = 0.6           # m/s, how fast that height rises from a lift-off [ES
 SET_DOWN_SPEED = 0.25      # m/s, and falls onto a touchdown: softly, so the legs do not jolt the body [EST]
 FOOTPRINT_TIME = 0.02      # s before a touchdown from which a paw comes onto its footprint [EST]
 SET_DOWN_TIME = 0.06       # s, and from which it settles onto the ground [EST]
-LIFT_TIME = 0.04           # s after a lift-off that frames between samples follow the samples' paws
 RUN_ON = 0.5               # s past its end that a course is placed as if it went on
 _MIN_SPEED = 0.05          # m/s; slower than this a turn has no usable centre
 
@@ -185,9 +184,9 @@ def _place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading
     world = turn(R, paws) + translation[:, None, :]
     reached = turn(R, posed) + translation[:, None, :]
     holds = paw_holds(stance, jumping_samples(schedule.jumps, F), np.arange(F), np.arange(F) * dt, dt)
-    targets, pinned, on_footprint = _paw_targets(world, reached, stance, progress, holds)
+    targets, pinned, footprint_share = _paw_targets(world, reached, stance, progress, holds)
     return Placement(heading=heading, translation=translation, contact=stance.copy(), flight=flight,
-                     targets=targets, pinned=pinned, held_above=holds[0], on_footprint=on_footprint)
+                     targets=targets, pinned=pinned, held_above=holds[0], on_footprint=footprint_share)
 
 
 def _bend(paws, girdles, girdle_turn, curve):
@@ -351,8 +350,7 @@ def paw_holds(stance, jumping, low, time, dt):
       touchdown, easing to 0 ``FOOTPRINT_TIME`` before it along the ground and
       ``SET_DOWN_TIME`` before it in height (outside jumps, whose postures place the paws), so
       that it neither skids onto the ground nor drops onto it;
-    - (N, 4) the sample it comes down at (the last one where it has none);
-    - (N, 4) how long it has been up (s; inf before its first lift-off, 0 while down).
+    - (N, 4) the sample it comes down at (the last one where it has none).
     """
     F = len(stance)
     last_down = last_index(stance)[low]
@@ -366,7 +364,7 @@ def paw_holds(stance, jumping, low, time, dt):
     coming = np.where((swinging & ~jumping[lands_at])[..., None],
                       1.0 - smootherstep(until[..., None] / np.array([FOOTPRINT_TIME, FOOTPRINT_TIME, SET_DOWN_TIME])),
                       0.0)
-    return held, coming, lands_at, np.where(swinging, since, 0.0)
+    return held, coming, lands_at
 
 
 def on_footprint(path, held, coming, lands):
@@ -383,7 +381,7 @@ def _paw_targets(world, reached, stance, progress, holds):
     """Targets for the leg IK: planted paws where they touched down, on the ground; swinging paws
     where the body puts them (``world``; the joint angles put them at ``reached``), with the
     lift-off correction fading out, and held near the ground as :func:`paw_holds` has them."""
-    held, coming, lands_at, _ = holds
+    held, coming, lands_at = holds
     touchdown = stance & ~before(stance)
     since = last_index(touchdown)                                  # (F, 4)
     anchors = world[np.maximum(since, 0), np.arange(4)[None, :]]

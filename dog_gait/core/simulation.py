@@ -27,8 +27,7 @@ from .flight import Fall, ballistic_fit
 from .joints import JointTrack
 from .leg_ik import LegIK
 from .legs import LegSolve, LegSolveEach
-from .placement import (LIFT_TIME, BodyShape, PawSchedule, Placement, curvature, jumping_samples, on_footprint,
-                        paw_holds, paw_speed, place_body)
+from .placement import BodyShape, PawSchedule, Placement, curvature, jumping_samples, paw_holds, paw_speed, place_body
 from .sampling import catmull_rom_tangents, sampling
 from .skeleton import Skeleton
 from .timeline import runs, stances
@@ -180,26 +179,32 @@ class Simulation:
         # (With the samples placed past the end, as the samples were.)
         contact_on = np.concatenate([p.contact, p.run_on.contact])
         targets_on = np.concatenate([p.targets, p.run_on.targets])
-        holds = paw_holds(contact_on, jumping_samples(engine.joints.timings, len(contact_on)), on.low,
-                          self.time[frames], 1.0 / self.rate)
-        held, coming, lands_at, since = holds
+        jumping = jumping_samples(engine.joints.timings, len(contact_on))
+        dt = 1.0 / self.rate
+        held, coming, lands_at = paw_holds(contact_on, jumping, on.low, self.time[frames], dt)
         targets, pinned = p.targets[on.low], p.pinned[on.low] & p.pinned[after] & contact[..., None]
         if engine.solved:
-            # A paw near a footprint is held to it along the ground, from where the samples' legs
-            # put the paw (its height is the legs', lifted to ``held``); one just off the ground
-            # follows the samples' paws (lifted by the legs alone, it would flick its digits).
+            # Through the step a paw lifts off in, a frame's paw follows the cubic through the
+            # samples' paws (lifted by the legs alone, it would flick its digits). Coming down
+            # (outside jumps), it is as far onto its footprint as its own time's share says, from
+            # the cubic through where the samples' paths had it before their own share moved it.
             paws = np.arange(4)[None, :]
-            solved = on.values(engine.legs.paws)
-            near, footprint = on_footprint(solved, held, coming, targets_on[lands_at, paws])
-            footprint[..., 2] = False
-            lifting = ((since > 0.0) & (since < LIFT_TIME))[..., None] & ~footprint
-            targets = np.where(footprint, near, np.where(lifting, solved, targets))
-            pinned = pinned | footprint | lifting
+            solved = engine.legs.paws
+            lifting = contact_on[on.low] & ~contact_on[after]
+            at_samples = paw_holds(contact_on, jumping, np.arange(on.count), np.arange(on.count) * dt, dt)
+            footprints = targets_on[at_samples[2], np.arange(4)[None, :]]
+            share = np.where(contact_on[:on.count, :, None], 0.0, at_samples[1])
+            path = np.where(share > 0.0, (solved - share * footprints) / np.maximum(1.0 - share, 1e-9), solved)
+            onto = (1.0 - coming) * on.values(path) + coming * targets_on[lands_at, paws]
+            landing = (~contact_on[on.low] & contact_on[after] & ~jumping[after][:, None])[..., None] | (coming > 0.0)
+            landing[..., 2] = False                          # (its height the legs', lifted to ``held``)
+            targets = np.where(landing, onto, np.where(lifting[..., None], on.values(solved), targets))
+            pinned = pinned | landing | lifting[..., None]
         # (Only the shifts of the corrections, which frames between samples do not take, move the
         # placement's heading and translation: the root carries the body.)
         placement = Placement(heading=on.values(p.heading), translation=on.values(p.translation), contact=contact,
                               flight=self.airborne[frames], targets=targets, pinned=pinned, held_above=held,
-                              on_footprint=np.zeros(targets.shape))
+                              on_footprint=np.zeros(targets.shape))     # (no corrections shift these frames)
         legs = LegSolveEach(body, placement, root, angles, yaw, posed["anchors"], posed["trunk"])
         if engine.solved:
             legs.solve_frames(np.arange(len(frames)))
