@@ -16,7 +16,7 @@ is computed in order, in reverse or alone, and a cached one is a lookup.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from functools import partial
+from functools import cached_property, partial
 
 import numpy as np
 
@@ -176,10 +176,7 @@ class Simulation:
         p, root = engine.placement, self.root[frames]
         contact = self.contact[frames]
         after = np.minimum(on.low + 1, on.count - 1)
-        # (With the samples placed past the end, as the samples were.)
-        contact_on = np.concatenate([p.contact, p.run_on.contact])
-        targets_on = np.concatenate([p.targets, p.run_on.targets])
-        jumping = jumping_samples(engine.joints.timings, len(contact_on))
+        contact_on, targets_on, jumping, path = self._paw_samples
         dt = 1.0 / self.rate
         held, coming, lands_at = paw_holds(contact_on, jumping, on.low, self.time[frames], dt)
         targets, pinned = p.targets[on.low], p.pinned[on.low] & p.pinned[after] & contact[..., None]
@@ -188,17 +185,11 @@ class Simulation:
             # samples' paws (lifted by the legs alone, it would flick its digits). Coming down
             # (outside jumps), it is as far onto its footprint as its own time's share says, from
             # the cubic through where the samples' paths had it before their own share moved it.
-            paws = np.arange(4)[None, :]
-            solved = engine.legs.paws
             lifting = contact_on[on.low] & ~contact_on[after]
-            at_samples = paw_holds(contact_on, jumping, np.arange(on.count), np.arange(on.count) * dt, dt)
-            footprints = targets_on[at_samples[2], np.arange(4)[None, :]]
-            share = np.where(contact_on[:on.count, :, None], 0.0, at_samples[1])
-            path = np.where(share > 0.0, (solved - share * footprints) / np.maximum(1.0 - share, 1e-9), solved)
-            onto = (1.0 - coming) * on.values(path) + coming * targets_on[lands_at, paws]
+            onto = (1.0 - coming) * on.values(path) + coming * targets_on[lands_at, np.arange(4)[None, :]]
             landing = (~contact_on[on.low] & contact_on[after] & ~jumping[after][:, None])[..., None] | (coming > 0.0)
             landing[..., 2] = False                          # (its height the legs', lifted to ``held``)
-            targets = np.where(landing, onto, np.where(lifting[..., None], on.values(solved), targets))
+            targets = np.where(landing, onto, np.where(lifting[..., None], on.values(engine.legs.paws), targets))
             pinned = pinned | landing | lifting[..., None]
         # (Only the shifts of the corrections, which frames between samples do not take, move the
         # placement's heading and translation: the root carries the body.)
@@ -209,6 +200,27 @@ class Simulation:
         if engine.solved:
             legs.solve_frames(np.arange(len(frames)))
         return world_poses(engine, legs, posed["trunk_points"], slice(None))
+
+    @cached_property
+    def _paw_samples(self):
+        """What frames between samples hold their paws by, the same for every frame, made once:
+        the samples' contacts and targets with those placed past the end, which of them are in a
+        jump, and (S, 4, 3) where each sample's path had its paw before its share of the
+        footprint it comes down on moved it (:func:`.placement.paw_holds`; None with no legs
+        solved)."""
+        engine = self.engine
+        p, dt = engine.placement, 1.0 / self.rate
+        contact_on = np.concatenate([p.contact, p.run_on.contact])
+        targets_on = np.concatenate([p.targets, p.run_on.targets])
+        jumping = jumping_samples(engine.joints.timings, len(contact_on))
+        if not engine.solved:
+            return contact_on, targets_on, jumping, None
+        count = engine.frame_count
+        _, coming, lands_at = paw_holds(contact_on, jumping, np.arange(count), np.arange(count) * dt, dt)
+        share = np.where(contact_on[:count, :, None], 0.0, coming)
+        solved, footprints = engine.legs.paws, targets_on[lands_at, np.arange(4)[None, :]]
+        path = np.where(share > 0.0, (solved - share * footprints) / np.maximum(1.0 - share, 1e-9), solved)
+        return contact_on, targets_on, jumping, path
 
     def pose(self, frame: int) -> Pose:
         _check_frame(frame, self.frame_count)
