@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from support import ADDON_MODULE, REPO
+from support import ADDON_MODULE, REPO, addon_module
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import Skeleton
 
@@ -94,6 +94,47 @@ def test_body_stands_on_the_ground_and_deforms_with_the_bones(blender, dog):
     assert moved[right_foreleg].max() < 1e-6 and moved[hindquarters].max() < 1e-6
     left_paw = (rest[:, 0] > 0.04) & (rest[:, 2] < 0.05) & (rest[:, 1] < 0)
     assert moved[left_paw].min() > 0.1
+
+
+FOLDED_SHARE = 0.015    # of the body's faces, the most that may turn over at any pose of a jump
+
+
+def test_the_body_bends_through_a_jump_without_folding_through_itself(blender, dog):
+    """Issue 20, item 5: the body is skinned with Blender's own automatic weights (bone heat), so
+    that at the take-off, the tucked flight and the deepest frames of the landing it bends
+    without its skin turning over: a face whose normal points more than 90 degrees away from
+    where its bone carries it has folded through the body. (The hand-made weights, a power of
+    the distance to each bone, turned over up to 2.1 % of the faces on this jump, at the
+    shoulders and flanks; bone heat turns over at most 1.3 %, behind the tucked stifles.)"""
+    from dog_gait.core.course import parse_course
+    from dog_gait.core.prepare import prepare
+    from dog_gait.core.simulation import Simulation
+
+    (body,) = [child for child in dog.children if child.type == "MESH"]
+    weights = np.zeros((len(body.data.vertices), len(body.vertex_groups)))
+    for vertex in body.data.vertices:
+        for group in vertex.groups:
+            weights[vertex.index, group.group] = group.weight
+    assert (weights.sum(axis=1) > 0.0).all()                          # every vertex follows a bone
+    simulation = Simulation(prepare(parse_course(
+        {"fps": 24, "duration": 4.5, "gait": "trot", "hurdles": [{"distance": 5.0, "height": 0.45}]})))
+    addon_module("bake").bake_simulation(dog, simulation, 1, 1, simulation.frame_count)
+    faces = np.array([polygon.vertices[:3] for polygon in body.data.polygons])
+    owner = [body.vertex_groups[int(group)].name for group in weights.argmax(axis=1)[faces[:, 0]]]
+
+    def normals(points):
+        return np.cross(points[faces[:, 1]] - points[faces[:, 0]], points[faces[:, 2]] - points[faces[:, 0]])
+
+    rest = normals(np.array([vertex.co for vertex in body.data.vertices]))
+    (takeoff, landing), = simulation.events()
+    for frame in (takeoff, takeoff + 1, (takeoff + landing) // 2, landing, landing + 1, landing + 2, landing + 3):
+        blender.context.scene.frame_set(int(frame) + 1)
+        turns = {bone.name: np.array(bone.matrix)[:3, :3] @ np.linalg.inv(np.array(bone.bone.matrix_local)[:3, :3])
+                 for bone in dog.pose.bones}
+        carried = np.einsum("fab,fb->fa", np.stack([turns[name] for name in owner]), rest)
+        posed = normals(_evaluated_vertices(blender, body))         # (the dog stands unturned)
+        folded = (carried * posed).sum(axis=1) < 0.0
+        assert folded.mean() <= FOLDED_SHARE, (int(frame), int(folded.sum()))
 
 
 def test_rest_pose_can_be_posed_by_hand(blender, dog):

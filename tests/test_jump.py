@@ -1,13 +1,17 @@
 """Jumps: pushed off a planted hind paw, ballistic in the air, landed on planted paws."""
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from dog_gait.core.course import ENGINE_RATE, CourseError, parse_course
-from dog_gait.core.metrics import metrics
+from dog_gait.core.metrics import metrics, trunk_pitch
 from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
+from dog_gait.core.skeleton import Skeleton
 
 G = 9.81
 
@@ -172,3 +176,44 @@ def test_a_jump_size_out_of_reach_states_the_range():
                                           r"\d\.\d{3}-\d\.\d{3} m for a jump at alpha 1 from a trot at alpha 1, "
                                           r"period 0\.5 s$"):
         prepare(parse_course({"duration": 6, "keys": [{"time": 2, "jump": {"length": 9}}]}))
+
+
+def elbow_height(rig) -> float:
+    """The elbow's height at rest (the head of the radius), m."""
+    skeleton = Skeleton(rig)
+    return float(skeleton.rest_pose()[0, rig.index("radius.L"), 2, 3])
+
+
+DEMO = json.loads((Path(__file__).resolve().parents[1] / "demo" / "demo.json").read_text())
+GALLOP_COURSE = {"gait": "gallop", "duration": 10.0, "hurdles": [{"distance": 9.0, "height": 0.4},
+                                                               {"distance": 19.0, "height": 0.6}]}
+
+
+@pytest.mark.parametrize("course", [dict(DEMO, fps=24), pytest.param(dict(DEMO, fps=30), marks=pytest.mark.slow),
+                                    dict(DEMO, fps=60), dict(GALLOP_COURSE, fps=30)],
+                         ids=["demo-24", "demo-30", "demo-60", "gallop-30"])
+def test_the_trunk_leaves_nose_up_and_turns_nose_down_through_the_flight(course):
+    """Issue 20, item 2: over a bar at or above the elbow the trunk (the pelvis to the base of the
+    neck) is nose-up, against its mean pitch in the same course run without hurdles, through the
+    first quarter of the flight and nose-down through its last, changing sign (the back's change of
+    orientation) in the middle half; a higher bar pitches it more at take-off. (It stayed level:
+    +4 to -1 degrees over every flight of the demo, as in the free trot.)"""
+    parsed = parse_course(course)
+    motion = Simulation(prepare(parsed)).run()
+    level = trunk_pitch(Simulation(prepare(parse_course(dict(course, hurdles=[])))).run()).mean()
+    pitch, time = trunk_pitch(motion) - level, motion["time"]
+    elbow = elbow_height(parsed.rig)
+    bars = motion["hurdles"][:, 2]
+    assert (bars >= elbow).sum() >= 2
+    takeoff_pitch = []
+    for (takeoff, touchdown), bar in zip(motion["jumps"], bars):
+        if bar < elbow:
+            continue
+        air = (time > takeoff) & (time < touchdown)
+        where = (time[air] - takeoff) / (touchdown - takeoff)      # through the flight, 0 to 1
+        assert (pitch[air][where <= 0.25] > 0.0).all(), (bar, pitch[air].round(1))
+        assert (pitch[air][where >= 0.75] < 0.0).all(), (bar, pitch[air].round(1))
+        change = where[np.flatnonzero(np.diff(np.sign(pitch[air])))[0]]
+        assert 0.25 <= change <= 0.75
+        takeoff_pitch.append(float(np.interp(takeoff, time, pitch)))
+    assert np.all(np.diff(takeoff_pitch) > 0.0), takeoff_pitch      # the bars rise along both courses

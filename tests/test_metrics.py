@@ -112,3 +112,35 @@ def test_a_stride_is_measured_between_steps_in_time_and_an_older_files_between_f
     assert older["steps"].shape[1] == 3
     lh = motion["paws"][np.flatnonzero(np.diff(np.r_[0, motion["contact"][:, 2].astype(int)]) == 1), 2, :2]
     assert metrics(older)["stride_m"] == pytest.approx(np.linalg.norm(np.diff(lh, axis=0), axis=1).mean())
+
+
+@pytest.mark.parametrize("fps", [24, 60])
+def test_each_jump_reports_its_push_its_landing_and_the_trunks_pitch(fps):
+    """Issue 20, item 4: ``metrics`` gives the centre of mass's vertical acceleration on frames
+    with their neighbours down, jumps included, each jump's push and landing peaks, and the
+    trunk's pitch (the pelvis to the base of the neck) at take-off, apex and touchdown."""
+    # A body that bobs 1 cm once a second on the ground and flies from 0.8 to 1.2 s; its trunk
+    # line turns evenly, from 10 degrees nose-up at take-off to 10 nose-down at touchdown.
+    takeoff, touchdown = 0.8, 1.2
+    motion = motion_at(fps, com_z=lambda t: 0.5 + 0.01 * np.sin(2 * np.pi * t)
+                       + np.where((t > takeoff) & (t < touchdown), 0.05, 0.0))
+    t = motion["time"]
+    motion["contact"][(t > takeoff) & (t < touchdown)] = False
+    motion["jumps"] = np.array([[takeoff, touchdown]])
+    pitch = np.radians(10.0 - 20.0 * (t - takeoff) / (touchdown - takeoff))
+    neck = np.stack([np.zeros_like(t), -0.5 * np.cos(pitch), 0.5 + 0.5 * np.sin(pitch)], axis=1)
+    motion["points"] = np.concatenate([motion["points"], neck[:, None]], axis=1)
+    motion["point_names"] = np.array(["pelvis", "toe", "neck.001"])
+    motion["radii"] = np.r_[motion["radii"], 0.05]
+    figures = smoothness(motion)
+    bob = 0.01 * (2 * np.pi) ** 2
+    assert figures["supported_acceleration"]["m_s2"] == pytest.approx(bob, rel=0.03)
+    (jump,) = figures["jumps"]
+    # The frames either side of the flight see its 5 cm step; frames in it are left out.
+    step = 0.05 * fps * fps
+    assert jump["push_m_s2"] == pytest.approx(step, rel=0.05) and jump["landing_m_s2"] == pytest.approx(step, rel=0.05)
+    assert jump["pitch_deg"]["takeoff"] == pytest.approx(10.0, abs=0.3)
+    assert jump["pitch_deg"]["touchdown"] == pytest.approx(-10.0, abs=0.3)
+    air = np.flatnonzero((t >= takeoff) & (t <= touchdown))
+    highest = air[np.argmax(motion["com"][air, 2])]
+    assert jump["pitch_deg"]["apex"] == pytest.approx(float(np.degrees(pitch[highest])), abs=0.01)

@@ -103,7 +103,7 @@ def test_make_demo_renders_a_shortened_course(tmp_path):
     result = run(["make", "--no-print-directory", "demo", f"DEMO_COURSE={course}", f"DEMO_OUT={out}",
                   "DEMO_ARGS=--resolution 160x90"], tmp_path)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    for name in ("demo.mp4", "demo.blend", "contact_sheet.png", "gait_diagram.png"):
+    for name in ("demo.mp4", "demo.blend", "contact_sheet.png", "jump_strip.png", "gait_diagram.png"):
         assert (out / name).stat().st_size > 1000, name
     assert len(list((out / "frames").glob("*.png"))) == 109
     assert (out / "demo.mp4").read_bytes()[4:8] == b"ftyp"

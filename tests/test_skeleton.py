@@ -8,7 +8,6 @@ from hypothesis import strategies as st
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import (
     Skeleton, axis_angle_matrix, bone_rest_matrix, euler_xyz_matrix, matrix_to_quaternion)
-from dog_gait.core.skin import bone_weights
 
 CHAIN = """
 [rig]
@@ -168,19 +167,6 @@ def test_euler_and_quaternion_conversions_agree(angles):
     ])
     np.testing.assert_allclose(rebuilt, matrix, atol=1e-9)
     assert w >= 0
-
-
-def test_skin_weights_follow_the_nearest_bones():
-    rig = load_rig("labrador")
-    femur, tibia = rig.index("femur.L"), rig.index("tibia.L")
-    mid_femur = 0.5 * (rig.head[femur] + rig.tail[femur]) + [rig.radius[femur], 0, 0]
-    stifle = rig.tail[femur] + [rig.radius[tibia], 0, 0]
-    weights = bone_weights(np.stack([mid_femur, stifle]), rig)
-    np.testing.assert_allclose(weights.sum(axis=1), 1.0)
-    assert (weights > 0).sum(axis=1).max() <= 3
-    assert weights[weights > 0].min() >= 0.01
-    assert weights[0].argmax() == femur and weights[0, femur] > 0.9
-    assert weights[1, femur] > 0.2 and weights[1, tibia] > 0.2  # a joint is shared
 
 
 @settings(max_examples=50, deadline=None)

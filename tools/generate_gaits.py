@@ -375,12 +375,18 @@ JUMP_ANATOMY = {
     "tarsus":   [150, 120, 135, 158, 130, 75, 55, 70, 100, 125, 140, 150, 150],
 }
 JUMP_AXIAL = {  # degrees of local rotation [EST]; the spine extends at landing (Birch 2016) [V]
-    "spine.001.x": [0, 4, 6, 2, -4, -6, -6, -4, -2, -6, -8, -4, 0],
-    "spine.002.x": [0, 3, 4, 1, -3, -4, -4, -3, -1, -4, -5, -3, 0],
+    "spine.001.x": [0, 4, 6, 2, -4, -6, -6, -4, -2, -6, -3, -1, 0],
+    "spine.002.x": [0, 3, 4, 1, -3, -4, -4, -3, -1, -4, -2, -1, 0],
     "neck.001.x":  [0, -6, -10, -12, -8, -4, 0, 4, 8, 6, 2, 0, 0],
     "head.x":      [0, 4, 6, 6, 4, 2, 0, -2, -4, -4, -2, 0, 0],
     "tail.001.x":  [0, -5, -10, -15, -15, -10, -5, 0, 5, 5, 3, 0, 0],
 }
+# The trunk's pitch, nose-up at take-off and nose-down at touchdown, per m/s of the vertical
+# take-off speed (so higher bars give more): a jumping dog lifts its forehand first and tips
+# forward before its forepaws land (Miro et al. 2020 time the change) [V]; the sizes are this
+# project's estimates [EST]. It lands tipped less than it left: the forelegs then carry the
+# body down and back to level before the hind paws land.
+JUMP_PITCH = (3.0, 2.5)   # degrees per m/s, at take-off and at touchdown
 JUMP_CONTACT = {"LF": [[0.0, 0.10], [0.80, 1.0]], "RF": [[0.0, 0.12], [0.82, 1.0]],
                 "LH": [[0.0, 0.28], [0.90, 1.0]], "RH": [[0.0, 0.30], [0.92, 1.0]]}
 
@@ -404,6 +410,9 @@ def jump_text() -> str:
              "takeoff = [0.0, 0.30]", "flight = [0.30, 0.78]", "landing = [0.78, 1.0]", "",
              "[contact]  # normalised time spans with each paw on the ground"]
     lines += [f"{paw} = {JUMP_CONTACT[paw]}" for paw in PAW_ORDER]
+    lines += ["", "[flight]  # the body turns about its centre of mass in the air",
+              f"takeoff_pitch = {JUMP_PITCH[0]}  # degrees nose-up at take-off, per m/s of its vertical speed [EST]",
+              f"touchdown_pitch = {JUMP_PITCH[1]}  # degrees nose-down at touchdown, per m/s of the take-off's [EST]"]
     lines += ["", "[joints]  # degrees at each time"]
     lines += [f'"{channel}" = {format_list(values)}' for channel, values in joints.items()]
     return "\n".join(lines) + "\n"

@@ -1,6 +1,7 @@
 """Render a course headless: a scene built from the course file (ground, hurdles, the dog, a
 camera following it from the side, lights), the motion baked into an Action, the scene saved,
-PNG frames and an MP4 through Blender's own FFmpeg, a contact sheet and a footfall diagram.
+PNG frames and an MP4 through Blender's own FFmpeg, a contact sheet, a jump strip and a footfall
+diagram.
 
 Runs in the bpy module (``python -m dog_gait render``) or inside Blender
 (``blender -b --python-expr ... -- render ...``)."""
@@ -26,6 +27,7 @@ GROUND_COLOUR = (0.35, 0.45, 0.30, 1.0)
 SHEET_FRAMES = 12
 SHEET_COLUMNS = 4
 SHEET_SHRINK = 2          # the contact sheet's frames at half the render's size
+STRIP_COLUMNS = 6         # the jump strip's frames a row
 
 
 def engine_id(engine: str) -> str:
@@ -137,6 +139,10 @@ def render(simulation, out_dir, stem, engine="workbench", frames=None, resolutio
     motion = simulation.run()
     chosen = sheet_frames(motion["jumps"], simulation.fps, first, last)
     written["contact_sheet"] = contact_sheet([pngs[f - first] for f in chosen], out / "contact_sheet.png")
+    strip = strip_frames(motion, first, last)
+    if strip:
+        written["jump_strip"] = contact_sheet([pngs[f - first] for f in strip], out / "jump_strip.png",
+                                              columns=STRIP_COLUMNS)
     image = footfall_diagram(motion["contact"], simulation.fps, motion["jumps"])
     written["gait_diagram"] = save_png(image, out / "gait_diagram.png")
     progress(f"render: wrote {', '.join(str(p) for k, p in written.items() if k != 'frames')}")
@@ -201,6 +207,19 @@ def sheet_frames(jumps, fps, first, last, count=SHEET_FRAMES) -> list:
     before = around[0] if around else last
     approach = np.linspace(first, max(first, before - 6), count - len(around)).round().astype(int).tolist()
     return sorted(set(approach + around))
+
+
+def strip_frames(motion, first, last) -> list:
+    """Every second scene frame within ``first``..``last`` of one jump of ``motion`` (the one over
+    the highest bar, or the first jump of a course without hurdles), from a stride before its
+    take-off to a stride after its touchdown: the gather, the turn in the air and the landing."""
+    jumps, bars, fps = motion["jumps"], motion["hurdles"][:, 2], float(motion["fps"])
+    if not len(jumps):
+        return []
+    takeoff, touchdown = jumps[int(np.argmax(bars)) if len(bars) == len(jumps) else 0]
+    stride = float(motion["period"][min(int(takeoff * fps), len(motion["period"]) - 1)])
+    begin, end = (int(round(t * fps)) + 1 for t in (takeoff - stride, touchdown + stride))
+    return [f for f in range(begin, end + 1, 2) if first <= f <= last]
 
 
 def contact_sheet(pngs, path, columns=SHEET_COLUMNS, shrink=SHEET_SHRINK) -> Path:

@@ -8,7 +8,6 @@ from mathutils import Matrix, Vector
 
 from ..core.rigspec import Rig
 from ..core.skeleton import Skeleton
-from ..core.skin import bone_weights
 from .materials import plain_material
 
 BODY_RESOLUTION = 0.015  # m, metaball polygonisation step
@@ -34,8 +33,7 @@ def build_dog(context: bpy.types.Context, rig: Rig, location=(0.0, 0.0, 0.0)) ->
     rig_object.dog_gait.rig = str(rig.path) if rig.path.parent.name != "rigs" else rig.name
 
     _build_bones(context, rig_object, rig)
-    body = _build_body(context, rig_object, rig)
-    body.parent = rig_object
+    _build_body(context, rig_object, rig)
     rig_object.select_set(True)
     context.view_layer.objects.active = rig_object
     return rig_object
@@ -92,16 +90,49 @@ def _build_body(context, rig_object, rig: Rig) -> bpy.types.Object:
     body = bpy.data.objects.new(f"{rig_object.name}_body", hull)
     context.collection.objects.link(body)
 
-    positions = np.empty(len(hull.vertices) * 3)
-    hull.vertices.foreach_get("co", positions)
-    weights = bone_weights(positions.reshape(-1, 3), rig)
-    for j, name in enumerate(rig.names):
-        group = body.vertex_groups.new(name=name)
-        influenced = np.flatnonzero(weights[:, j])
-        for vertex, weight in zip(influenced.tolist(), weights[influenced, j].tolist()):
-            group.add([vertex], weight, "REPLACE")
-
-    deform = body.modifiers.new("Armature", "ARMATURE")
-    deform.object = rig_object
-    body.matrix_parent_inverse = Matrix.Identity(4)
+    _bind_by_bone_heat(context, body, rig_object)
+    _keep_to_sides(body)
     return body
+
+
+def _keep_to_sides(body) -> None:
+    """A bone of one side (``.L``, the dog's left, +X; ``.R``) leaves the other side's skin alone:
+    bone heat reaches a little across the brisket, so that swinging one foreleg tugged the inside
+    of the other by up to 7 mm. Each vertex's weights are renormalised."""
+    groups = body.vertex_groups
+    weights = np.zeros((len(body.data.vertices), len(groups)))
+    for vertex in body.data.vertices:
+        for element in vertex.groups:
+            weights[vertex.index, element.group] = element.weight
+    x = np.array([vertex.co.x for vertex in body.data.vertices])
+    side = np.array([{"L": 1.0, "R": -1.0}.get(group.name.rpartition(".")[2], 0.0) for group in groups])
+    across = side[None, :] * x[:, None] < 0.0
+    kept = np.where(across, 0.0, weights)
+    total = kept.sum(axis=1, keepdims=True)
+    kept = np.divide(kept, total, out=weights.copy(), where=total > 0.0)   # (a vertex all across keeps its own)
+    for g, group in enumerate(groups):
+        gone = np.flatnonzero((weights[:, g] > 0.0) & (kept[:, g] == 0.0))
+        if gone.size:
+            group.remove(gone.tolist())
+        for vertex in np.flatnonzero((kept[:, g] > 0.0) & (kept[:, g] != weights[:, g])).tolist():
+            group.add([vertex], float(kept[vertex, g]), "REPLACE")
+
+
+def _bind_by_bone_heat(context, body, rig_object) -> None:
+    """Blender's own skinning: the body parented to the armature with automatic weights (bone
+    heat, which follows the surface from each bone, so that a joint bends the skin around it and
+    the chest does not follow a foreleg)."""
+    view_layer = context.view_layer
+    previous_active = view_layer.objects.active
+    for obj in view_layer.objects:
+        obj.select_set(obj in (body, rig_object))
+    view_layer.objects.active = rig_object
+    # The hull is made in the armature's own space: put it there for the heat, and keep it there.
+    body.matrix_world = rig_object.matrix_world.copy()
+    try:
+        bpy.ops.object.parent_set(type="ARMATURE_AUTO")
+        body.matrix_parent_inverse = Matrix.Identity(4)
+        body.matrix_basis = Matrix.Identity(4)
+    finally:
+        body.select_set(False)
+        view_layer.objects.active = previous_active

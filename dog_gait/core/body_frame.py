@@ -1,7 +1,8 @@
 """The body frame (no bpy): the dog's own frame, in which the body is posed before it is placed in
-the world: the rest pose's centre of mass over its origin, the pelvis level, facing -Y. The legs
-are posed once in the frames of the body bones they hang from and carried from there; the trunk
-is posed above them, its spine bent sideways into a turn."""
+the world: the rest pose's centre of mass over its origin, the pelvis level (but for a jump's own
+pitch, about the lateral axis through that centre of mass), facing -Y. The legs are posed once in
+the frames of the body bones they hang from and carried from there; the trunk is posed above
+them, its spine bent sideways into a turn."""
 
 from __future__ import annotations
 
@@ -26,9 +27,21 @@ class BodyFrame:
         self.compose = partial(track.compose, skeleton)
         self.compose_bones = partial(track.compose_bones, skeleton)
         # The rest pose's centre of mass above the frame's origin, the dog facing -Y.
-        origin = skeleton.centre_of_mass(skeleton.rest_pose())[0] * np.array([1.0, 1.0, 0.0])
+        rest_com = skeleton.centre_of_mass(skeleton.rest_pose())[0]
         self.root = skeleton.rest_root()
-        self.root[:3, 3] -= origin
+        self.root[:3, 3] -= rest_com * np.array([1.0, 1.0, 0.0])
+        self.pivot = rest_com * np.array([0.0, 0.0, 1.0])      # the body pitches about it
+
+    def pitched(self, pitch: np.ndarray) -> np.ndarray:
+        """(F, 4, 4) the body frame's rigid turns by ``pitch`` (F,) radians, nose-up, about the
+        lateral axis through the rest pose's centre of mass."""
+        c, s = np.cos(pitch), np.sin(pitch)
+        turns = np.zeros((len(pitch), 4, 4))
+        turns[:, 0, 0] = turns[:, 3, 3] = 1.0
+        # Nose-up turns the -Y end (the head) up: about -X.
+        turns[:, 1, 1], turns[:, 1, 2], turns[:, 2, 1], turns[:, 2, 2] = c, s, -s, c
+        turns[:, :3, 3] = self.pivot - turns[:, :3, :3] @ self.pivot
+        return turns
 
     def bend_spine(self, angles, curve):
         """Bend the spine sideways into the turn, so that hips and shoulders both sit on the
@@ -89,10 +102,10 @@ class BodyFrame:
         moment = np.einsum("fkab,fkb->fka", twist, moments[0] - turned) + turned + moments[1]
         return (pads, twisted), head, moment
 
-    def pose(self, angles, yaw, legs, extras=True):
+    def pose(self, angles, yaw, legs, extras=True, pitch=None):
         """In the body frame, the paws (F, 4, 3) for each twist of ``legs``, the legs as
         :meth:`legs_in_anchors` posed them, placed below the body that ``angles`` and the legs'
-        twists ``yaw`` pose.
+        twists ``yaw`` pose, pitched by ``pitch`` (F,) (:meth:`pitched`; level without).
         With ``extras``, also the centre of mass, the legs' roots, how far the spine turns each
         leg's girdle and, relative to the root, the legs' anchors (F, A, 4, 4) and the
         mass-weighted sum of the trunk's segment midpoints (F, 3), everything but the legs (all
@@ -111,13 +124,13 @@ class BodyFrame:
         parents = self.rig.parent[self.ik.roots]
         rest = self.skeleton.rest[parents, :3, :3]
         trunk = self.trunk_bones
-        unroot = np.linalg.inv(self.root)
+        turns = self.pitched(np.zeros(F) if pitch is None else pitch)
         bones = trunk[1:] if extras else self.anchor_path
         for start in range(0, F, BODY_CHUNK):
             frames = slice(start, min(F, start + BODY_CHUNK))
             world = np.zeros((frames.stop - start, J, 4, 4))
             world[..., 3, 3] = 1.0
-            world[:, 0] = self.root
+            world[:, 0] = turns[frames] @ self.root
             if bones.size:
                 self.skeleton.refresh(world, self.compose(angles[frames], yaw[frames], bones), bones)
             girdles = world[:, parents]                                                 # each leg's anchor
@@ -128,12 +141,15 @@ class BodyFrame:
             if extras:
                 girdle = turn @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])
-                out["anchors"][frames] = unroot @ world[:, anchors]
+                unroot = np.linalg.inv(world[:, 0])
+                out["anchors"][frames] = unroot[:, None] @ world[:, anchors]
                 points = self.skeleton.points(world, trunk_points)
-                out["trunk_points"][frames] = points @ unroot[:3, :3].T + unroot[:3, 3]
+                out["trunk_points"][frames] = (np.einsum("fab,fpb->fpa", unroot[:, :3, :3], points)
+                                               + unroot[:, None, :3, 3])
                 mid = self.skeleton.midpoints(world, trunk)
                 moment = np.einsum("fja,j->fa", mid, self.rig.mass[trunk])
-                out["trunk"][frames] = moment @ unroot[:3, :3].T + unroot[:3, 3] * self.rig.mass[trunk].sum()
+                out["trunk"][frames] = (np.einsum("fab,fb->fa", unroot[:, :3, :3], moment)
+                                        + unroot[:, :3, 3] * self.rig.mass[trunk].sum())
                 if legs is None:
                     continue
                 out["hips"][frames] = np.einsum("fkab,fkb->fka", turn, leg_roots[frames]) + shift

@@ -14,7 +14,7 @@ from .timeline import runs, smoothstep
 
 LANDING_TIME = 0.03         # s; a flight's correction eases out over ten of these after its landing
 _FLIGHT_PASSES = 8
-_FLIGHT_TOLERANCE = 1e-5   # m
+_FLIGHT_TOLERANCE = 1e-7   # m
 _FLIGHT_GAIN = (0.5, 1.5)  # the range trusted of a body shift's effect on the centre of mass
 _REACH_PASSES = 3
 _REACH_TOLERANCE = 1e-5    # m a planted paw may be left short of where it touched down

@@ -42,6 +42,7 @@ GAIT_NAME = r"[A-Za-z][A-Za-z0-9_-]{0,31}"   # a gait's name, as courses and fil
 DEFAULT_PERIOD_RANGE = (0.72, 1.4)          # of its period, where a cyclic gait file gives none
 PERIOD_BOUNDS = (0.05, 10.0)                # s, any gait's period
 SPEED_BOUNDS = (0.0, 30.0)                  # m/s, any gait's speed
+PITCH_BOUNDS = (0.0, 20.0)                  # degrees per m/s of lift, a jump's trunk pitch
 G = 9.81
 _SLOPE_ALPHAS = np.linspace(0.5, 1.5, 21)   # where a gait's largest rates are tabulated
 _SLOPE_RESOLUTION = 512                     # phases per stride they are measured at
@@ -140,6 +141,8 @@ class Gait:
     duty: np.ndarray            # (4,) duty factor of each paw
     contact: dict               # jump only: paw -> list of (start, end) normalised times
     phases: dict                # jump only: "takeoff"/"flight"/"landing" -> (start, end)
+    pitch: tuple = (0.0, 0.0)   # jump only: the trunk's pitch, nose-up at take-off and nose-down at
+                                # touchdown, radians per m/s of lift
 
     @property
     def stride(self) -> float:
@@ -237,7 +240,7 @@ def load_gait(path: Path, rig: Rig) -> Gait:
 
     offsets = np.zeros(4)
     duty = np.ones(4)
-    contact, phases = {}, {}
+    contact, phases, pitch = {}, {}, (0.0, 0.0)
     if kind == "cyclic":
         knots = np.arange(n) / n
         footfall = data.get("footfall")
@@ -277,6 +280,11 @@ def load_gait(path: Path, rig: Rig) -> Gait:
             contact[paw] = [span_of(f"contact '{paw}'", span) for span in spans]
             if contact[paw][0][0] != 0.0 or contact[paw][1][1] != 1.0 or contact[paw][0][1] >= contact[paw][1][0]:
                 fail(f"contact '{paw}'", "must be two [start, end] normalised times: the push from 0, the landing to 1")
+        flight = data.get("flight", {})
+        if not isinstance(flight, dict):
+            fail("[flight]", "must be a table")
+        pitch = tuple(math.radians(number("[flight]", key, flight.get(key, 0.0), *PITCH_BOUNDS))
+                      for key in ("takeoff_pitch", "touchdown_pitch"))
 
     return Gait(
         name=str(name), kind=kind, path=path, digest=hashlib.sha256(raw).hexdigest(), period=period,
@@ -284,7 +292,7 @@ def load_gait(path: Path, rig: Rig) -> Gait:
         channel_names=tuple(f"{rig.names[b]}.{AXES[a]}" for b, a in zip(channel_bone, channel_axis)),
         channel_bone=np.array(channel_bone),
         channel_axis=np.array(channel_axis), knots=knots, samples=samples, offsets=offsets, duty=duty,
-        contact=contact, phases=phases,
+        contact=contact, phases=phases, pitch=pitch,
     )
 
 

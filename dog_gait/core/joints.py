@@ -41,6 +41,7 @@ class JointArrays:
     asked: np.ndarray      # (F,) the gait asked for, with the jumps in it
     jumping: np.ndarray    # (F,) bool: jump frames and the blend out of them
     settle: np.ndarray     # (F,) frames a blend starting here takes
+    pitch: np.ndarray      # (F,) radians, nose-up: the body's own pitch (a jump's)
 
 
 @dataclass
@@ -54,6 +55,7 @@ class JointMotion:
     jump_spans: np.ndarray  # (N, 2) first frame and end frame of each jump
     timings: tuple         # (N,) JumpTiming of each jump
     alpha: np.ndarray      # (F,) alpha in effect, a jump's own during the jump
+    pitch: np.ndarray      # (F,) radians, nose-up: the body's own pitch about its centre of mass (a jump's)
 
 
 _JUMP = object()      # in evaluate: what came before was a jump
@@ -90,7 +92,7 @@ class JointTrack:
         arrays = JointArrays(phase=phase, shift=np.zeros(F), alpha=alpha, turn=turn, angles=np.zeros((F, J, 3)),
                              yaw=np.zeros((F, 4)), stance=np.zeros((F, 4), dtype=bool), progress=np.zeros((F, 4)),
                              active=gait_names.copy(), asked=gait_names.copy(), jumping=np.zeros(F, dtype=bool),
-                             settle=np.zeros(F, dtype=np.int64))
+                             settle=np.zeros(F, dtype=np.int64), pitch=np.zeros(F))
         shift, angles, yaw, stance, progress = arrays.shift, arrays.angles, arrays.yaw, arrays.stance, arrays.progress
         active, asked, jumping, settle = arrays.active, arrays.asked, arrays.jumping, arrays.settle
         jump_spans, timings = [], []
@@ -146,7 +148,7 @@ class JointTrack:
             phase=phase + shift, angles=limited[:, : J * 3].reshape(F, J, 3), yaw=limited[:, J * 3:],
             stance=stance, progress=progress, gait=active,
             jump_spans=np.array(jump_spans, dtype=np.int64).reshape(-1, 2),
-            timings=tuple(timings), alpha=alpha)
+            timings=tuple(timings), alpha=alpha, pitch=arrays.pitch)
 
     def _gait(self, name) -> Gait:
         if name not in self.functions:

@@ -6,6 +6,13 @@ body speeds up to its speed in the air, the postures run through the flight, and
 the hind paws land while it slows back to the approach's speed. The clock runs the jump's
 normalised time so that the planted paws sweep back under the centre of mass at the body's
 speed over the ground, so that the legs' postures match the body's travel.
+
+The body turns about its centre of mass in the air (the paper's section 4.2.3): it leaves pitched
+nose-up, the forehand lifted by the push, and its angular momentum about the centre of mass,
+kept through the flight, turns it nose-down by the touchdown, faster while the legs are tucked
+(the posture's moment of inertia, from the rig's masses, smaller) and against the limbs' own
+swing. On the ground either side the pitch eases in from the forepaws' lift-off and out by the
+settled landing, meeting the flight's pitch and rate at take-off and touchdown.
 """
 
 from __future__ import annotations
@@ -15,10 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .course import JumpRequest
-from .gait import ALIGNMENT_SHIFTS, Gait, GaitFunction, stance_schedule
-from .names import FORE, HIND, PAW_ORDER, girdle, paws_of
+from .gait import ALIGNMENT_SHIFTS, G, Gait, GaitFunction, stance_schedule
+from .leg_ik import leg_reach, leg_roots
+from .names import FORE, HIND, PAW_ORDER, TRUNK_LINE, girdle, paws_of
 from .skeleton import Skeleton
-from .timeline import smoothstep
+from .timeline import quintic, smoothstep
 
 JUMP_BLEND = 0.15    # fraction of a jump over which its postures take over from the gait
 PUSH_TIME = (0.04, 0.30)      # s, bounds on the push
@@ -74,6 +82,43 @@ class JumpClock:
 
 
 @dataclass(frozen=True)
+class PostureMeasures:
+    """The jump's postures at its normalised times (M,), unpitched, about their centre of mass."""
+
+    relative: np.ndarray   # (M, 4, 3) each paw's place relative to the centre of mass, m
+    hips: np.ndarray       # (M, 4, 3) and each leg's root's
+    inertia: np.ndarray    # (M,) the moment of inertia about the lateral axis, kg m^2
+    spin: np.ndarray       # (M,) the limbs' own angular momentum about it (+X), kg m^2 per unit of normalised time
+    trunk: np.ndarray      # (M,) the trunk line's pitch, nose-up, from its pitch at rest, radians
+
+
+@dataclass(frozen=True)
+class JumpPitch:
+    """The body's own pitch (radians, nose-up) through a jump, against seconds into it: a quintic
+    from level at its start (the hind touchdown it leaves from) to the flight's pitch and rate at
+    ``takeoff``, the flight's pitch (``values`` at ``seconds``) to ``touchdown``, and a quintic
+    from its pitch and rate there back to level at ``settled``, when the hind paws land (held
+    pitched, the body would lift the hind legs' hips out of their reach)."""
+
+    takeoff: float
+    touchdown: float
+    settled: float
+    seconds: np.ndarray
+    values: np.ndarray
+    rates: tuple           # rad/s at take-off and at touchdown
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        push = max(self.takeoff, 1e-9)
+        landing = max(self.settled - self.touchdown, 1e-9)
+        rising = quintic(np.clip(t / push, 0.0, 1.0), 0.0, 0.0, self.values[0], self.rates[0] * push)
+        settling = quintic(np.clip((t - self.touchdown) / landing, 0.0, 1.0), self.values[-1],
+                           self.rates[1] * landing, 0.0, 0.0)
+        return np.where(t < self.takeoff, rising,
+                        np.where(t > self.touchdown, settling, np.interp(t, self.seconds, self.values)))
+
+
+@dataclass(frozen=True)
 class ScheduledJump:
     """A jump placed on the frames: what was asked, its clock, its frames, and how long before its
     first frame it began (at the hind touchdown it leaves from)."""
@@ -94,7 +139,11 @@ class JumpPostures:
         self.function = function
         self.skeleton = skeleton
         self.compose = compose      # (angles (M, J, 3), yaw (M, 4)) -> local rotations (M, J, 3, 3)
-        self._sweeps: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._measures: dict[float, PostureMeasures] = {}
+        self.roots = leg_roots(skeleton.rig)
+        self.reach = leg_reach(skeleton, self.roots)
+        rest = skeleton.rest_pose()
+        self._level = _trunk_pitch(skeleton, rest)[0]          # the trunk line's pitch at rest
 
     def landings(self, clock: JumpClock) -> np.ndarray:
         """(4,) s into the jump at which each paw lands."""
@@ -147,8 +196,16 @@ class JumpPostures:
         """(hind, fore, height): how far behind the centre of mass, in the body frame, the hind
         paws and the forepaws are (M,), and how far below it each paw is (M, 4), at each of the
         jump's normalised times, at ``alpha``."""
+        measures = self.measures(alpha)
+        back = measures.relative[..., 1]                          # +Y is backwards: the dog faces -Y
+        return (back[:, list(paws_of(HIND))].mean(axis=1), back[:, list(paws_of(FORE))].mean(axis=1),
+                -measures.relative[..., 2])
+
+    def measures(self, alpha) -> PostureMeasures:
+        """What the postures at each of the jump's normalised times (``_CLOCK_SAMPLES``) are, at
+        ``alpha``, unpitched, as :class:`PostureMeasures` gives them."""
         key = round(float(alpha), 9)
-        if key not in self._sweeps:
+        if key not in self._measures:
             gait, function = self.gait, self.function
             grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
             skeleton = self.skeleton
@@ -156,12 +213,57 @@ class JumpPostures:
             angles[:, gait.channel_bone, gait.channel_axis] = function.angles(grid, alpha)
             world = skeleton.forward(self.compose(angles, np.zeros((len(grid), 4))),
                                      np.broadcast_to(skeleton.rest_root(), (len(grid), 4, 4)))
-            # How far behind the centre of mass: a planted paw's sweep is the body's travel.
-            relative = skeleton.paws(world) - skeleton.centre_of_mass(world)[:, None, :]
-            back = relative[..., 1]                               # +Y is backwards: the dog faces -Y
-            self._sweeps[key] = (back[:, list(paws_of(HIND))].mean(axis=1), back[:, list(paws_of(FORE))].mean(axis=1),
-                                 -relative[..., 2])
-        return self._sweeps[key]
+            com = skeleton.centre_of_mass(world)
+            # Each segment's mass at its midpoint, about the lateral axis through the centre of mass.
+            mass = skeleton.rig.mass
+            arm = skeleton.midpoints(world, np.arange(skeleton.rig.bone_count)) - com[:, None, :]
+            swing = np.gradient(arm, grid, axis=0)
+            self._measures[key] = PostureMeasures(
+                relative=skeleton.paws(world) - com[:, None, :],
+                hips=world[:, self.roots][..., :3, 3] - com[:, None, :],
+                inertia=np.einsum("j,fj->f", mass, arm[..., 1] ** 2 + arm[..., 2] ** 2),
+                spin=np.einsum("j,fj->f", mass, arm[..., 1] * swing[..., 2] - arm[..., 2] * swing[..., 1]),
+                trunk=_trunk_pitch(skeleton, world) - self._level)
+        return self._measures[key]
+
+    def pitch(self, clock: JumpClock, alpha: float, flight: float) -> tuple[JumpPitch, np.ndarray]:
+        """The body's own pitch through a jump run by ``clock`` at ``alpha`` with ``flight`` s in
+        the air, and how high above the ground (M, 4) the centre of mass is when each paw
+        touches it at the jump's normalised times, with the touchdown's pitch and the leg no
+        longer than it reaches (the leg IK's ``REACH``: a posture's longer leg lands as far as it
+        reaches, the body that much lower).
+        The trunk line (``names.TRUNK_LINE``) leaves pitched nose-up and lands nose-down by the
+        gait's ``pitch`` per m/s of the lift (the vertical speed a flight of that length leaves
+        with), both measured from its pitch at rest; in between, the body turns with the
+        angular momentum about the centre of mass that takes it from one to the other, kept:
+        its rate is that momentum, less the limbs' own, over the posture's moment of inertia."""
+        gait, measures = self.gait, self.measures(alpha)
+        grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
+        leaves = max(gait.contact[paw][0][1] for paw in PAW_ORDER)
+        lands = min(gait.contact[paw][1][0] for paw in PAW_ORDER)
+        hindquarters = max(gait.contact[paw][1][0] for paw in PAW_ORDER if girdle(paw) == HIND)
+        lift = 0.5 * G * flight                      # m/s: the vertical speed such a flight leaves with
+        inside = (grid >= leaves) & (grid <= lands)
+        u = grid[inside]
+        rate = (lands - leaves) / flight                     # normalised time per second in the air
+        inertia, spin = measures.inertia[inside], measures.spin[inside] * rate
+        # Nose-up pitch p; the momentum about the lateral axis (+X, nose-down) is -I p' + h.
+        seconds = (u - leaves) / rate
+        compliance = _integral(1.0 / inertia, seconds)       # the integral of 1 / I over time
+        own = _integral(spin / inertia, seconds)
+        start = gait.pitch[0] * lift - float(np.interp(leaves, grid, measures.trunk))
+        end = -gait.pitch[1] * lift - float(np.interp(lands, grid, measures.trunk))
+        momentum = (own[-1] - (end - start)) / compliance[-1]
+        curve = start + own - momentum * compliance
+        turning = (spin - momentum) / inertia
+        pitch = JumpPitch(takeoff=clock.at(leaves), touchdown=clock.at(lands),
+                          settled=clock.at(hindquarters), seconds=clock.at(leaves) + seconds, values=curve,
+                          rates=(float(turning[0]), float(turning[-1])))
+        # The paws and the hips as the pitch at touchdown turns them about the centre of mass.
+        paws, hips = (_pitched(points, curve[-1]) for points in (measures.relative, measures.hips))
+        across = np.linalg.norm((paws - hips)[..., :2], axis=-1)
+        drop = np.minimum(hips[..., 2] - paws[..., 2], np.sqrt(np.maximum(self.reach ** 2 - across ** 2, 0.0)))
+        return pitch, drop - hips[..., 2]
 
     def write(self, arrays, scheduled: ScheduledJump, leaving: LeftGait, dt: float) -> JumpTiming:
         """The jump into ``arrays`` (the joint motion's working arrays, :class:`.joints.JointArrays`)
@@ -181,6 +283,9 @@ class JumpPostures:
                                                        arrays.stance, arrays.progress)
         frames = slice(start, end)
         u = clock(np.arange(end - start) * dt + lag)
+        pitch, above = self.pitch(clock, alpha[start], scheduled.request.flight)
+        # (On past the jump's end, into the gait after it; added, should another jump begin there.)
+        arrays.pitch[frames] = pitch(np.arange(end - start) * dt + lag)
         own = np.zeros((end - start, self.skeleton.rig.bone_count, 3))
         own[:, gait.channel_bone, gait.channel_axis] = function.angles(u, alpha[frames])
         leaving_yaw, leaving_stance, leaving_progress = leaving.yaw, leaving.stance, leaving.progress
@@ -210,11 +315,31 @@ class JumpPostures:
         lifted = max(min(clock.at(girdle_push[paw]), lag + remaining[k]) for k, paw in enumerate(PAW_ORDER)
                      if planted[k])
         lands = [k for k, paw in enumerate(PAW_ORDER) if gait.contact[paw][1][0] <= clock.touchdown]
-        below = self.sweep(alpha[start])[2][:, lands].mean(axis=1)
-        height = float(np.interp(clock.touchdown, np.linspace(0.0, 1.0, _CLOCK_SAMPLES), below))
+        height = float(np.interp(clock.touchdown, np.linspace(0.0, 1.0, _CLOCK_SAMPLES), above[:, lands].mean(axis=1)))
         return JumpTiming(first=start, end=end, takeoff=began + lifted,
                           touchdown=began + clock.at(clock.touchdown), speed=float(scheduled.request.air),
                           landing_height=height)
+
+
+def _trunk_pitch(skeleton: Skeleton, world: np.ndarray) -> np.ndarray:
+    """(M,) the trunk line's pitch (``names.TRUNK_LINE``), nose-up, radians, in ``world`` (M, J, 4, 4)."""
+    back, front = (world[:, skeleton.rig.index(name), :3, 3] for name in TRUNK_LINE)
+    line = front - back
+    return np.arctan2(line[:, 2], np.hypot(line[:, 0], line[:, 1]))
+
+
+def _pitched(points: np.ndarray, pitch: float) -> np.ndarray:
+    """``points`` (..., 3) relative to the centre of mass, turned ``pitch`` radians nose-up about it."""
+    c, s = np.cos(pitch), np.sin(pitch)
+    turned = points.copy()
+    turned[..., 1] = c * points[..., 1] + s * points[..., 2]
+    turned[..., 2] = -s * points[..., 1] + c * points[..., 2]
+    return turned
+
+
+def _integral(values: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The running integral of ``values`` over ``at`` (trapezoids), from zero."""
+    return np.r_[0.0, np.cumsum(0.5 * (values[1:] + values[:-1]) * np.diff(at))]
 
 
 def next_hind_touchdown(gait: Gait, phase, offset, start, F, dt) -> tuple[int, float]:

@@ -24,6 +24,28 @@ LEG_JOINTS = {
 }
 
 
+def leg_roots(rig) -> np.ndarray:
+    """(4,) the bone each leg's IK turns from, LF, RF, LH, RH."""
+    return np.array([rig.index(f"{LEG_JOINTS[girdle(paw)][0][0]}.{side(paw)}") for paw in PAW_ORDER])
+
+
+def leg_reach(skeleton: Skeleton, roots: np.ndarray) -> np.ndarray:
+    """(4,) how far each leg reaches from its root (``roots``, :func:`leg_roots`): the bones from
+    its paw up to it, and from the digits' tail to the pad's centre and down to its contact
+    point; short of straight."""
+    rig = skeleton.rig
+    reach = np.empty(4)
+    for k, bone in enumerate(rig.paw_bone):
+        length = np.linalg.norm(rig.paw_offset[k, :2]) + skeleton.pad_height[k]
+        while True:
+            length += rig.length[bone]
+            if bone == roots[k]:
+                break
+            bone = rig.parent[bone]
+        reach[k] = REACH * length
+    return reach
+
+
 class LegIK:
     """Damped least-squares IK on each leg's sagittal joints and one abduction, inside the rig's
     joint limits: each leg on its own, vectorised over the frames where it has a target."""
@@ -36,7 +58,7 @@ class LegIK:
         for paw in PAW_ORDER:
             self.joints.append([(rig.index(f"{bone}.{side(paw)}"), axis) for bone, axis, _ in LEG_JOINTS[girdle(paw)]])
             weights.append(np.array([weight for _, _, weight in LEG_JOINTS[girdle(paw)]]))
-        self.roots = np.array([joints[0][0] for joints in self.joints])
+        self.roots = leg_roots(rig)
         # Every bone of each leg: its root and whatever hangs from it (a wolf's toes), padded to
         # one length per leg: (4 * n,). These must stay above the ground.
         limbs = [skeleton.descendants(root).tolist() for root in self.roots]
@@ -47,17 +69,7 @@ class LegIK:
                      for k, limb in enumerate(limbs)]
         # The body bones the legs hang from: the IK poses the legs from these alone.
         self.anchor_bones = np.array(sorted(set(rig.parent[self.leg_bones]) - set(self.leg_bones)))
-        # How far each leg reaches from its root: the bones from its paw up to it, and from the
-        # digits' tail to the pad's centre and down to its contact point; short of straight.
-        self.reach = np.empty(4)
-        for k, bone in enumerate(rig.paw_bone):
-            length = np.linalg.norm(rig.paw_offset[k, :2]) + skeleton.pad_height[k]
-            while True:
-                length += rig.length[bone]
-                if bone == self.roots[k]:
-                    break
-                bone = rig.parent[bone]
-            self.reach[k] = REACH * length
+        self.reach = leg_reach(skeleton, self.roots)
 
     def solve(self, angles, yaw, anchors, targets, pinned, flat=None):
         """Angles (F, J, 3) with each pinned paw coordinate moved onto its target, and their

@@ -15,7 +15,7 @@ from .flight import ballistic, ballistic_fit
 from .timeline import before, runs, stances
 from .course import MAX_FRAMES
 from .files import MB, check_file, write_atomically
-from .names import PAW_ORDER
+from .names import PAW_ORDER, TRUNK_LINE
 
 MOTION_FIELDS = ("fps", "time", "point_names", "points", "radii", "paws", "contact", "com", "root", "heading",
                  "phase", "gait", "alpha", "period", "turn", "hurdles", "events", "jumps")
@@ -42,6 +42,8 @@ _EXTENT = 1.0e7                             # no number of a motion is larger (m
 
 
 NEAR_GROUND = 0.002     # m: a paw's contact point this close to the ground is on it, planted or not
+PUSH_WINDOW = 0.4       # s before a jump's take-off instant that its push is measured over
+LANDING_WINDOW = 0.4    # s after its touchdown instant that its landing is
 _SHARED = 1e-6          # s: two frames closer in time than this are the same instant
 
 
@@ -247,16 +249,30 @@ def smoothness(motion: dict) -> dict:
     - ``lowest_skin``: the lowest any point's skin reaches (its height less its radius), which
       point and when;
     - ``paw_speed_near_ground``: the fastest a paw's contact point moves along the ground while
-      it is within ``NEAR_GROUND`` of it at both ends of a frame step (m/s), which paw and when."""
+      it is within ``NEAR_GROUND`` of it at both ends of a frame step (m/s), which paw and when;
+    - ``supported_acceleration``: the largest vertical acceleration of the centre of mass on any
+      frame whose neighbours also have a paw down, jumps included (m/s^2), and when;
+    - ``jumps``: for each planned jump, the largest vertical acceleration on a frame with a paw
+      down over its push (the ``PUSH_WINDOW`` before its take-off instant) and its landing (the
+      ``LANDING_WINDOW`` after its touchdown instant), and the trunk's pitch (the line of ``names.TRUNK_LINE``, degrees,
+      nose-up positive) at its take-off, at the apex of its centre of mass and at its touchdown."""
     fps, time = float(motion["fps"]), motion["time"]
     com_z, contact, gait = motion["com"][:, 2], motion["contact"].astype(bool), motion["gait"]
-    acceleration = {}
+    acceleration, overall, jumps = {}, None, []
     if len(com_z) >= 3:
         second = np.abs(com_z[2:] - 2.0 * com_z[1:-1] + com_z[:-2]) * fps * fps
-        supported = contact.any(axis=1) & (gait != "jump")
+        down = contact.any(axis=1)
+        supported = down & (gait != "jump")
         inside = supported[:-2] & supported[1:-1] & supported[2:]
         for name in sorted(set(gait[1:-1][inside])):
             acceleration[name] = float(second[inside & (gait[1:-1] == name)].max())
+        # Every frame with its neighbours down, jumps included (frames 1 .. F - 2).
+        held = np.r_[False, down[:-2] & down[1:-1] & down[2:], False]
+        bent = np.where(held, np.r_[0.0, second, 0.0], 0.0)
+        if held.any():
+            worst = int(np.argmax(bent))
+            overall = {"m_s2": float(bent[worst]), "time_s": float(time[worst])}
+        jumps = _jump_figures(motion, np.where(down, np.r_[0.0, second, 0.0], 0.0))
     turning = None
     if "rotations" in motion and len(motion["rotations"]) >= 2:
         q = motion["rotations"] / np.linalg.norm(motion["rotations"], axis=-1, keepdims=True)
@@ -277,7 +293,40 @@ def smoothness(motion: dict) -> dict:
         step, paw = np.unravel_index(int(np.argmax(along)), along.shape)
         skim = {"m_s": float(along[step, paw]), "paw": PAW_ORDER[paw], "time_s": float(time[step + 1])}
     return {"com_vertical_acceleration": acceleration, "bone_angular_speed": turning, "lowest_skin": lowest,
-            "paw_speed_near_ground": skim}
+            "paw_speed_near_ground": skim, "supported_acceleration": overall, "jumps": jumps}
+
+
+def trunk_pitch(motion: dict) -> np.ndarray | None:
+    """(F,) the trunk's pitch (the line of ``names.TRUNK_LINE``), degrees, nose-up positive; None
+    if the motion's points do not have it."""
+    names = list(motion["point_names"])
+    if not all(name in names for name in TRUNK_LINE):
+        return None
+    back, front = (motion["points"][:, names.index(name)] for name in TRUNK_LINE)
+    line = front - back
+    return np.degrees(np.arctan2(line[:, 2], np.hypot(line[:, 0], line[:, 1])))
+
+
+def _jump_figures(motion: dict, bent: np.ndarray) -> list[dict]:
+    """Each planned jump's push and landing peaks (of ``bent`` (F,), the vertical acceleration on
+    frames with a paw down, zero elsewhere) and its trunk's pitch, as :func:`smoothness` gives
+    them."""
+    time, com_z = motion["time"], motion["com"][:, 2]
+    pitch = trunk_pitch(motion)
+    out = []
+    for takeoff, touchdown in np.asarray(motion.get("jumps", ()), dtype=float).reshape(-1, 2):
+        push = (time >= takeoff - PUSH_WINDOW) & (time <= takeoff)
+        landing = (time >= touchdown) & (time <= touchdown + LANDING_WINDOW)
+        figures = {"takeoff_s": float(takeoff), "touchdown_s": float(touchdown),
+                   "push_m_s2": float(bent[push].max(initial=0.0)),
+                   "landing_m_s2": float(bent[landing].max(initial=0.0))}
+        air = np.flatnonzero((time >= takeoff) & (time <= touchdown))
+        if pitch is not None and air.size:
+            apex = air[np.argmax(com_z[air])]
+            figures["pitch_deg"] = {"takeoff": float(np.interp(takeoff, time, pitch)), "apex": float(pitch[apex]),
+                                    "touchdown": float(np.interp(touchdown, time, pitch))}
+        out.append(figures)
+    return out
 
 
 def difference(motion: dict, other: dict, figures: dict | None = None) -> dict:
@@ -341,6 +390,19 @@ def format_metrics(figures: dict) -> str:
     if skim is not None:
         lines.append(f"paw near ground:    {skim['m_s']:.3f} m/s at most within {NEAR_GROUND * 1e3:g} mm of it "
                      f"({skim['paw']}, {skim['time_s']:.3f} s)")
+    overall = figures["supported_acceleration"]
+    if overall is not None:
+        lines.append(f"COM vertical acc.:  {overall['m_s2']:.1f} m/s^2 at most on frames whose neighbours have a paw "
+                     f"down, jumps included ({overall['time_s']:.3f} s)")
+    for n, jump in enumerate(figures["jumps"]):
+        line = (f"jump {n + 1}:{' ' * max(1, 13 - len(str(n + 1)))}take-off {jump['takeoff_s']:.3f} s, touchdown "
+                f"{jump['touchdown_s']:.3f} s; push {jump['push_m_s2']:.1f} m/s^2, "
+                f"landing {jump['landing_m_s2']:.1f} m/s^2")
+        if "pitch_deg" in jump:
+            pitch = jump["pitch_deg"]
+            line += (f"; trunk pitch {pitch['takeoff']:+.1f} at take-off, {pitch['apex']:+.1f} at the apex, "
+                     f"{pitch['touchdown']:+.1f} deg at touchdown")
+        lines.append(line)
     return "\n".join(lines)
 
 

@@ -12,8 +12,8 @@ paws may be planted at once and the period may change at any time:
   least-squares fit that puts the planted paws on the ground (a paw's weight eases in after
   touchdown and out before lift-off, so the fit has no jumps when the set of planted paws
   changes), never so high that a planted leg cannot reach the ground nor so low that it folds
-  too far, smooth in time, and in free fall while no paw is planted. The trunk stays level: its
-  pitch and roll are the spine's joint angles;
+  too far, smooth in time, and in free fall while no paw is planted. The trunk's pitch and roll
+  are the spine's joint angles and a jump's own pitch, in the body's shape (:mod:`.jump`);
 - ground track: the body moves so that the planted paws, on average, do not move (exact no-slip
   increments, summed), and in the air at its take-off velocity;
 - the leg IK's targets: each planted paw where it touched down, a swinging paw above the ground,

@@ -5,9 +5,11 @@ The engine runs a course at one rate, its ``engine_rate`` samples a second (by d
 motion in time: its contacts, flights and body placement do not move with the frames. A frame on
 a sample (at the default rate every frame at 30 or 15 fps, every other one at 60, every fourth
 at 24) is that sample exactly. Between two samples, what moves
-smoothly (the body's place, the joint angles) follows a cubic through the four samples around
-the frame, so that its speed changes smoothly from frame to frame: Catmull-Rom, which carries a
-free fall's parabola exactly. Rotations take the same cubic in their quaternions, kept on one
+smoothly (the joint angles, the body's turn) follows a cubic through the four samples around the
+frame, so that its speed changes smoothly from frame to frame: Catmull-Rom, which carries a free
+fall's parabola exactly. The centre of mass, whose acceleration is what a landing or a push is
+judged by, takes the cubic spline through every sample (:func:`spline_tangents`), whose
+acceleration has no step at the samples. Rotations take the same cubic in their quaternions, kept on one
 side of the sphere, normalised. What cannot be blended (the gait, the controls in effect) comes
 from the nearer sample, and a state that must hold over the whole step (a paw planted) from
 both. What must hold exactly between samples (a planted paw) is not interpolated here: the
@@ -19,8 +21,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import solve_banded
 
 from .skeleton import matrix_to_quaternion, quaternion_matrix
+from .timeline import hermite
 
 _ON_SAMPLE = 1e-6      # of a sample step: a frame this close to a sample is on it
 
@@ -124,12 +128,6 @@ class Sampling:
         return out
 
 
-def hermite(s, p1, m1, p2, m2):
-    """The cubic from ``p1`` to ``p2`` with the tangents ``m1`` and ``m2`` (per unit of ``s``), at ``s``."""
-    s2, s3 = s * s, s * s * s
-    return (2 * s3 - 3 * s2 + 1) * p1 + (s3 - 2 * s2 + s) * m1 + (3 * s2 - 2 * s3) * p2 + (s3 - s2) * m2
-
-
 def catmull_rom_tangents(samples: np.ndarray) -> np.ndarray:
     """(S, ...) Catmull-Rom's tangent at each of ``samples`` (S, ...), per sample step: half the
     change across it, and at the first and last the step beside it (the course goes on as it was
@@ -141,6 +139,33 @@ def catmull_rom_tangents(samples: np.ndarray) -> np.ndarray:
     tangents[1:-1] = 0.5 * (samples[2:] - samples[:-2])
     tangents[0], tangents[-1] = samples[1] - samples[0], samples[-1] - samples[-2]
     return tangents
+
+
+def spline_tangents(samples: np.ndarray, fixed: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """(S, ...) the tangents, per sample step, of the cubic spline through ``samples`` (S, ...):
+    the Hermite cubic through them whose second derivative is continuous at every sample but
+    those where ``fixed`` (S,) holds the tangent at ``values`` (S, ...); the first and last
+    samples' tangents are the steps beside them, as :func:`catmull_rom_tangents` has them. Its
+    acceleration then changes by no step at the samples, so frames between them do not sharpen
+    it as they get finer (Catmull-Rom's jumps at every sample)."""
+    S = len(samples)
+    tangents = catmull_rom_tangents(samples)
+    if S < 3:
+        return tangents
+    held = fixed.copy()
+    held[[0, -1]] = True
+    tangents[fixed] = values[fixed]
+    # m[i-1] + 4 m[i] + m[i+1] = 3 (p[i+1] - p[i-1]) where the tangent is free; m[i] = given where held.
+    band = np.zeros((3, S))
+    band[1] = np.where(held, 1.0, 4.0)
+    band[0, 1:] = np.where(held[:-1], 0.0, 1.0)          # the row above's coefficient of the next
+    band[2, :-1] = np.where(held[1:], 0.0, 1.0)          # the row below's coefficient of the one before
+    rhs = np.empty_like(tangents)
+    rhs[held] = tangents[held]
+    free = np.flatnonzero(~held)
+    rhs[free] = 3.0 * (samples[free + 1] - samples[free - 1])
+    flat = solve_banded((1, 1), band, rhs.reshape(S, -1), check_finite=False)
+    return flat.reshape(tangents.shape)
 
 
 def sampling(frame_count: int, fps: float, rate: float, sample_count: int) -> Sampling:

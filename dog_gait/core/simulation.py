@@ -28,7 +28,7 @@ from .joints import JointTrack
 from .leg_ik import LegIK
 from .legs import LegSolve, LegSolveEach
 from .placement import BodyShape, PawSchedule, Placement, curvature, jumping_samples, paw_holds, paw_speed, place_body
-from .sampling import catmull_rom_tangents, sampling
+from .sampling import sampling, spline_tangents
 from .skeleton import Skeleton
 from .timeline import runs, stances
 
@@ -89,10 +89,12 @@ class Simulation:
         """Carry the body of each frame between two samples so that its centre of mass is on the
         free fall through each flight's samples (from the one it leaves the ground at) between its
         first and last samples in the air, and lands from there without a kink: elsewhere it is
-        on the cubic Hermite through the samples whose tangent at a flight's last sample is the
-        fall's velocity (at every other sample Catmull-Rom's, so that away from landings it is
-        :mod:`.sampling`'s cubic). With Catmull-Rom's tangent there, the centre of mass's speed
-        broke at every landing, and the landing's deceleration grew with the frame rate. A
+        on the cubic spline through the samples (:func:`.sampling.spline_tangents`) whose tangent
+        at a flight's last sample is the fall's velocity. With Catmull-Rom's tangent there, the
+        centre of mass's speed broke at every landing, and the landing's deceleration grew with
+        the frame rate; with Catmull-Rom's at the other samples its acceleration stepped at each
+        of them, and a push sharpened as the frames got finer (a trot jump's from 21 m/s^2 at
+        30 fps to 44 at 240, against 41 with the spline). A
         planned jump's touchdown instant falls inside that last step, so its frames there begin
         to slow the fall a fraction of a frame early. The centre of mass's offset from the root
         (the swinging legs) follows the samples' cubic."""
@@ -101,7 +103,7 @@ class Simulation:
         if not frames.size:
             return
         com, dt, count = engine.legs.com, 1.0 / self.rate, engine.frame_count
-        tangents = catmull_rom_tangents(com)
+        fixed, given = np.zeros(count, dtype=bool), np.zeros_like(com)
         falls = []
         for first, last in runs(engine.placement.flight):
             leaves, ends = max(first - 1, 0), last - 1
@@ -110,7 +112,9 @@ class Simulation:
             fall = Fall(leaves * dt, *ballistic_fit(com[leaves:last], dt))
             falls.append((fall, first * dt, ends * dt))
             if last < count:
-                tangents[ends] = fall.velocity(ends * dt) * dt
+                fixed[ends] = True
+                given[ends] = fall.velocity(ends * dt) * dt
+        tangents = spline_tangents(com, fixed, given)
         time, between = self.time[frames], on[frames]
         curve = between.hermite(com, tangents)
         for fall, begins, ends in falls:
@@ -339,17 +343,18 @@ class EngineRun:
         body, yaw = self.body, self.joints.yaw
         # The spine's bend into a turn moves the legs' anchors, not the legs below them.
         hanging = body.legs_in_anchors(self.joints.angles, yaw)
-        (unbent, _), _ = body.pose(self.joints.angles, yaw, hanging, extras=False)
+        pitch = self.joints.pitch
+        (unbent, _), _ = body.pose(self.joints.angles, yaw, hanging, extras=False, pitch=pitch)
         self.curve = curvature(unbent, self.joints.stance, yaw, self.period, dt)
         self.angles = body.bend_spine(self.joints.angles, self.curve)     # the leg IK then changes the legs'
-        (straight, twisted), posed = body.pose(self.angles, yaw, hanging)
+        (straight, twisted), posed = body.pose(self.angles, yaw, hanging, pitch=pitch)
         shape = BodyShape(paws=straight, posed=twisted, com=posed["com"], hips=posed["hips"],
                           girdle_turn=posed["girdle_turn"], reach=self.ik.reach)
         schedule = PawSchedule(stance=self.joints.stance, progress=self.joints.progress, yaw=yaw,
                                period=self.period, curve=self.curve, fps=self.fps, jumps=self.joints.timings)
         self.placement = place_body(shape, schedule, course.start_position, np.radians(course.start_heading))
         placement = self.placement.matrix()
-        self.root = placement @ body.root
+        self.root = placement @ body.pitched(pitch) @ body.root
         self._trunk_points = posed["trunk_points"]
         self.legs = LegSolve(body, self.placement, self.root, self.angles, yaw, posed["anchors"], posed["trunk"])
         self.solved = legs

@@ -17,6 +17,21 @@ def smootherstep(u: np.ndarray) -> np.ndarray:
     return u * u * u * (u * (6.0 * u - 15.0) + 10.0)
 
 
+def hermite(s, p1, m1, p2, m2):
+    """The cubic from ``p1`` to ``p2`` with the tangents ``m1`` and ``m2`` (per unit of ``s``), at ``s``."""
+    s2, s3 = s * s, s * s * s
+    return (2 * s3 - 3 * s2 + 1) * p1 + (s3 - 2 * s2 + s) * m1 + (3 * s2 - 2 * s3) * p2 + (s3 - s2) * m2
+
+
+def quintic(s, p1, m1, p2, m2):
+    """The quintic from ``p1`` to ``p2`` with the tangents ``m1`` and ``m2`` (per unit of ``s``)
+    and no curvature at either end, at ``s``: joined to what is still or straight at its ends,
+    it bends without a step in its second derivative."""
+    s3, s4, s5 = s ** 3, s ** 4, s ** 5
+    return ((1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5) * p1 + (s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5) * m1
+            + (-4.0 * s3 + 7.0 * s4 - 3.0 * s5) * m2 + (10.0 * s3 - 15.0 * s4 + 6.0 * s5) * p2)
+
+
 def last_index(mask: np.ndarray) -> np.ndarray:
     """For each frame, the index of the latest frame at or before it where ``mask`` holds (-1 if none)."""
     index = np.where(mask, np.arange(len(mask)).reshape((-1,) + (1,) * (mask.ndim - 1)), -1)
