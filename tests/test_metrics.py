@@ -141,6 +141,8 @@ def test_each_jump_reports_its_push_its_landing_and_the_trunks_pitch(fps):
     assert jump["push_m_s2"] == pytest.approx(step, rel=0.05) and jump["landing_m_s2"] == pytest.approx(step, rel=0.05)
     assert jump["pitch_deg"]["takeoff"] == pytest.approx(10.0, abs=0.3)
     assert jump["pitch_deg"]["touchdown"] == pytest.approx(-10.0, abs=0.3)
-    air = np.flatnonzero((t >= takeoff) & (t <= touchdown))
-    highest = air[np.argmax(motion["com"][air, 2])]
-    assert jump["pitch_deg"]["apex"] == pytest.approx(float(np.degrees(pitch[highest])), abs=0.01)
+    # The apex is the flight's highest frame: with the centre of mass on a parabola that peaks
+    # half-way, the trunk there is level.
+    air = (t > takeoff) & (t < touchdown)
+    motion["com"][air, 2] += 0.2 - 0.8 * (t[air] - 0.5 * (takeoff + touchdown)) ** 2 / (touchdown - takeoff) ** 2
+    assert smoothness(motion)["jumps"][0]["pitch_deg"]["apex"] == pytest.approx(0.0, abs=20.0 / (0.4 * fps))

@@ -196,6 +196,23 @@ def test_a_leg_whose_metacarpus_is_left_unmapped_below_an_unmapped_bone_runs():
                                atol=1e-9)
 
 
+def test_a_rig_without_a_neck_or_a_head_runs_and_jumps():
+    """Found by a review of issue 20's change: an armature mapped without its neck and head has no
+    ``neck.001`` (nothing hangs below it to make a stub), and the jump's trunk line, measured
+    from the pelvis to the neck, failed every course with a KeyError. It runs from the tail of
+    the last spine bone, which every rig has."""
+    headless = ("neck", "head", "jaw", "ear")
+    bone_map = {joint: joint for joint in BASE.names if not joint.startswith(headless)}
+    mapped = retarget(BASE, armature(), bone_map)
+    assert "neck.001" not in mapped.rig.names
+    simulation = Simulation(prepare(parse_course({"gait": "trot", "duration": 5,
+                                                  "keys": [{"time": 2.0, "jump": {"flight": 0.4}}]}, rig=mapped.rig)))
+    motion = simulation.run()
+    assert_planted_paws_hold(motion)
+    assert len(motion["jumps"]) == 1
+    assert metrics(motion)["jumps"][0].get("pitch_deg") is None     # no neck to measure the trunk line by
+
+
 def test_a_missing_leg_is_refused_naming_its_joints():
     right_hind = [n for n in BASE.names if n.endswith(".R") and n.split(".")[0] in
                   ("femur", "tibia", "metatarsus", "hind_digits")]

@@ -28,6 +28,7 @@ SHEET_FRAMES = 12
 SHEET_COLUMNS = 4
 SHEET_SHRINK = 2          # the contact sheet's frames at half the render's size
 STRIP_COLUMNS = 6         # the jump strip's frames a row
+STRIP_STEP = 1.0 / 12.0   # s between the jump strip's frames: every second frame at 24 fps
 
 
 def engine_id(engine: str) -> str:
@@ -210,16 +211,17 @@ def sheet_frames(jumps, fps, first, last, count=SHEET_FRAMES) -> list:
 
 
 def strip_frames(motion, first, last) -> list:
-    """Every second scene frame within ``first``..``last`` of one jump of ``motion`` (the one over
-    the highest bar, or the first jump of a course without hurdles), from a stride before its
-    take-off to a stride after its touchdown: the gather, the turn in the air and the landing."""
+    """The scene frames within ``first``..``last``, ``STRIP_STEP`` apart, of one jump of
+    ``motion`` (the one over the highest bar, or the first jump of a course without hurdles),
+    from a stride before its take-off to a stride after its touchdown: the gather, the turn in
+    the air and the landing."""
     jumps, bars, fps = motion["jumps"], motion["hurdles"][:, 2], float(motion["fps"])
     if not len(jumps):
         return []
     takeoff, touchdown = jumps[int(np.argmax(bars)) if len(bars) == len(jumps) else 0]
     stride = float(motion["period"][min(int(takeoff * fps), len(motion["period"]) - 1)])
-    begin, end = (int(round(t * fps)) + 1 for t in (takeoff - stride, touchdown + stride))
-    return [f for f in range(begin, end + 1, 2) if first <= f <= last]
+    instants = np.arange(takeoff - stride, touchdown + stride + 1e-9, STRIP_STEP)
+    return [f for f in dict.fromkeys(int(round(t * fps)) + 1 for t in instants) if first <= f <= last]
 
 
 def contact_sheet(pngs, path, columns=SHEET_COLUMNS, shrink=SHEET_SHRINK) -> Path:

@@ -11,8 +11,9 @@ The body turns about its centre of mass in the air (the paper's section 4.2.3): 
 nose-up, the forehand lifted by the push, and its angular momentum about the centre of mass,
 kept through the flight, turns it nose-down by the touchdown, faster while the legs are tucked
 (the posture's moment of inertia, from the rig's masses, smaller) and against the limbs' own
-swing. On the ground either side the pitch eases in from the forepaws' lift-off and out by the
-settled landing, meeting the flight's pitch and rate at take-off and touchdown.
+swing. On the ground either side the pitch eases in over the push, from the hind touchdown the
+jump leaves from, and out by the hind paws' landing, meeting the flight's pitch and rate at
+take-off and touchdown.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 from .course import JumpRequest
 from .gait import ALIGNMENT_SHIFTS, G, Gait, GaitFunction, stance_schedule
 from .leg_ik import leg_reach, leg_roots
-from .names import FORE, HIND, PAW_ORDER, TRUNK_LINE, girdle, paws_of
+from .names import FORE, HIND, PAW_ORDER, SPINE_BONES, TRUNK_LINE, girdle, paws_of
 from .skeleton import Skeleton
 from .timeline import quintic, smoothstep
 
@@ -87,8 +88,9 @@ class PostureMeasures:
 
     relative: np.ndarray   # (M, 4, 3) each paw's place relative to the centre of mass, m
     hips: np.ndarray       # (M, 4, 3) and each leg's root's
-    inertia: np.ndarray    # (M,) the moment of inertia about the lateral axis, kg m^2
-    spin: np.ndarray       # (M,) the limbs' own angular momentum about it (+X), kg m^2 per unit of normalised time
+    # (The rig's masses are shares of the body's, so these are per unit of mass.)
+    inertia: np.ndarray    # (M,) the moment of inertia about the lateral axis, m^2
+    spin: np.ndarray       # (M,) the limbs' own angular momentum about it (+X), m^2 per unit of normalised time
     trunk: np.ndarray      # (M,) the trunk line's pitch, nose-up, from its pitch at rest, radians
 
 
@@ -160,10 +162,8 @@ class JumpPostures:
         (The one frame that can fall in the wait shows the gait the jump leaves: the jump blends
         in from it.) A push that would leave the paws down for fewer than ``PUSH_FRAMES`` frames
         is drawn out to them instead."""
-        gait = self.gait
-        takeoff = max(gait.contact[paw][0][1] for paw in PAW_ORDER if girdle(paw) == HIND)
-        touchdown = min(gait.contact[paw][1][0] for paw in PAW_ORDER)
-        hind, fore, _ = self.sweep(alpha)
+        takeoff, touchdown = _in_the_air(self.gait)
+        hind, fore = self.sweep(alpha)
         grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
         approach, air = max(approach, 0.1), max(air, 0.1)
         share = np.linspace(0.0, 1.0, 33)[1:]
@@ -193,13 +193,10 @@ class JumpPostures:
         return JumpClock(seconds=np.concatenate(seconds), u=np.concatenate(u), touchdown=touchdown)
 
     def sweep(self, alpha):
-        """(hind, fore, height): how far behind the centre of mass, in the body frame, the hind
-        paws and the forepaws are (M,), and how far below it each paw is (M, 4), at each of the
-        jump's normalised times, at ``alpha``."""
-        measures = self.measures(alpha)
-        back = measures.relative[..., 1]                          # +Y is backwards: the dog faces -Y
-        return (back[:, list(paws_of(HIND))].mean(axis=1), back[:, list(paws_of(FORE))].mean(axis=1),
-                -measures.relative[..., 2])
+        """(hind, fore): how far behind the centre of mass, in the body frame, the hind paws and
+        the forepaws are (M,) at each of the jump's normalised times, at ``alpha``."""
+        back = self.measures(alpha).relative[..., 1]               # +Y is backwards: the dog faces -Y
+        return back[:, list(paws_of(HIND))].mean(axis=1), back[:, list(paws_of(FORE))].mean(axis=1)
 
     def measures(self, alpha) -> PostureMeasures:
         """What the postures at each of the jump's normalised times (``_CLOCK_SAMPLES``) are, at
@@ -239,8 +236,7 @@ class JumpPostures:
         its rate is that momentum, less the limbs' own, over the posture's moment of inertia."""
         gait, measures = self.gait, self.measures(alpha)
         grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
-        leaves = max(gait.contact[paw][0][1] for paw in PAW_ORDER)
-        lands = min(gait.contact[paw][1][0] for paw in PAW_ORDER)
+        leaves, lands = _in_the_air(gait)
         hindquarters = max(gait.contact[paw][1][0] for paw in PAW_ORDER if girdle(paw) == HIND)
         lift = 0.5 * G * flight                      # m/s: the vertical speed such a flight leaves with
         inside = (grid >= leaves) & (grid <= lands)
@@ -284,7 +280,6 @@ class JumpPostures:
         frames = slice(start, end)
         u = clock(np.arange(end - start) * dt + lag)
         pitch, above = self.pitch(clock, alpha[start], scheduled.request.flight)
-        # (On past the jump's end, into the gait after it; added, should another jump begin there.)
         arrays.pitch[frames] = pitch(np.arange(end - start) * dt + lag)
         own = np.zeros((end - start, self.skeleton.rig.bone_count, 3))
         own[:, gait.channel_bone, gait.channel_axis] = function.angles(u, alpha[frames])
@@ -321,10 +316,20 @@ class JumpPostures:
                           landing_height=height)
 
 
+def _in_the_air(gait: Gait) -> tuple[float, float]:
+    """The normalised times a jump leaves the ground, its hind paws' push over, and meets it
+    again, its first paws down."""
+    return (max(gait.contact[paw][0][1] for paw in PAW_ORDER if girdle(paw) == HIND),
+            min(gait.contact[paw][1][0] for paw in PAW_ORDER))
+
+
 def _trunk_pitch(skeleton: Skeleton, world: np.ndarray) -> np.ndarray:
-    """(M,) the trunk line's pitch (``names.TRUNK_LINE``), nose-up, radians, in ``world`` (M, J, 4, 4)."""
-    back, front = (world[:, skeleton.rig.index(name), :3, 3] for name in TRUNK_LINE)
-    line = front - back
+    """(M,) the trunk line's pitch (``names.TRUNK_LINE``: from the pelvis to the tail of the last
+    spine bone, which every rig has), nose-up, radians, in ``world`` (M, J, 4, 4)."""
+    rig = skeleton.rig
+    spine = rig.index(SPINE_BONES[-1])
+    front = world[:, spine, :3, 3] + world[:, spine, :3, 1] * rig.length[spine]
+    line = front - world[:, rig.index(TRUNK_LINE[0]), :3, 3]
     return np.arctan2(line[:, 2], np.hypot(line[:, 0], line[:, 1]))
 
 

@@ -313,10 +313,13 @@ def _jump_figures(motion: dict, bent: np.ndarray) -> list[dict]:
     them."""
     time, com_z = motion["time"], motion["com"][:, 2]
     pitch = trunk_pitch(motion)
+    jumps = np.asarray(motion.get("jumps", ()), dtype=float).reshape(-1, 2)
+    # Each window stops at the jump before or after, so that no frame is two jumps'.
+    since, until = np.r_[-np.inf, jumps[:-1, 1]], np.r_[jumps[1:, 0], np.inf]
     out = []
-    for takeoff, touchdown in np.asarray(motion.get("jumps", ()), dtype=float).reshape(-1, 2):
-        push = (time >= takeoff - PUSH_WINDOW) & (time <= takeoff)
-        landing = (time >= touchdown) & (time <= touchdown + LANDING_WINDOW)
+    for (takeoff, touchdown), earliest, latest in zip(jumps, since, until):
+        push = (time >= max(takeoff - PUSH_WINDOW, earliest)) & (time <= takeoff)
+        landing = (time >= touchdown) & (time <= min(touchdown + LANDING_WINDOW, latest))
         figures = {"takeoff_s": float(takeoff), "touchdown_s": float(touchdown),
                    "push_m_s2": float(bent[push].max(initial=0.0)),
                    "landing_m_s2": float(bent[landing].max(initial=0.0))}

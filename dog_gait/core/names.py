@@ -53,7 +53,9 @@ def digits_bone(paw: str) -> str:
     return leg_bone_names(paw)[-1]
 
 
-TRUNK_LINE = ("pelvis", "neck.001")   # the trunk's pitch is its line's, from the pelvis to the base of the neck
+# The trunk's pitch is its line's, from the pelvis to the base of the neck: the head of the first
+# neck bone, which is the tail of the last spine bone (a rig without a neck has that).
+TRUNK_LINE = ("pelvis", "neck.001")
 
 # The bone of each leg that its turning twist turns: LF, RF, LH, RH.
 TWIST_BONES = tuple(leg_bone_names(paw)[1 if girdle(paw) == FORE else 0] for paw in PAW_ORDER)
