@@ -217,3 +217,36 @@ def test_the_trunk_leaves_nose_up_and_turns_nose_down_through_the_flight(course)
         assert 0.25 <= change <= 0.75
         takeoff_pitch.append(float(np.interp(takeoff, time, pitch)))
     assert np.all(np.diff(takeoff_pitch) > 0.0), takeoff_pitch      # the bars rise along both courses
+
+
+def angular_momentum(simulation) -> np.ndarray:
+    """(F,) the body's angular momentum about its centre of mass, about the lateral axis (+X, the
+    dog heading -Y), per unit of its mass (m^2/s): each segment's mass at its midpoint, its
+    velocity by central differences over the frames."""
+    skeleton, fps = simulation.skeleton, simulation.fps
+    world = skeleton.forward(simulation.local_rotations(), simulation.root)
+    mass = skeleton.rig.mass / skeleton.rig.mass.sum()
+    mid = skeleton.midpoints(world, np.arange(skeleton.rig.bone_count))
+    com = np.einsum("fja,j->fa", mid, mass)
+    arm = mid - com[:, None]
+    speed = np.gradient(arm, 1.0 / fps, axis=0)
+    return np.einsum("j,fj->f", mass, arm[..., 1] * speed[..., 2] - arm[..., 2] * speed[..., 1])
+
+
+@pytest.mark.parametrize("gait, flight", [("trot", 0.3), ("trot", 0.75), ("gallop", 0.45)])
+def test_the_body_keeps_its_angular_momentum_about_its_centre_of_mass_in_the_air(gait, flight):
+    """Issue 20, item 2, the paper's rotation about the centre of mass: from the take-off to the
+    touchdown the body's angular momentum about its centre of mass stays what it was (within 2 %,
+    the frames next to either instant left out, their differences straddling it), and turns it
+    nose-down. Before, the trunk stayed level whatever the limbs did: it changed sign within a
+    flight (from -0.058 to +0.041 m^2/s over a 0.75 s trot jump)."""
+    course = parse_course({"gait": gait, "duration": 5, "fps": ENGINE_RATE, "keys": [{"time": 2.0, "jump": {"flight": flight}}]})
+    simulation = Simulation(prepare(course))
+    motion = simulation.run()
+    momentum, time = angular_momentum(simulation), motion["time"]
+    (takeoff, touchdown), = motion["jumps"]
+    air = (time > takeoff + 1.0 / ENGINE_RATE) & (time < touchdown - 1.0 / ENGINE_RATE)
+    assert air.sum() >= 5
+    kept = momentum[air]
+    assert kept.mean() > 0.0                                        # about +X: nose-down
+    assert kept.max() - kept.min() <= 0.02 * kept.mean(), kept.round(4)
