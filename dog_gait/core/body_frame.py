@@ -13,7 +13,7 @@ import numpy as np
 from .joints import JointTrack
 from .leg_ik import LegIK
 from .names import SPINE_BONES
-from .skeleton import Skeleton
+from .skeleton import Skeleton, pitch_matrix
 
 BODY_CHUNK = 1024    # frames per FK chunk, to bound memory
 SPINE_MARGIN = 0.9   # of the spine joints' side-bend limits
@@ -35,12 +35,10 @@ class BodyFrame:
     def pitched(self, pitch: np.ndarray) -> np.ndarray:
         """(F, 4, 4) the body frame's rigid turns by ``pitch`` (F,) radians, nose-up, about the
         lateral axis through the rest pose's centre of mass."""
-        c, s = np.cos(pitch), np.sin(pitch)
         turns = np.zeros((len(pitch), 4, 4))
-        turns[:, 0, 0] = turns[:, 3, 3] = 1.0
-        # Nose-up turns the -Y end (the head) up: about -X.
-        turns[:, 1, 1], turns[:, 1, 2], turns[:, 2, 1], turns[:, 2, 2] = c, s, -s, c
+        turns[:, :3, :3] = pitch_matrix(pitch)
         turns[:, :3, 3] = self.pivot - turns[:, :3, :3] @ self.pivot
+        turns[:, 3, 3] = 1.0
         return turns
 
     def bend_spine(self, angles, curve):
@@ -124,13 +122,16 @@ class BodyFrame:
         parents = self.rig.parent[self.ik.roots]
         rest = self.skeleton.rest[parents, :3, :3]
         trunk = self.trunk_bones
-        turns = self.pitched(np.zeros(F) if pitch is None else pitch)
+        # Unpitched (frames between samples: their root carries the pitch), the root is the rest
+        # frame's own, inverted once rather than at every frame.
+        turns = None if pitch is None else self.pitched(pitch)
+        unroot_level = np.linalg.inv(self.root)
         bones = trunk[1:] if extras else self.anchor_path
         for start in range(0, F, BODY_CHUNK):
             frames = slice(start, min(F, start + BODY_CHUNK))
             world = np.zeros((frames.stop - start, J, 4, 4))
             world[..., 3, 3] = 1.0
-            world[:, 0] = turns[frames] @ self.root
+            world[:, 0] = self.root if turns is None else turns[frames] @ self.root
             if bones.size:
                 self.skeleton.refresh(world, self.compose(angles[frames], yaw[frames], bones), bones)
             girdles = world[:, parents]                                                 # each leg's anchor
@@ -141,7 +142,8 @@ class BodyFrame:
             if extras:
                 girdle = turn @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])
-                unroot = np.linalg.inv(world[:, 0])
+                unroot = (np.broadcast_to(unroot_level, world[:, 0].shape) if turns is None
+                          else np.linalg.inv(world[:, 0]))
                 out["anchors"][frames] = unroot[:, None] @ world[:, anchors]
                 points = self.skeleton.points(world, trunk_points)
                 out["trunk_points"][frames] = (np.einsum("fab,fpb->fpa", unroot[:, :3, :3], points)

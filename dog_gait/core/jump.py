@@ -26,7 +26,7 @@ from .course import JumpRequest
 from .gait import ALIGNMENT_SHIFTS, G, Gait, GaitFunction, stance_schedule
 from .leg_ik import leg_reach, leg_roots
 from .names import FORE, HIND, PAW_ORDER, SPINE_BONES, TRUNK_LINE, girdle, paws_of
-from .skeleton import Skeleton
+from .skeleton import Skeleton, line_pitch, pitch_matrix
 from .timeline import quintic, smoothstep
 
 JUMP_BLEND = 0.15    # fraction of a jump over which its postures take over from the gait
@@ -256,7 +256,7 @@ class JumpPostures:
                           settled=clock.at(hindquarters), seconds=clock.at(leaves) + seconds, values=curve,
                           rates=(float(turning[0]), float(turning[-1])))
         # The paws and the hips as the pitch at touchdown turns them about the centre of mass.
-        paws, hips = (_pitched(points, curve[-1]) for points in (measures.relative, measures.hips))
+        paws, hips = (points @ pitch_matrix(curve[-1]).T for points in (measures.relative, measures.hips))
         across = np.linalg.norm((paws - hips)[..., :2], axis=-1)
         drop = np.minimum(hips[..., 2] - paws[..., 2], np.sqrt(np.maximum(self.reach ** 2 - across ** 2, 0.0)))
         return pitch, drop - hips[..., 2]
@@ -329,17 +329,7 @@ def _trunk_pitch(skeleton: Skeleton, world: np.ndarray) -> np.ndarray:
     rig = skeleton.rig
     spine = rig.index(SPINE_BONES[-1])
     front = world[:, spine, :3, 3] + world[:, spine, :3, 1] * rig.length[spine]
-    line = front - world[:, rig.index(TRUNK_LINE[0]), :3, 3]
-    return np.arctan2(line[:, 2], np.hypot(line[:, 0], line[:, 1]))
-
-
-def _pitched(points: np.ndarray, pitch: float) -> np.ndarray:
-    """``points`` (..., 3) relative to the centre of mass, turned ``pitch`` radians nose-up about it."""
-    c, s = np.cos(pitch), np.sin(pitch)
-    turned = points.copy()
-    turned[..., 1] = c * points[..., 1] + s * points[..., 2]
-    turned[..., 2] = -s * points[..., 1] + c * points[..., 2]
-    return turned
+    return line_pitch(front - world[:, rig.index(TRUNK_LINE[0]), :3, 3])
 
 
 def _integral(values: np.ndarray, at: np.ndarray) -> np.ndarray:

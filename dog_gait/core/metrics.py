@@ -16,6 +16,7 @@ from .timeline import before, runs, stances
 from .course import MAX_FRAMES
 from .files import MB, check_file, write_atomically
 from .names import PAW_ORDER, TRUNK_LINE
+from .skeleton import line_pitch
 
 MOTION_FIELDS = ("fps", "time", "point_names", "points", "radii", "paws", "contact", "com", "root", "heading",
                  "phase", "gait", "alpha", "period", "turn", "hurdles", "events", "jumps")
@@ -303,8 +304,7 @@ def trunk_pitch(motion: dict) -> np.ndarray | None:
     if not all(name in names for name in TRUNK_LINE):
         return None
     back, front = (motion["points"][:, names.index(name)] for name in TRUNK_LINE)
-    line = front - back
-    return np.degrees(np.arctan2(line[:, 2], np.hypot(line[:, 0], line[:, 1])))
+    return np.degrees(line_pitch(front - back))
 
 
 def _jump_figures(motion: dict, bent: np.ndarray) -> list[dict]:

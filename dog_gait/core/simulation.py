@@ -27,7 +27,8 @@ from .flight import Fall, ballistic_fit
 from .joints import JointTrack
 from .leg_ik import LegIK
 from .legs import LegSolve, LegSolveEach
-from .placement import BodyShape, PawSchedule, Placement, curvature, jumping_samples, paw_holds, paw_speed, place_body
+from .placement import (BodyShape, PawSchedule, Placement, curvature, jumping_samples, on_footprint, paw_holds,
+                        paw_speed, place_body)
 from .sampling import sampling, spline_tangents
 from .skeleton import Skeleton
 from .timeline import runs, stances
@@ -190,8 +191,8 @@ class Simulation:
             # (outside jumps), it is as far onto its footprint as its own time's share says, from
             # the cubic through where the samples' paths had it before their own share moved it.
             lifting = contact_on[on.low] & ~contact_on[after]
-            onto = (1.0 - coming) * on.values(path) + coming * targets_on[lands_at, np.arange(4)[None, :]]
-            landing = (~contact_on[on.low] & contact_on[after] & ~jumping[after][:, None])[..., None] | (coming > 0.0)
+            onto, coming_down = on_footprint(on.values(path), held, coming, targets_on[lands_at, np.arange(4)[None, :]])
+            landing = (~contact_on[on.low] & contact_on[after] & ~jumping[after][:, None])[..., None] | coming_down
             landing[..., 2] = False                          # (its height the legs', lifted to ``held``)
             targets = np.where(landing, onto, np.where(lifting[..., None], on.values(engine.legs.paws), targets))
             pinned = pinned | landing | lifting[..., None]

@@ -67,6 +67,17 @@ def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray
     return out
 
 
+def pitch_matrix(pitch: np.ndarray | float) -> np.ndarray:
+    """(..., 3, 3) turns nose-up by ``pitch`` radians about the lateral axis: the dog faces -Y, so
+    its head rises turning about -X."""
+    return axis_angle_matrix(np.array([-1.0, 0.0, 0.0]), pitch)
+
+
+def line_pitch(line: np.ndarray) -> np.ndarray:
+    """(...,) how far ``line`` (..., 3) rises above the horizontal, radians."""
+    return np.arctan2(line[..., 2], np.hypot(line[..., 0], line[..., 1]))
+
+
 def euler_xyz_matrix(angles: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) from Blender 'XYZ' Euler angles (..., 3): Rz @ Ry @ Rx."""
     angles = np.asarray(angles, dtype=float)

@@ -12,9 +12,8 @@ def smoothstep(u: np.ndarray) -> np.ndarray:
 
 
 def smootherstep(u: np.ndarray) -> np.ndarray:
-    """The quintic ease: flat to its second derivative at both ends."""
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * u * (u * (6.0 * u - 15.0) + 10.0)
+    """The quintic ease from 0 to 1: flat to its second derivative at both ends."""
+    return quintic(np.clip(u, 0.0, 1.0), 0.0, 0.0, 1.0, 0.0)
 
 
 def hermite(s, p1, m1, p2, m2):
