@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from dog_gait.core.course import ENGINE_RATE, CourseError, parse_course
+from dog_gait.core.jump import GATHER_SHARE
 from dog_gait.core.metrics import metrics, trunk_pitch
 from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.prepare import prepare
@@ -38,9 +39,16 @@ def test_a_jump_holds_its_paws_and_flies_ballistically(gait, period, flight, alp
     assert figures["flight_com_error_mm"] <= 1.0
 
     frames = np.flatnonzero(motion["gait"] == "jump")
-    assert len(frames) and np.all(np.diff(frames) == 1) and frames[0] >= 2.0 * course.fps
+    assert len(frames) and np.all(np.diff(frames) == 1)
     assert motion["gait"][frames[-1] + 1] == gait                       # back to the gait after it
     contact = motion["contact"]
+    # It leaves from the first hind touchdown after its key, gathered (issue 20, item 1): at a
+    # trot that step's paws land as the last of the step before lift, at most GATHER_SHARE of a
+    # swing early, so that paws are down through the steps before the push (a suspension came
+    # just before it). A gallop's step before ends on its forepaws, and is not gathered yet.
+    assert 2.0 * course.fps - frames[0] <= np.ceil(GATHER_SHARE * period * course.fps)
+    if gait == "trot":
+        assert contact[frames[0] - 3:frames[0]].any(axis=1).all()
     hind = [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]
     start = frames[0]
     assert (contact[start, hind] & ~contact[start - 1, hind]).any()    # it takes off a hind step
@@ -245,7 +253,8 @@ def test_the_body_keeps_its_angular_momentum_about_its_centre_of_mass_in_the_air
     motion = simulation.run()
     momentum, time = angular_momentum(simulation), motion["time"]
     (takeoff, touchdown), = motion["jumps"]
-    air = (time > takeoff + 1.0 / ENGINE_RATE) & (time < touchdown - 1.0 / ENGINE_RATE)
+    # (A frame a step from an instant on a frame is next to it, whatever the rounding.)
+    air = (time > takeoff + 1.0 / ENGINE_RATE + 1e-9) & (time < touchdown - 1.0 / ENGINE_RATE - 1e-9)
     assert air.sum() >= 5
     kept = momentum[air]
     assert kept.mean() > 0.0                                        # about +X: nose-down

@@ -8,15 +8,15 @@ mid-cycle. Placing the body in the world from these angles is :mod:`.placement`'
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .gait import (
     ALIGNMENT_SHIFTS, SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule,
     twist_amplitude)
-from .jump import JumpPostures, LeftGait, ScheduledJump, alignment_after_jump, land, next_hind_touchdown
-from .names import TWIST_BONES
+from .jump import JumpPostures, LeftGait, ScheduledJump, alignment_after_jump, gather_before, land, next_hind_touchdown
+from .names import PAW_ORDER, TWIST_BONES, leg_bone_names
 from .rigspec import Rig
 from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
 from .timeline import smoothstep
@@ -69,6 +69,8 @@ class JointTrack:
         self.gaits = gaits
         self.functions = {name: GaitFunction(g, rig) for name, g in gaits.items() if g.kind == "cyclic"}
         self.twist_bones = np.array([rig.index(b) for b in TWIST_BONES])
+        self.leg_bones = [np.array([rig.index(b) for b in leg_bone_names(paw) if b in rig.names], dtype=np.int64)
+                          for paw in PAW_ORDER]
         skeleton = Skeleton(rig)
         # The rig's jump gait (the first, if it has several).
         jump = next((g for g in gaits.values() if g.kind == "jump"), None)
@@ -109,18 +111,22 @@ class JointTrack:
                 offset += alignment_after_jump(gait, phase[cursor] + offset, period[cursor], down)
             elif previous is not None and previous != name:
                 offset += self._alignment(self.gaits[previous], gait, phase[cursor] + offset)
-            jump = None
+            jump, gather = None, None
             if pending and pending[0].frame < end:
                 request = pending.pop(0)
-                takeoff, lag = next_hind_touchdown(gait, phase, offset, max(request.frame, cursor + 1), F, dt)
+                earliest = max(request.frame, cursor + 1)
+                takeoff, lag, gather = self._gathered(gait, phase, offset, earliest, cursor, F, dt)
                 clock = self.jump.clock(request.flight, request.alpha, request.approach, request.air, lag, dt)
                 length = int(np.ceil((clock.duration - lag) * fps))
                 if takeoff + length <= F:
                     end, jump = takeoff, ScheduledJump(request=request, clock=clock, start=takeoff, length=length,
-                                                       lag=lag)
+                                                       lag=lag, early=0.0 if gather is None else gather.early)
+                else:
+                    gather = None
             frames = slice(cursor, end)
             shift[frames] = offset
-            own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames])
+            own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames],
+                               None if gather is None else gather.shifts(np.arange(cursor, end) * dt))
             angles[frames], yaw[frames], stance[frames], progress[frames] = own
             if previous == _JUMP:
                 jumping[cursor:cursor + land(arrays, cursor, end, dt)] = True
@@ -134,8 +140,9 @@ class JointTrack:
                 alpha[frames] = jump.request.alpha
                 active[frames] = asked[frames] = self.jump.gait.name
                 jumping[frames] = True
+                gathered = None if gather is None else gather.shifts(np.arange(cursor, cursor + length) * dt)
                 leaving = LeftGait(*self._steady(name, phase[frames] + shift[cursor - 1],
-                                                 alpha[cursor - 1:cursor].repeat(length), turn[frames]),
+                                                 alpha[cursor - 1:cursor].repeat(length), turn[frames], gathered),
                                    duty=self.gaits[name].duty)
                 timings.append(self.jump.write(arrays, jump, leaving, dt))
                 jump_spans.append((cursor, cursor + length))
@@ -156,14 +163,36 @@ class JointTrack:
             raise KeyError(f"unknown gait '{name}' (known: {known})")
         return self.gaits[name]
 
-    def _steady(self, name, phase, alpha, turn):
-        """Angles (M, J, 3), yaw (M, 4), stance and progress of one gait at steady controls."""
+    def _steady(self, name, phase, alpha, turn, shifts=None):
+        """Angles (M, J, 3), yaw (M, 4), stance and progress of one gait at steady controls; with
+        ``shifts`` (M, 4), each paw's leg (its bones, stance, progress and twist) at the phase
+        shifted by its own (a gather's)."""
         gait, function = self.gaits[name], self.functions[name]
         angles = np.zeros((len(phase), self.rig.bone_count, 3))
         angles[:, gait.channel_bone, gait.channel_axis] = function.angles(phase, alpha)
         stance, progress = stance_schedule(phase, gait.offsets, gait.duty)
         yaw = leg_twist(progress, stance, twist_amplitude(turn, gait)[:, None])
+        for k in np.flatnonzero(np.any(shifts, axis=0)) if shifts is not None else ():
+            moved, moved_yaw, moved_stance, moved_progress = self._steady(name, phase + shifts[:, k], alpha, turn)
+            angles[:, self.leg_bones[k]] = moved[:, self.leg_bones[k]]
+            yaw[:, k], stance[:, k], progress[:, k] = moved_yaw[:, k], moved_stance[:, k], moved_progress[:, k]
         return angles, yaw, stance, progress
+
+    @staticmethod
+    def _gathered(gait: Gait, phase, offset, earliest: int, cursor: int, F: int, dt: float):
+        """(first frame, lag, :class:`~.jump.Gather` or None) of a jump that leaves from the first
+        hind touchdown from frame ``earliest`` on: where a suspension comes before that
+        touchdown, its paws land earlier, at the last lift-off before it, and the jump begins
+        there (the approach's last step gathered; its last swing eased in from no earlier than
+        ``cursor``, where this run of the gait begins)."""
+        frame, lag = next_hind_touchdown(gait, phase, offset, earliest, F, dt)
+        gather = gather_before(gait, phase, offset, frame, lag, dt) if frame < F else None
+        if gather is None:
+            return frame, lag, None
+        first = int(np.ceil(gather.at / dt - 1e-9))
+        if first <= cursor:
+            return frame, lag, None
+        return first, first * dt - gather.at, replace(gather, swung=np.maximum(gather.swung, cursor * dt))
 
     def _alignment(self, old: Gait, new: Gait, phase: float) -> float:
         """The phase shift of the new gait that best keeps each paw's stance over the next stride,

@@ -1,7 +1,10 @@
 """A jump (no bpy): what is asked for, the clock that times its postures, its postures written
 into the joint motion, and when it leaves and meets the ground.
 
-A jump takes off from the next hind step of the gait it interrupts: the hind paws push while the
+A jump takes off from the next hind step of the gait it interrupts, gathered: where a suspension
+comes before that step, its paws land earlier, as the last paws of the step before lift, so that
+the body is carried from the approach's last step into the push (a trot's or a pace's; a
+gallop's step before ends on its forepaws, and is not gathered yet). The hind paws push while the
 body speeds up to its speed in the air, the postures run through the flight, and the forepaws then
 the hind paws land while it slows back to the approach's speed. The clock runs the jump's
 normalised time so that the planted paws sweep back under the centre of mass at the body's
@@ -34,6 +37,10 @@ PUSH_TIME = (0.04, 0.30)      # s, bounds on the push
 PUSH_FRAMES = 2      # frames at least that a push leaves the planted paw down, room to launch from
 LANDING_TIME_RANGE = (0.02, 0.40)  # s, bounds on the landing
 LANDING_BLEND = 0.15  # s over which the gait takes over from the landing posture
+# Of a swing, the most the gather shortens the last swing of the paws a jump leaves from, so that
+# they land as the last paws of the step before lift and no suspension comes before the push [EST].
+GATHER_SHARE = 0.35
+_PAST_TOUCHDOWN = 1e-9  # of a stride
 _CLOCK_SAMPLES = 401  # normalised times at which a jump's paw sweep is measured
 
 
@@ -47,6 +54,8 @@ class JumpTiming:
     touchdown: float       # s, the instant its first paws land
     speed: float           # m/s over the ground in the air
     landing_height: float  # m, the centre of mass above the ground when the first paws land
+    gather: float          # m the body travels from its first frame to the hind touchdown its
+                           # gather brought forward (0 without a gather)
 
 
 @dataclass(frozen=True)
@@ -130,6 +139,7 @@ class ScheduledJump:
     start: int             # its first frame
     length: int            # its frames
     lag: float             # s
+    early: float = 0.0     # s its gather brought its first paws down early (:class:`Gather`)
 
 
 class JumpPostures:
@@ -313,7 +323,7 @@ class JumpPostures:
         height = float(np.interp(clock.touchdown, np.linspace(0.0, 1.0, _CLOCK_SAMPLES), above[:, lands].mean(axis=1)))
         return JumpTiming(first=start, end=end, takeoff=began + lifted,
                           touchdown=began + clock.at(clock.touchdown), speed=float(scheduled.request.air),
-                          landing_height=height)
+                          landing_height=height, gather=scheduled.early * float(scheduled.request.approach))
 
 
 def _in_the_air(gait: Gait) -> tuple[float, float]:
@@ -351,6 +361,57 @@ def next_hind_touchdown(gait: Gait, phase, offset, start, F, dt) -> tuple[int, f
     touched = stance[1 + down[0], hind] & ~stance[down[0], hind]
     rate = (phase[frame] - phase[frame - 1]) / dt
     return frame, float(local[touched].min() / rate)
+
+
+@dataclass(frozen=True)
+class Gather:
+    """The approach's last step made continuous: the paws a jump leaves from (``paws`` (4,) bool)
+    land ``early`` seconds before the gait would have set them down, as the last paws of the
+    step before lift (so that no suspension comes before the push), their last swing run faster
+    from its start (``swung`` (4,) s, when each began) to that instant, ``at`` (s)."""
+
+    paws: np.ndarray
+    early: float
+    at: float
+    swung: np.ndarray
+    rate: float            # strides per second, the gait's there
+
+    def shifts(self, time: np.ndarray) -> np.ndarray:
+        """(M, 4) each paw's phase shift at the instants ``time`` (M,), s: easing in from its
+        swing's start, the whole ``early`` from the instant it lands on."""
+        time = np.asarray(time)[:, None]
+        span = np.maximum(self.at - self.swung, 1e-9)
+        share = smoothstep((time - self.swung[None, :]) / span[None, :])
+        # From the instant on, a hair past the touchdown, so that rounding cannot leave a paw
+        # at the very end of its swing.
+        shift = self.early * self.rate * share + np.where(time >= self.at - 1e-12, _PAST_TOUCHDOWN, 0.0)
+        return np.where(self.paws[None, :], shift, 0.0)
+
+
+def gather_before(gait: Gait, phase, offset, frame: int, lag: float, dt: float) -> Gather | None:
+    """The :class:`Gather` of a jump leaving from the hind touchdown ``lag`` s before ``frame``,
+    or None where a paw is down until that touchdown (no suspension before it) or the step
+    before ends on forepaws alone: the paws that touch down then land when the last of the
+    others lifts, at most ``GATHER_SHARE`` of their swing earlier."""
+    rate = (phase[frame] - phase[frame - 1]) / dt
+    if rate <= 0.0:
+        return None
+    local = np.mod(phase[frame] + offset - lag * rate - gait.offsets, 1.0)
+    landing = np.minimum(local, 1.0 - local) < 1e-6
+    others = ~landing
+    if not others.any() or (local[others] < gait.duty[others]).any():
+        return None
+    lifted = (local[others] - gait.duty[others]) / rate                  # s each other paw has been up
+    last = np.flatnonzero(others)[lifted <= lifted.min() + 1e-9]
+    if not any(girdle(PAW_ORDER[k]) == HIND for k in last):
+        # The step before ends on forepaws (a gallop's): gathered, they would leave the ground
+        # only as the push begins, and fold for the flight within it.
+        return None
+    swing = (1.0 - gait.duty[landing]) / rate
+    early = min(float(lifted.min()), GATHER_SHARE * float(swing.min()))
+    touchdown = frame * dt - lag
+    swung = np.where(landing, touchdown - (1.0 - gait.duty) / rate, touchdown)
+    return Gather(paws=landing, early=early, at=touchdown - early, swung=swung, rate=rate)
 
 
 def alignment_after_jump(gait: Gait, phase: float, period: float, down: np.ndarray) -> float:

@@ -34,7 +34,7 @@ from .rigspec import Rig
 from .simulation import Simulation
 
 TABLE_VERSION = 9
-JUMP_TABLE_VERSION = 18
+JUMP_TABLE_VERSION = 19
 FLIGHTS = np.linspace(*JUMP_FLIGHT_RANGE, 12)  # s, the jump table's grid (the jump's own range)
 # m: the bar positions ahead of the take-off at which a jump's clearance is measured, 1 cm apart.
 PROFILE_DISTANCES = np.arange(0.0, 4.0, 0.01)
@@ -200,6 +200,7 @@ class JumpTable:
     takeoff: np.ndarray     # (N,) m, that bar position ahead of the centre of mass at take-off
     length: np.ndarray      # (N,) m the centre of mass travels from take-off to touchdown
     apex: np.ndarray        # (N,) m, the top of the centre of mass's parabola above the ground
+    gather: np.ndarray      # (N,) m from the take-off's first frame to the hind touchdown its gather brought forward
 
     def flight_giving(self, field: str, wanted: float) -> float:
         """The shortest flight whose jump ``field`` ("length" or "apex") is ``wanted``, from the
@@ -276,7 +277,7 @@ def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -
     """Run a jump of every flight on the grid from the course's approach and measure it."""
     distances = PROFILE_DISTANCES
     direction = np.array([0.0, -1.0])
-    measured = {name: [] for name in ("clearance", "takeoff", "length", "apex")}
+    measured = {name: [] for name in ("clearance", "takeoff", "length", "apex", "gather")}
     for flight in FLIGHTS:
         trial = replace(course, keys=({"time": 1.0, "jump": jump_key(flight, jump_alpha, speed)},), hurdles=(),
                         duration=4.0, start_position=(0.0, 0.0), start_heading=0.0, turn=0.0)
@@ -287,7 +288,7 @@ def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -
         best = int(np.argmax(np.where(np.isfinite(profile), profile, -np.inf)))
         length, apex = jump_size(motion, 0)
         for name, value in (("clearance", profile[best]), ("takeoff", distances[best]), ("length", length),
-                            ("apex", apex)):
+                            ("apex", apex), ("gather", simulation.engine.joints.timings[0].gather)):
             measured[name].append(value)
     return JumpTable(flight=FLIGHTS.copy(), **{name: np.array(values) for name, values in measured.items()})
 
