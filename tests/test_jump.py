@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dog_gait.core.course import ENGINE_RATE, CourseError, parse_course
+from dog_gait.core.course import ENGINE_RATE, CourseError, parse_course, with_tracks
 from dog_gait.core.jump import GATHER_SHARE
 from dog_gait.core.metrics import metrics, trunk_pitch
 from dog_gait.core.names import PAW_ORDER
@@ -43,12 +43,15 @@ def test_a_jump_holds_its_paws_and_flies_ballistically(gait, period, flight, alp
     assert motion["gait"][frames[-1] + 1] == gait                       # back to the gait after it
     contact = motion["contact"]
     # It leaves from the first hind touchdown after its key, gathered (issue 20, item 1): at a
-    # trot that step's paws land as the last of the step before lift, at most GATHER_SHARE of a
-    # swing early, so that paws are down through the steps before the push (a suspension came
-    # just before it). A gallop's step before ends on its forepaws, and is not gathered yet.
-    assert 2.0 * course.fps - frames[0] <= np.ceil(GATHER_SHARE * period * course.fps)
+    # trot that step's paws land as the last of the step before lift, at most GATHER_SHARE of
+    # their swing early, so that paws are down through the 0.1 s before the push (a suspension
+    # came just before it). A gallop's step before ends on its forepaws, and is not gathered yet.
     if gait == "trot":
-        assert contact[frames[0] - 3:frames[0]].any(axis=1).all()
+        swing = (1.0 - course.gaits[gait].duty.max()) * period
+        assert 2.0 * course.fps - frames[0] <= np.ceil(GATHER_SHARE * swing * course.fps)
+        assert contact[frames[0] - round(0.1 * course.fps):frames[0]].any(axis=1).all()
+    else:
+        assert frames[0] >= 2.0 * course.fps
     hind = [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]
     start = frames[0]
     assert (contact[start, hind] & ~contact[start - 1, hind]).any()    # it takes off a hind step
@@ -67,6 +70,39 @@ def test_a_jump_holds_its_paws_and_flies_ballistically(gait, period, flight, alp
     apex = climb ** 2 / (2 * G)
     assert climb > 0.5
     assert apex - G / course.fps ** 2 / 8 - 1e-3 <= z[takeoff:touchdown].max() - z[takeoff] <= apex + 1e-6
+
+
+def gathered_at(motion, fps) -> tuple[bool, bool]:
+    """Whether the first jump of ``motion`` begins on a hind paw's touchdown, and whether paws are
+    down through the 0.1 s before it (the gather, issue 20, item 1)."""
+    start = int(np.flatnonzero(motion["gait"] == "jump")[0])
+    contact, hind = motion["contact"], [PAW_ORDER.index("LH"), PAW_ORDER.index("RH")]
+    return (bool((contact[start, hind] & ~contact[start - 1, hind]).any()),
+            bool(contact[start - round(0.1 * fps):start].any(axis=1).all()))
+
+
+@pytest.mark.parametrize("fps, time", [(60, 1.8), (60, 2.0), (60, 2.1875), (24, 1.8)])
+def test_a_jump_gathers_its_step_where_the_cadence_changes_just_before_it(fps, time):
+    """Found by the review: the gather took the cadence at the touchdown for the whole step, so
+    with the period changed just before a jump its paws landed at the wrong instant, still in
+    the air when the jump began (9 of 88 such courses, no push). Its instants come from the phase
+    now."""
+    course = parse_course({"gait": "trot", "period": 0.4, "duration": 5, "fps": fps, "engine_rate": fps,
+                           "keys": [{"time": time, "period": 0.65}, {"time": time + 0.001, "jump": {"flight": 0.4}}]})
+    assert gathered_at(Simulation(prepare(course)).run(), fps) == (True, True)
+
+
+def test_a_slider_changing_on_every_frame_leaves_the_gathered_step_as_it_is():
+    """Found by the review: the gathered swing runs faster than the gait's rates, and with a
+    control changing on every frame (a keyframed slider) the transient limiter held those legs
+    back, by up to 0.09 rad, while their paws were due down. It is the jump's own now."""
+    course = parse_course({"gait": "trot", "duration": 5, "fps": 30, "keys": [{"time": 2.0, "jump": {"flight": 0.4}}]})
+    plain = Simulation(prepare(course)).engine.joints
+    wobbling = 1.0 + 1e-6 * np.sin(np.arange(course.frame_count))
+    keyed = Simulation(prepare(with_tracks(course, alpha=wobbling))).engine.joints
+    start = plain.jump_spans[0][0]
+    assert keyed.jump_spans[0][0] == start
+    np.testing.assert_allclose(keyed.angles[start - 12:start], plain.angles[start - 12:start], atol=1e-4)
 
 
 @pytest.mark.parametrize("flight", [0.3, 0.4, 0.5])

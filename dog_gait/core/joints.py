@@ -8,14 +8,15 @@ mid-cycle. Placing the body in the world from these angles is :mod:`.placement`'
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from .gait import (
     ALIGNMENT_SHIFTS, SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule,
     twist_amplitude)
-from .jump import JumpPostures, LeftGait, ScheduledJump, alignment_after_jump, gather_before, land, next_hind_touchdown
+from .jump import (
+    INSTANT, JumpPostures, LeftGait, ScheduledJump, alignment_after_jump, gather_before, land, next_hind_touchdown)
 from .names import PAW_ORDER, TWIST_BONES, leg_bone_names
 from .rigspec import Rig
 from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
@@ -128,6 +129,10 @@ class JointTrack:
             own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames],
                                None if gather is None else gather.shifts(np.arange(cursor, end) * dt))
             angles[frames], yaw[frames], stance[frames], progress[frames] = own
+            if gather is not None:
+                # The gathered swing runs faster than the gait's rates: a jump's own, not a
+                # transient to limit.
+                jumping[max(cursor, int(np.floor(gather.swung[gather.paws].min() / dt))):end] = True
             if previous == _JUMP:
                 jumping[cursor:cursor + land(arrays, cursor, end, dt)] = True
             elif previous is not None and previous != name:
@@ -140,9 +145,9 @@ class JointTrack:
                 alpha[frames] = jump.request.alpha
                 active[frames] = asked[frames] = self.jump.gait.name
                 jumping[frames] = True
-                gathered = None if gather is None else gather.shifts(np.arange(cursor, cursor + length) * dt)
+                ahead = None if gather is None else gather.shifts(np.arange(cursor, cursor + length) * dt)
                 leaving = LeftGait(*self._steady(name, phase[frames] + shift[cursor - 1],
-                                                 alpha[cursor - 1:cursor].repeat(length), turn[frames], gathered),
+                                                 alpha[cursor - 1:cursor].repeat(length), turn[frames], ahead),
                                    duty=self.gaits[name].duty)
                 timings.append(self.jump.write(arrays, jump, leaving, dt))
                 jump_spans.append((cursor, cursor + length))
@@ -186,13 +191,13 @@ class JointTrack:
         there (the approach's last step gathered; its last swing eased in from no earlier than
         ``cursor``, where this run of the gait begins)."""
         frame, lag = next_hind_touchdown(gait, phase, offset, earliest, F, dt)
-        gather = gather_before(gait, phase, offset, frame, lag, dt) if frame < F else None
+        gather = gather_before(gait, phase, offset, frame, lag, dt, since=cursor * dt) if frame < F else None
         if gather is None:
             return frame, lag, None
-        first = int(np.ceil(gather.at / dt - 1e-9))
+        first = int(np.ceil((gather.at - INSTANT) / dt))
         if first <= cursor:
             return frame, lag, None
-        return first, first * dt - gather.at, replace(gather, swung=np.maximum(gather.swung, cursor * dt))
+        return first, max(first * dt - gather.at, 0.0), gather
 
     def _alignment(self, old: Gait, new: Gait, phase: float) -> float:
         """The phase shift of the new gait that best keeps each paw's stance over the next stride,

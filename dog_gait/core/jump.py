@@ -2,9 +2,9 @@
 into the joint motion, and when it leaves and meets the ground.
 
 A jump takes off from the next hind step of the gait it interrupts, gathered: where a suspension
-comes before that step, its paws land earlier, as the last paws of the step before lift, so that
-the body is carried from the approach's last step into the push (a trot's or a pace's; a
-gallop's step before ends on its forepaws, and is not gathered yet). The hind paws push while the
+comes before that step (a trot's), its paws land earlier, as the last paws of the step before
+lift, so that the body is carried from the approach's last step into the push (a gallop's step
+before ends on its forepaws, and is not gathered yet). The hind paws push while the
 body speeds up to its speed in the air, the postures run through the flight, and the forepaws then
 the hind paws land while it slows back to the approach's speed. The clock runs the jump's
 normalised time so that the planted paws sweep back under the centre of mass at the body's
@@ -40,7 +40,8 @@ LANDING_BLEND = 0.15  # s over which the gait takes over from the landing postur
 # Of a swing, the most the gather shortens the last swing of the paws a jump leaves from, so that
 # they land as the last paws of the step before lift and no suspension comes before the push [EST].
 GATHER_SHARE = 0.35
-_PAST_TOUCHDOWN = 1e-9  # of a stride
+_PAST_TOUCHDOWN = 1e-9  # strides a gathered paw is put past its touchdown, so that rounding keeps it down
+INSTANT = 1e-9          # s: instants nearer than this are one
 _CLOCK_SAMPLES = 401  # normalised times at which a jump's paw sweep is measured
 
 
@@ -54,8 +55,8 @@ class JumpTiming:
     touchdown: float       # s, the instant its first paws land
     speed: float           # m/s over the ground in the air
     landing_height: float  # m, the centre of mass above the ground when the first paws land
-    gather: float          # m the body travels from its first frame to the hind touchdown its
-                           # gather brought forward (0 without a gather)
+    gather_distance: float  # m the body travels from the gathered touchdown the jump begins at
+                            # to the one the gait would have made (0 without a gather)
 
 
 @dataclass(frozen=True)
@@ -323,7 +324,7 @@ class JumpPostures:
         height = float(np.interp(clock.touchdown, np.linspace(0.0, 1.0, _CLOCK_SAMPLES), above[:, lands].mean(axis=1)))
         return JumpTiming(first=start, end=end, takeoff=began + lifted,
                           touchdown=began + clock.at(clock.touchdown), speed=float(scheduled.request.air),
-                          landing_height=height, gather=scheduled.early * float(scheduled.request.approach))
+                          landing_height=height, gather_distance=scheduled.early * float(scheduled.request.approach))
 
 
 def _in_the_air(gait: Gait) -> tuple[float, float]:
@@ -366,52 +367,59 @@ def next_hind_touchdown(gait: Gait, phase, offset, start, F, dt) -> tuple[int, f
 @dataclass(frozen=True)
 class Gather:
     """The approach's last step made continuous: the paws a jump leaves from (``paws`` (4,) bool)
-    land ``early`` seconds before the gait would have set them down, as the last paws of the
-    step before lift (so that no suspension comes before the push), their last swing run faster
-    from its start (``swung`` (4,) s, when each began) to that instant, ``at`` (s)."""
+    land at ``at`` (s), ``early`` s before the gait would have set them down, as the last paws of
+    the step before lift (so that no suspension comes before the push). Their last swing runs
+    ahead of the gait by a phase shift that eases in from ``swung`` (4,) s (when each swing began,
+    or the run of the gait did) to ``shift`` strides at ``at``, and holds it from then on."""
 
     paws: np.ndarray
     early: float
     at: float
     swung: np.ndarray
-    rate: float            # strides per second, the gait's there
+    shift: float
 
     def shifts(self, time: np.ndarray) -> np.ndarray:
-        """(M, 4) each paw's phase shift at the instants ``time`` (M,), s: easing in from its
-        swing's start, the whole ``early`` from the instant it lands on."""
+        """(M, 4) each paw's phase shift at the instants ``time`` (M,), s."""
         time = np.asarray(time)[:, None]
-        span = np.maximum(self.at - self.swung, 1e-9)
+        span = np.maximum(self.at - self.swung, INSTANT)
         share = smoothstep((time - self.swung[None, :]) / span[None, :])
         # From the instant on, a hair past the touchdown, so that rounding cannot leave a paw
         # at the very end of its swing.
-        shift = self.early * self.rate * share + np.where(time >= self.at - 1e-12, _PAST_TOUCHDOWN, 0.0)
+        shift = self.shift * share + np.where(time >= self.at - INSTANT, _PAST_TOUCHDOWN, 0.0)
         return np.where(self.paws[None, :], shift, 0.0)
 
 
-def gather_before(gait: Gait, phase, offset, frame: int, lag: float, dt: float) -> Gather | None:
-    """The :class:`Gather` of a jump leaving from the hind touchdown ``lag`` s before ``frame``,
-    or None where a paw is down until that touchdown (no suspension before it) or the step
-    before ends on forepaws alone: the paws that touch down then land when the last of the
-    others lifts, at most ``GATHER_SHARE`` of their swing earlier."""
-    rate = (phase[frame] - phase[frame - 1]) / dt
-    if rate <= 0.0:
-        return None
-    local = np.mod(phase[frame] + offset - lag * rate - gait.offsets, 1.0)
+def gather_before(gait: Gait, phase, offset, frame: int, lag: float, dt: float,
+                  since: float = 0.0) -> Gather | None:
+    """The :class:`Gather` of a jump leaving from the hind touchdown ``lag`` s before ``frame``
+    (``phase`` (F,) the accumulated phase at frames ``dt`` apart, the gait at ``offset`` from it,
+    run since ``since`` s), or None where a paw is down until that touchdown (no suspension
+    before it) or the step before ends on forepaws alone: the paws that touch down then land when
+    the last of the others lifts, at most ``GATHER_SHARE`` of their swing since ``since``
+    earlier. Instants come from the phase itself, so that a cadence changing over the step is
+    followed."""
+    time = np.arange(len(phase)) * dt
+    touchdown = frame * dt - lag
+    reached = float(np.interp(touchdown, time, phase)) + offset             # the gait's phase then
+    local = np.mod(reached - gait.offsets, 1.0)
     landing = np.minimum(local, 1.0 - local) < 1e-6
     others = ~landing
     if not others.any() or (local[others] < gait.duty[others]).any():
         return None
-    lifted = (local[others] - gait.duty[others]) / rate                  # s each other paw has been up
-    last = np.flatnonzero(others)[lifted <= lifted.min() + 1e-9]
+    # Each other paw's lift-off, where its phase passed its duty.
+    lifted = np.interp(reached - offset - (local[others] - gait.duty[others]), phase, time)
+    last = np.flatnonzero(others)[lifted >= lifted.max() - INSTANT]
     if not any(girdle(PAW_ORDER[k]) == HIND for k in last):
         # The step before ends on forepaws (a gallop's): gathered, they would leave the ground
         # only as the push begins, and fold for the flight within it.
         return None
-    swing = (1.0 - gait.duty[landing]) / rate
-    early = min(float(lifted.min()), GATHER_SHARE * float(swing.min()))
-    touchdown = frame * dt - lag
-    swung = np.where(landing, touchdown - (1.0 - gait.duty) / rate, touchdown)
-    return Gather(paws=landing, early=early, at=touchdown - early, swung=swung, rate=rate)
+    swung = np.maximum(np.interp(reached - offset - (1.0 - gait.duty), phase, time), since)
+    early = min(touchdown - float(lifted.max()), GATHER_SHARE * float((touchdown - swung[landing]).min()))
+    if early <= INSTANT:
+        return None
+    at = touchdown - early
+    return Gather(paws=landing, early=early, at=at, swung=np.where(landing, swung, touchdown),
+                  shift=reached - (float(np.interp(at, time, phase)) + offset))
 
 
 def alignment_after_jump(gait: Gait, phase: float, period: float, down: np.ndarray) -> float:

@@ -40,8 +40,8 @@ WEIGHT_RAMP = 0.2          # fraction of a stance over which a paw's weight ease
 LIFTOFF_FADE = 0.3         # fraction of a swing over which the stance correction fades out
 HEIGHT_PRIOR = 1e-2        # weight pulling the fit towards the course's running height
 FOLD = 0.70                # of a leg's straight length, as close as a planted leg may fold it [EST]
-JUMP_FOLD = 0.65           # and as close while it gathers for a jump's push: a dog crouches deeper [EST]
-GATHER_TIME = 0.4          # s before a take-off that the gather's crouch may go that deep
+JUMP_FOLD = 0.65           # and as close while it crouches for a jump's push: a dog crouches deeper [EST]
+CROUCH_TIME = 0.4          # s before a take-off that the crouch may go that deep
 CEILING_RATE = 0.45        # shortest reaches a second, how fast the body lowers to let a leg reach
 CEILING_RANGE = 0.2        # shortest reaches, the largest such lowering eased in
 HOLD_HEIGHT = 0.02         # m, the highest a swinging paw is held above the ground near it [EST]
@@ -180,7 +180,7 @@ def _place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading
     pinned_at = on_ground[np.maximum(last_index(stance & ~before(stance)), 0), np.arange(4)[None, :]]
     hips_at = turn(R, hips)[..., :2] + translation[:, None, :2]
     across = np.linalg.norm(pinned_at - hips_at, axis=2)
-    fold = np.where(_gathering(schedule.jumps, np.arange(F) * dt), JUMP_FOLD, FOLD)
+    fold = np.where(_crouching(schedule.jumps, np.arange(F) * dt), JUMP_FOLD, FOLD)
     translation[:, 2] = _height(paws, com, weights, schedule, _reachable_height(across, hips, reach, stance, dt),
                                 _foldable_height(across, hips, fold[:, None] * reach / REACH, stance))
 
@@ -264,13 +264,13 @@ def _reachable_height(across, hips, reach, stance, dt):
     return eased
 
 
-def _gathering(jumps, time) -> np.ndarray:
-    """(N,) bool: whether each of ``time`` (N,) s falls in the ``GATHER_TIME`` before one of
+def _crouching(jumps, time) -> np.ndarray:
+    """(N,) bool: whether each of ``time`` (N,) s falls in the ``CROUCH_TIME`` before one of
     ``jumps``' take-offs (:class:`~.jump.JumpTiming`). The floor drops as it begins, which only
     frees the body, and comes back at the take-off, in the air, where no bound holds."""
     inside = np.zeros(len(time), dtype=bool)
     for jump in jumps:
-        inside |= (time >= jump.takeoff - GATHER_TIME) & (time <= jump.takeoff)
+        inside |= (time >= jump.takeoff - CROUCH_TIME) & (time <= jump.takeoff)
     return inside
 
 

@@ -90,13 +90,14 @@ def plan(course):
                             f"{course.gait} (up to {highest(jumps):.2f} m)")
         flight = flight_for(jumps, max(hurdle["height"] + ALLOWANCE, LOWEST_AIM)) or float(FLIGHTS[-1])
         ideal = hurdle["distance"] - jumps.at(flight, "takeoff")        # centre of mass at take-off
-        # The zone's strides end at the hind step the jump leaves from, which its gather brings
-        # forward into the take-off (the jump's first frame) from a little further on.
-        if ideal + jumps.at(flight, "gather") - ZONE_STRIDES * free < landed + 0.5 * free:
+        # The zone's strides end at the hind step the gait would have made, a little past where
+        # the gathered step the jump begins at lands.
+        step = ideal + jumps.at(flight, "gather_distance")
+        if step - ZONE_STRIDES * free < landed + 0.5 * free:
             before = "the previous landing" if i else "the start"
             raise PlanError(f"{where}: too close to {before} to adjust for: the stride "
-                            f"adjustment needs {ZONE_STRIDES * free + 0.5 * free:.2f} m before the take-off "
-                            f"point, {ideal + jumps.at(flight, 'gather') - landed:.2f} m are left")
+                            f"adjustment needs {ZONE_STRIDES * free + 0.5 * free:.2f} m before the step it takes "
+                            f"off from, {step - landed:.2f} m are left")
         keys, landed = _plan_hurdle(course, keys, hurdle, approach, where)
     return replace(asked, keys=tuple(keys))
 
@@ -124,20 +125,20 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
     settled = motion.engine.joints.jump_spans[-1][1] if len(motion.engine.joints.jump_spans) else 0
     if along[-1] < ideal:
         raise _beyond_reach(where, hurdle, along[-1], course)
-    gathered = jumps.at(flight, "gather")          # the zone ends that much past the take-off point
-    candidates = steps[(steps >= settled) & (along[steps] <= ideal + gathered - ZONE_STRIDES * free + 1e-9)]
+    gather_distance = jumps.at(flight, "gather_distance")    # the zone ends that much past the take-off point
+    candidates = steps[(steps >= settled) & (along[steps] <= ideal + gather_distance - ZONE_STRIDES * free + 1e-9)]
     if not candidates.size:
         before = "the previous landing" if keys else "the start"
         raise PlanError(f"{where}: too close to {before} to adjust for: the stride adjustment needs "
-                        f"{ZONE_STRIDES * free:.2f} m before the take-off point")
+                        f"{ZONE_STRIDES * free:.2f} m before the step it takes off from")
     first = int(candidates[-1])
-    count = max(ZONE_STRIDES, int(round((ideal + gathered - along[first]) / free)))
+    count = max(ZONE_STRIDES, int(round((ideal + gather_distance - along[first]) / free)))
 
     t0 = first / fps
     distances = PROFILE_DISTANCES
     wanted = hurdle["height"] + MARGIN
     for _ in range(PASSES):
-        stride = (ideal + gathered - along[first]) / count
+        stride = (ideal + gather_distance - along[first]) / count
         alpha, adjusted = _controls_for(strides, stride, free / period, period, where)
         trial = keys + [{"time": t0, "alpha": alpha, "period": adjusted},
                         {"time": t0 + (count - 0.25) * adjusted, "jump": jump_key(flight, 1.0, air)}]

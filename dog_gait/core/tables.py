@@ -200,7 +200,7 @@ class JumpTable:
     takeoff: np.ndarray     # (N,) m, that bar position ahead of the centre of mass at take-off
     length: np.ndarray      # (N,) m the centre of mass travels from take-off to touchdown
     apex: np.ndarray        # (N,) m, the top of the centre of mass's parabola above the ground
-    gather: np.ndarray      # (N,) m from the take-off's first frame to the hind touchdown its gather brought forward
+    gather_distance: np.ndarray  # (N,) m from the gathered touchdown a jump begins at to the gait's own
 
     def flight_giving(self, field: str, wanted: float) -> float:
         """The shortest flight whose jump ``field`` ("length" or "apex") is ``wanted``, from the
@@ -277,7 +277,7 @@ def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -
     """Run a jump of every flight on the grid from the course's approach and measure it."""
     distances = PROFILE_DISTANCES
     direction = np.array([0.0, -1.0])
-    measured = {name: [] for name in ("clearance", "takeoff", "length", "apex", "gather")}
+    measured = {name: [] for name in ("clearance", "takeoff", "length", "apex", "gather_distance")}
     for flight in FLIGHTS:
         trial = replace(course, keys=({"time": 1.0, "jump": jump_key(flight, jump_alpha, speed)},), hurdles=(),
                         duration=4.0, start_position=(0.0, 0.0), start_heading=0.0, turn=0.0)
@@ -288,7 +288,7 @@ def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -
         best = int(np.argmax(np.where(np.isfinite(profile), profile, -np.inf)))
         length, apex = jump_size(motion, 0)
         for name, value in (("clearance", profile[best]), ("takeoff", distances[best]), ("length", length),
-                            ("apex", apex), ("gather", simulation.engine.joints.timings[0].gather)):
+                            ("apex", apex), ("gather_distance", simulation.engine.joints.timings[0].gather_distance)):
             measured[name].append(value)
     return JumpTable(flight=FLIGHTS.copy(), **{name: np.array(values) for name, values in measured.items()})
 
