@@ -177,10 +177,15 @@ class JointTrack:
         angles[:, gait.channel_bone, gait.channel_axis] = function.angles(phase, alpha)
         stance, progress = stance_schedule(phase, gait.offsets, gait.duty)
         yaw = leg_twist(progress, stance, twist_amplitude(turn, gait)[:, None])
-        for k in np.flatnonzero(np.any(shifts, axis=0)) if shifts is not None else ():
-            moved, moved_yaw, moved_stance, moved_progress = self._steady(name, phase + shifts[:, k], alpha, turn)
-            angles[:, self.leg_bones[k]] = moved[:, self.leg_bones[k]]
-            yaw[:, k], stance[:, k], progress[:, k] = moved_yaw[:, k], moved_stance[:, k], moved_progress[:, k]
+        shifted = np.flatnonzero(np.any(shifts, axis=0)) if shifts is not None else np.zeros(0, dtype=np.int64)
+        # Paws shifted alike (a trot's diagonal pair) take one evaluation of the gait between them.
+        for column in np.unique(shifts[:, shifted], axis=1).T if shifted.size else ():
+            paws = shifted[(shifts[:, shifted] == column[:, None]).all(axis=0)]
+            moved, moved_yaw, moved_stance, moved_progress = self._steady(name, phase + column, alpha, turn)
+            bones = np.concatenate([self.leg_bones[k] for k in paws])
+            angles[:, bones] = moved[:, bones]
+            yaw[:, paws], stance[:, paws], progress[:, paws] = (moved_yaw[:, paws], moved_stance[:, paws],
+                                                                moved_progress[:, paws])
         return angles, yaw, stance, progress
 
     @staticmethod

@@ -126,19 +126,21 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
     if along[-1] < ideal:
         raise _beyond_reach(where, hurdle, along[-1], course)
     gather_distance = jumps.at(flight, "gather_distance")    # the zone ends that much past the take-off point
-    candidates = steps[(steps >= settled) & (along[steps] <= ideal + gather_distance - ZONE_STRIDES * free + 1e-9)]
+    step = ideal + gather_distance                            # where the hind step the jump leaves from lands
+    candidates = steps[(steps >= settled) & (along[steps] <= step - ZONE_STRIDES * free + 1e-9)]
     if not candidates.size:
         before = "the previous landing" if keys else "the start"
         raise PlanError(f"{where}: too close to {before} to adjust for: the stride adjustment needs "
                         f"{ZONE_STRIDES * free:.2f} m before the step it takes off from")
     first = int(candidates[-1])
-    count = max(ZONE_STRIDES, int(round((ideal + gather_distance - along[first]) / free)))
+    count = max(ZONE_STRIDES, int(round((step - along[first]) / free)))
 
     t0 = first / fps
     distances = PROFILE_DISTANCES
     wanted = hurdle["height"] + MARGIN
     for _ in range(PASSES):
-        stride = (ideal + gather_distance - along[first]) / count
+        step = ideal + gather_distance
+        stride = (step - along[first]) / count
         alpha, adjusted = _controls_for(strides, stride, free / period, period, where)
         trial = keys + [{"time": t0, "alpha": alpha, "period": adjusted},
                         {"time": t0 + (count - 0.25) * adjusted, "jump": jump_key(flight, 1.0, air)}]
