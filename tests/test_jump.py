@@ -92,17 +92,19 @@ def test_a_jump_gathers_its_step_where_the_cadence_changes_just_before_it(fps, t
     assert gathered_at(Simulation(prepare(course)).run(), fps) == (True, True)
 
 
-def test_a_slider_changing_on_every_frame_leaves_the_gathered_step_as_it_is():
+def test_a_slider_changing_on_every_frame_leaves_the_gathered_step_and_the_landing_stride_as_they_are():
     """Found by the review: the gathered swing runs faster than the gait's rates, and with a
     control changing on every frame (a keyframed slider) the transient limiter held those legs
-    back, by up to 0.09 rad, while their paws were due down. It is the jump's own now."""
+    back, by up to 0.09 rad, while their paws were due down. It is the jump's own now, and so is
+    the swing in which the landing stride's paws catch up on the gait (held back, by 0.10 rad)."""
     course = parse_course({"gait": "trot", "duration": 5, "fps": 30, "keys": [{"time": 2.0, "jump": {"flight": 0.4}}]})
     plain = Simulation(prepare(course)).engine.joints
     wobbling = 1.0 + 1e-6 * np.sin(np.arange(course.frame_count))
     keyed = Simulation(prepare(with_tracks(course, alpha=wobbling))).engine.joints
-    start = plain.jump_spans[0][0]
-    assert keyed.jump_spans[0][0] == start
+    (start, end), = plain.jump_spans
+    np.testing.assert_array_equal(keyed.jump_spans, plain.jump_spans)
     np.testing.assert_allclose(keyed.angles[start - 12:start], plain.angles[start - 12:start], atol=1e-4)
+    np.testing.assert_allclose(keyed.angles[end:end + 15], plain.angles[end:end + 15], atol=1e-4)
 
 
 @pytest.mark.parametrize("flight", [0.3, 0.4, 0.5])
@@ -295,3 +297,20 @@ def test_the_body_keeps_its_angular_momentum_about_its_centre_of_mass_in_the_air
     kept = momentum[air]
     assert kept.mean() > 0.0                                        # about +X: nose-down
     assert kept.max() - kept.min() <= 0.02 * kept.mean(), kept.round(4)
+
+
+@pytest.mark.parametrize("fps", [30, 120])
+@pytest.mark.parametrize("flight, alpha", [(0.3, 1.0), (0.45, 1.0), (0.6, 1.0), (0.6, 1.2)])
+def test_a_trot_stays_on_the_ground_for_its_first_stride_after_a_landing(flight, alpha, fps):
+    """Issue 20, item 3: the gait after a jump does not leave the ground again before the body
+    is back up. The trot resumed with a suspension 0.12-0.23 s after the touchdown, so that the
+    landing had to stop the fall and launch the body again within that; the paws that lift last
+    before it stay down into the next touchdown now (the landing stride), and the first
+    suspension comes a stride later (0.38-0.47 s), the centre of mass rising into it."""
+    motion = Simulation(prepare(parse_course({"gait": "trot", "duration": 5.0, "fps": fps, "keys": [
+        {"time": 2.0, "jump": {"flight": flight, "alpha": alpha}}]}))).run()
+    time, touchdown = motion["time"], motion["jumps"][0][1]
+    after = np.flatnonzero(motion["airborne"] & (time > touchdown))
+    assert time[after[0]] - touchdown >= 0.35
+    z = motion["com"][:, 2]
+    assert z[after[0]] > z[after[0] - 1]

@@ -232,20 +232,37 @@ def push_and_landing(fps: int, flight: float = 0.45) -> tuple[float, float]:
 def test_a_jump_pushes_off_over_its_last_steps_not_in_one_frame():
     """The push that launches a jump is spread over the frames before take-off: no frame drops
     and pops (it reached 46 m/s^2 at 30 fps and 77 at 240 when the last step alone made the
-    take-off speed; 21 now), and it does not sharpen as the frames get finer."""
+    take-off speed; 20 and 30 now), and it sharpens little as the frames get finer (38 at 240
+    before the frames between samples kept the centre of mass on the samples' curve)."""
     push = {fps: push_and_landing(fps)[0] for fps in (30, 240)}
     assert push[30] <= PUSH
-    assert push[240] <= 2.0 * push[30]
+    assert push[240] <= 1.7 * push[30]
 
 
 def test_a_jump_lands_decelerating_over_the_steps_after_its_touchdown():
     """Item 6: the landing takes the fall's speed off over the legs' compression, from the instant
     the paws land. It reached 37 m/s^2 at 30 fps and 67 at 240 when the landing bent stiffly
-    in the step the touchdown fell in and the frames between samples cut across it; 23 and 35
-    now. It still sharpens as the frames get finer, and for this flight no more than this."""
+    in the step the touchdown fell in and the frames between samples cut across it; 24 and 38
+    when the trot resumed with a suspension 0.12 s after the touchdown, which the landing had
+    to launch the body into; 19 and 25 with the landing stride on the ground."""
     landing = {fps: push_and_landing(fps)[1] for fps in (30, 240)}
     assert landing[30] <= PUSH
-    assert landing[240] <= 1.6 * landing[30]
+    assert landing[240] <= 1.35 * landing[30]
+
+
+@pytest.mark.parametrize("flight", [0.3, 0.6])
+def test_a_jumps_push_and_landing_sharpen_little_as_the_frames_get_finer(flight):
+    """Item 6, for a lower and a higher jump. A frame between the engine's samples solves its
+    legs again at its own time, and they carried their mass a millimetre or so off the curve
+    through the samples' centres of mass: sampled finer, an acceleration that grew with the
+    frame rate. The push and the landing of a 0.3 s trot jump were 13 and 12 m/s^2 at 30 fps
+    and 32 and 32 at 240; of a 0.6 s one, 28 and 28, and 56 and 56. The body keeps the centre
+    of mass on the curve there now: 22 and 16 at 240, and 41 and 39 (the 0.6 s jump's landing
+    33 at 30 fps, against 28 before the landing stride: the legs of the paws it keeps down
+    carry their mass otherwise than the placement planned)."""
+    (push_coarse, landing_coarse), (push_fine, landing_fine) = (push_and_landing(fps, flight) for fps in (30, 240))
+    assert landing_fine <= 1.35 * landing_coarse
+    assert push_fine <= 1.7 * push_coarse
 
 
 @pytest.mark.parametrize("flight", [0.436, 0.464, 0.466])

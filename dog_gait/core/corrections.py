@@ -8,7 +8,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .legs import LegSolve
+from .legs import LegSolve, LegSolveEach
 from .placement import Placement
 from .timeline import runs, smoothstep
 
@@ -16,6 +16,8 @@ LANDING_TIME = 0.03         # s; a flight's correction eases out over ten of the
 _FLIGHT_PASSES = 8
 _FLIGHT_TOLERANCE = 1e-7   # m
 _FLIGHT_GAIN = (0.5, 1.5)  # the range trusted of a body shift's effect on the centre of mass
+_CURVE_PASSES = 4
+_CURVE_TOLERANCE = 1e-5    # m
 _REACH_PASSES = 3
 _REACH_TOLERANCE = 1e-5    # m a planted paw may be left short of where it touched down
 _REACH_EASE = 0.1          # s over which a body moved into a planted leg's reach eases in and out
@@ -182,3 +184,22 @@ def keep_planted_paws_in_reach(solve: LegSolve, flights: FlightFrames | None, pl
             # Those flights, with the frames that ease into and out of them, kept to again.
             entries = np.isin(number[flights.frames[flights.sources]], number[carried])
             keep_flights_ballistic(solve, flights.subset(entries), planned[entries])
+
+
+def keep_on_curve(solve: LegSolveEach, wanted: np.ndarray) -> None:
+    """Move the body at every frame of ``solve`` so that its centre of mass, as the legs are
+    solved there, is at ``wanted`` (F, 3), the legs solved again after each move, a frame's
+    shift scaled by how far its last one moved the centre of mass, until each frame is within
+    ``_CURVE_TOLERANCE`` of it (or the passes run out)."""
+    com = solve.com.copy()
+    gain = np.ones_like(wanted)
+    for _ in range(_CURVE_PASSES):
+        going = np.flatnonzero(np.abs(wanted - com).max(axis=1) > _CURVE_TOLERANCE)
+        if not going.size:
+            return
+        step = (wanted[going] - com[going]) / gain[going]
+        before = com[going]
+        com[going] = solve.move_body(going, step)
+        measured = np.abs(step) > _CURVE_TOLERANCE
+        response = np.divide(com[going] - before, step, out=np.ones_like(step), where=measured)
+        gain[going] = np.where(measured, np.clip(response, *_FLIGHT_GAIN), gain[going])

@@ -16,7 +16,8 @@ from .gait import (
     ALIGNMENT_SHIFTS, SLOPE_MARGIN, Gait, GaitFunction, accumulate_phase, leg_twist, slew_limit, stance_schedule,
     twist_amplitude)
 from .jump import (
-    INSTANT, JumpPostures, LeftGait, ScheduledJump, alignment_after_jump, gather_before, land, next_hind_touchdown)
+    INSTANT, JumpPostures, LeftGait, ScheduledJump, alignment_after_jump, gather_before, land, next_hind_touchdown,
+    landing_stride)
 from .names import PAW_ORDER, TWIST_BONES, leg_bone_names
 from .rigspec import Rig
 from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
@@ -82,7 +83,8 @@ class JointTrack:
                  jumps=()) -> JointMotion:
         """Joint motion for per-frame controls. ``jumps`` are the jumps asked for
         (:class:`~.course.JumpRequest`, their approach and air speeds known): each takes off from
-        the next hind-paw touchdown of the gait it interrupts, so that a planted hind leg pushes."""
+        the next hind-paw touchdown of the gait it interrupts, so that a planted hind leg pushes,
+        and the gait after it keeps its first stride on the ground (:func:`~.jump.landing_stride`)."""
         gait_names = np.asarray(gait_names, dtype=object)
         alpha = np.array(alpha, dtype=float)
         period = np.asarray(period, dtype=float)
@@ -108,8 +110,10 @@ class JointTrack:
             name = gait_names[cursor]
             end = cursor + 1 + int(np.argmax(np.r_[gait_names[cursor + 1:] != name, True]))
             gait = self._gait(name)
+            after_landing = None
             if previous == _JUMP:
                 offset += alignment_after_jump(gait, phase[cursor] + offset, period[cursor], down)
+                after_landing = landing_stride(gait, phase, offset, cursor, dt)
             elif previous is not None and previous != name:
                 offset += self._alignment(self.gaits[previous], gait, phase[cursor] + offset)
             jump, gather = None, None
@@ -127,12 +131,14 @@ class JointTrack:
             frames = slice(cursor, end)
             shift[frames] = offset
             own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames],
-                               None if gather is None else gather.shifts(np.arange(cursor, end) * dt))
+                               _leg_shifts((gather, after_landing), np.arange(cursor, end), dt))
             angles[frames], yaw[frames], stance[frames], progress[frames] = own
+            # The gathered swing and the swing the landing stride catches up in run faster than
+            # the gait's rates: the jump's own, not transients to limit.
             if gather is not None:
-                # The gathered swing runs faster than the gait's rates: a jump's own, not a
-                # transient to limit.
                 jumping[max(cursor, int(np.floor(gather.swung[gather.paws].min() / dt))):end] = True
+            if after_landing is not None:
+                jumping[cursor:min(end, int(np.ceil(after_landing.lands / dt)) + 1)] = True
             if previous == _JUMP:
                 jumping[cursor:cursor + land(arrays, cursor, end, dt)] = True
             elif previous is not None and previous != name:
@@ -145,7 +151,7 @@ class JointTrack:
                 alpha[frames] = jump.request.alpha
                 active[frames] = asked[frames] = self.jump.gait.name
                 jumping[frames] = True
-                ahead = None if gather is None else gather.shifts(np.arange(cursor, cursor + length) * dt)
+                ahead = _leg_shifts((gather, after_landing), np.arange(cursor, cursor + length), dt)
                 leaving = LeftGait(*self._steady(name, phase[frames] + shift[cursor - 1],
                                                  alpha[cursor - 1:cursor].repeat(length), turn[frames], ahead),
                                    duty=self.gaits[name].duty)
@@ -351,6 +357,14 @@ class JointTrack:
         twist = np.concatenate([np.cos(half), np.sin(half) * up_local], axis=-1)       # (F, 4, 4)
         quaternions[:, self.twist_bones] = quaternion_product(twist, quaternions[:, self.twist_bones])
         return np.where(quaternions[..., :1] < 0.0, -quaternions, quaternions)
+
+
+def _leg_shifts(steps, frames: np.ndarray, dt: float):
+    """(M, 4) the phase shifts that ``steps`` (a jump's :class:`~.jump.Gather` and a
+    :class:`~.jump.LandingStride`, None where there is none) give each paw at ``frames`` (M,),
+    or None without any."""
+    shifts = [step.shifts(frames * dt) for step in steps if step is not None]
+    return sum(shifts) if shifts else None
 
 
 def _eased_across_gait_changes(gait_names, period, dt: float):

@@ -6,7 +6,10 @@ comes before that step (a trot's), its paws land earlier, as the last paws of th
 lift, so that the body is carried from the approach's last step into the push (a gallop's step
 before ends on its forepaws, and is not gathered yet). The hind paws push while the
 body speeds up to its speed in the air, the postures run through the flight, and the forepaws then
-the hind paws land while it slows back to the approach's speed. The clock runs the jump's
+the hind paws land while it slows back to the approach's speed, and the gait it lands into keeps
+its first stride on the ground: the paws that would lift last before that stride's suspension
+stay down until the next paws land, and catch up over their next swing, so that the body is
+not launched again before it is back up. The clock runs the jump's
 normalised time so that the planted paws sweep back under the centre of mass at the body's
 speed over the ground, so that the legs' postures match the body's travel.
 
@@ -40,9 +43,13 @@ LANDING_BLEND = 0.15  # s over which the gait takes over from the landing postur
 # Of a swing, the most the gather shortens the last swing of the paws a jump leaves from, so that
 # they land as the last paws of the step before lift and no suspension comes before the push [EST].
 GATHER_SHARE = 0.35
+# And the most the stride after a landing shortens the next swing of the paws it keeps down, so
+# that the gait does not leave the ground again before the body is back up [EST].
+STRIDE_SHARE = 0.35
 _PAST_TOUCHDOWN = 1e-9  # strides a gathered paw is put past its touchdown, so that rounding keeps it down
 INSTANT = 1e-9          # s: instants nearer than this are one
 _CLOCK_SAMPLES = 401  # normalised times at which a jump's paw sweep is measured
+_STRIDE_SAMPLES = 4001  # phases at which the stride after a landing is searched for its suspension
 
 
 @dataclass(frozen=True)
@@ -420,6 +427,57 @@ def gather_before(gait: Gait, phase, offset, frame: int, lag: float, dt: float,
     at = touchdown - early
     return Gather(paws=landing, early=early, at=at, swung=np.where(landing, swung, touchdown),
                   shift=reached - (float(np.interp(at, time, phase)) + offset))
+
+
+@dataclass(frozen=True)
+class LandingStride:
+    """The gait's first suspension after a landing taken away: the paws that would lift last
+    before it (``paws`` (4,) bool) stay down ``shift`` strides longer, behind the gait from the
+    jump's end, and catch up over their next swing, from their lift-off at ``lifts`` to their
+    touchdown at ``lands`` (s), which the gait keeps."""
+
+    paws: np.ndarray
+    shift: float
+    lifts: float
+    lands: float
+
+    def shifts(self, time: np.ndarray) -> np.ndarray:
+        """(M, 4) each paw's phase shift at the instants ``time`` (M,), s."""
+        time = np.asarray(time)[:, None]
+        behind = 1.0 - smoothstep((time - self.lifts) / max(self.lands - self.lifts, INSTANT))
+        return np.where(self.paws[None, :], -self.shift * behind, 0.0)
+
+
+def landing_stride(gait: Gait, phase, offset, start: int, dt: float) -> LandingStride | None:
+    """The :class:`LandingStride` of ``gait`` resuming at frame ``start`` after a jump (``phase`` (F,)
+    the accumulated phase at frames ``dt`` apart, the gait at ``offset`` from it), or None where
+    its first stride has no suspension, or the paws that lift last before it were not down when
+    it resumed. They stay down for as much of the suspension as ``STRIDE_SHARE`` of their swing
+    allows, and no more than they have been down in the gait (held back further, they would be
+    in their swing before it)."""
+    time = np.arange(len(phase)) * dt
+    resumed = float(phase[start]) + offset
+    ahead = resumed + np.linspace(0.0, 1.0, _STRIDE_SAMPLES)
+    stance, _ = stance_schedule(ahead, gait.offsets, gait.duty)
+    up = ~stance.any(axis=1)
+    lifted = int(np.argmax(up))                      # the suspension's first sample, 0 without one
+    if lifted == 0:
+        return None
+    landed = lifted + int(np.argmax(~up[lifted:]))
+    paws = stance[lifted - 1]
+    if landed == lifted or (paws & ~stance[0]).any():
+        return None
+    into_stance = np.mod(resumed - gait.offsets[paws], 1.0)
+    shift = min(float(ahead[landed] - ahead[lifted]), STRIDE_SHARE * float((1.0 - gait.duty[paws]).min()),
+                float(into_stance.min()))
+    if shift <= 0.0:
+        return None
+    touchdown = ahead[lifted] + float((1.0 - np.mod(ahead[lifted] - gait.offsets[paws], 1.0)).min())
+
+    def instant(reached):
+        return float(np.interp(reached - offset, phase, time))
+
+    return LandingStride(paws=paws, shift=shift, lifts=instant(ahead[lifted] + shift), lands=instant(touchdown))
 
 
 def alignment_after_jump(gait: Gait, phase: float, period: float, down: np.ndarray) -> float:

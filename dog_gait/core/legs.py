@@ -189,3 +189,12 @@ class LegSolveEach(LegSolve):
     between the engine's samples, started from the legs the samples either side were solved to."""
 
     retry_from_before = False
+
+    def move_body(self, moved, shift):
+        """Move the body at frames ``moved`` by ``shift`` (M, 3), the paws' targets where the
+        world has them (a frame's own, not a placement's to carry along), and solve the legs
+        again. The centre of mass at ``moved`` after it."""
+        self.root[moved, :3, 3] += shift
+        self.placement.translation[moved] += shift
+        self.solve_frames(moved)
+        return self.com[moved]

@@ -21,7 +21,7 @@ from functools import cached_property, partial
 import numpy as np
 
 from .body_frame import BodyFrame
-from .corrections import flight_frames, keep_flights_ballistic, keep_planted_paws_in_reach
+from .corrections import flight_frames, keep_flights_ballistic, keep_on_curve, keep_planted_paws_in_reach
 from .course import Course
 from .flight import Fall, ballistic_fit
 from .joints import JointTrack
@@ -98,9 +98,12 @@ class Simulation:
         30 fps to 44 at 240, against 41 with the spline). A
         planned jump's touchdown instant falls inside that last step, so its frames there begin
         to slow the fall a fraction of a frame early. The centre of mass's offset from the root
-        (the swinging legs) follows the samples' cubic."""
+        (the swinging legs) follows the samples' cubic, and where the legs, solved again at the
+        frame's own time, carry their mass otherwise, :meth:`_between` moves the body back onto
+        the curve (``_curve``)."""
         engine, on = self.engine, self.sampling
         frames = np.flatnonzero(on.weight > 0.0)
+        self._curve = np.full((self.frame_count, 3), np.nan)
         if not frames.size:
             return
         com, dt, count = engine.legs.com, 1.0 / self.rate, engine.frame_count
@@ -122,6 +125,7 @@ class Simulation:
             inside = (time > begins) & (time < ends)
             curve[inside] = fall.position(time[inside])
         self.root[frames, :3, 3] = curve - between.values(com - engine.root[:, :3, 3])
+        self._curve[frames] = curve
 
     def local_rotations(self, frames=slice(None)) -> np.ndarray:
         """(F, J, 3, 3) each bone's rotation from its rest, relative to its parent, at ``frames``
@@ -204,6 +208,10 @@ class Simulation:
         legs = LegSolveEach(body, placement, root, angles, yaw, posed["anchors"], posed["trunk"])
         if engine.solved:
             legs.solve_frames(np.arange(len(frames)))
+            # A millimetre off the curve between two samples is an acceleration that grows with
+            # the frame rate (a trot jump's landing reached 52 m/s^2 at 240 fps against 24 at 30).
+            keep_on_curve(legs, self._curve[frames])
+            self.root[frames] = legs.root
         return world_poses(engine, legs, posed["trunk_points"], slice(None))
 
     @cached_property
