@@ -306,7 +306,8 @@ def test_a_trot_stays_on_the_ground_for_its_first_stride_after_a_landing(flight,
     is back up. The trot resumed with a suspension 0.12-0.23 s after the touchdown, so that the
     landing had to stop the fall and launch the body again within that; the paws that lift last
     before it stay down into the next touchdown now (the landing stride), and the first
-    suspension comes a stride later (0.38-0.47 s), the centre of mass rising into it."""
+    suspension is the trot's next, half a stride later (0.38-0.47 s), the centre of mass rising
+    into it."""
     motion = Simulation(prepare(parse_course({"gait": "trot", "duration": 5.0, "fps": fps, "keys": [
         {"time": 2.0, "jump": {"flight": flight, "alpha": alpha}}]}))).run()
     time, touchdown = motion["time"], motion["jumps"][0][1]

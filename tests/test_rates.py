@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dog_gait.core.armature_pose import pose_arrays
 from dog_gait.core.course import ENGINE_RATE, parse_course, with_tracks
 from dog_gait.core.leg_ik import IK_TOLERANCE
 from dog_gait.core.metrics import metrics
@@ -169,6 +170,22 @@ def test_the_hermite_with_catmull_rom_tangents_is_the_cubic_between_samples(samp
     frames = int((samples - 1) * fps / rate) + 1
     on = sampling(frames, fps, rate, samples)
     np.testing.assert_allclose(on.hermite(values, catmull_rom_tangents(values)), on.values(values), atol=1e-12)
+
+
+@pytest.mark.parametrize("fps", [24, 120])
+def test_a_rig_is_posed_where_the_motion_is_at_frames_between_samples(fps):
+    """Found by the review: posing a frame between samples moves the body (its legs, solved at
+    the frame's own time, keep the centre of mass on the samples' curve), and the pose a rig
+    was given, live or baked, took the root from before it (a trot jump's root 0.73 mm from the
+    motion's at 24 fps and 0.83 at 120, its planted paws 0.86 mm)."""
+    course = prepare(parse_course({"gait": "trot", "duration": 5.0, "fps": fps,
+                                   "keys": [{"time": 2.0, "jump": {"flight": 0.45}}]}))
+    fresh = Simulation(course)
+    posed = pose_arrays(None, fresh, np.arange(fresh.frame_count))
+    motion = Simulation(course).run()
+    basis = np.linalg.inv(fresh.skeleton.rest[0]) @ motion["root"]
+    np.testing.assert_allclose(posed.locations[:, 0], basis[:, :3, 3], atol=1e-9, rtol=0)
+    np.testing.assert_allclose(quaternion_matrix(posed.rotations[:, 0]), basis[:, :3, :3], atol=1e-9, rtol=0)
 
 
 @pytest.mark.parametrize("gait", ["walk", "trot", "gallop"])

@@ -5,7 +5,6 @@ into pose bones (live) or keyframes (bake)."""
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,15 +14,10 @@ from .simulation import Simulation
 from .skeleton import matrix_to_quaternion
 
 
-_root_poses: "weakref.WeakKeyDictionary[Simulation, np.ndarray]" = weakref.WeakKeyDictionary()
-
-
-def _root_basis(simulation: Simulation) -> np.ndarray:
-    """(F, 4, 4) the root's pose basis at every frame, worked out once per simulation: its
-    placement relative to its rest, in armature space."""
-    if simulation not in _root_poses:
-        _root_poses[simulation] = np.linalg.inv(simulation.skeleton.rest[0]) @ simulation.root
-    return _root_poses[simulation]
+def _root_basis(simulation: Simulation, frames: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) the root's pose basis at ``frames``: its placement relative to its rest, in
+    armature space."""
+    return np.linalg.inv(simulation.skeleton.rest[0]) @ simulation.roots(frames)
 
 
 @dataclass
@@ -40,7 +34,7 @@ def pose_arrays(mapped: Retarget | None, simulation: Simulation, frames: np.ndar
     """The dog's pose bones at simulation ``frames``, through the armature's ``mapped`` bones
     (None: a rig of this add-on, its bones the rig's own)."""
     frames = np.clip(frames, 0, simulation.frame_count - 1)
-    basis = _root_basis(simulation)[frames]
+    basis = _root_basis(simulation, frames)
     if mapped is not None:
         local = simulation.local_rotations(frames)
         matrices, locations = mapped.pose(local, basis)

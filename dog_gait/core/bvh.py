@@ -343,7 +343,7 @@ def write_simulation(path, simulation, units: str = "cm") -> None:
         if bone in leaves:
             ends[leaves.index(bone)] += rig.paw_offset[k]
     rest = np.r_[rig.head, ends]
-    world = skeleton.forward(simulation.local_rotations(), simulation.root)
+    world = skeleton.forward(simulation.local_rotations(), simulation.roots())
     turned = world[..., :3, :3] @ np.swapaxes(skeleton.rest[:, :3, :3], -1, -2)[None]
     rotations = np.concatenate([turned, turned[:, leaves]], axis=1)
     write_bvh(path, names, parent, rest, world[:, 0, :3, 3], rotations, simulation.fps, units=units)

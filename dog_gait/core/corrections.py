@@ -18,6 +18,7 @@ _FLIGHT_TOLERANCE = 1e-7   # m
 _FLIGHT_GAIN = (0.5, 1.5)  # the range trusted of a body shift's effect on the centre of mass
 _CURVE_PASSES = 4
 _CURVE_TOLERANCE = 1e-5    # m
+_CURVE_GAIN = (0.5, 1.5)   # the range trusted of a move's effect on a frame's centre of mass
 _REACH_PASSES = 3
 _REACH_TOLERANCE = 1e-5    # m a planted paw may be left short of where it touched down
 _REACH_EASE = 0.1          # s over which a body moved into a planted leg's reach eases in and out
@@ -202,4 +203,4 @@ def keep_on_curve(solve: LegSolveEach, wanted: np.ndarray) -> None:
         com[going] = solve.move_body(going, step)
         measured = np.abs(step) > _CURVE_TOLERANCE
         response = np.divide(com[going] - before, step, out=np.ones_like(step), where=measured)
-        gain[going] = np.where(measured, np.clip(response, *_FLIGHT_GAIN), gain[going])
+        gain[going] = np.where(measured, np.clip(response, *_CURVE_GAIN), gain[going])

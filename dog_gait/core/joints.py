@@ -128,6 +128,10 @@ class JointTrack:
                                                        lag=lag, early=0.0 if gather is None else gather.early)
                 else:
                     gather = None
+            if after_landing is not None and after_landing.lands > end * dt:
+                # Cut short by a change of gait or a jump, whose blend and gather take the gait
+                # as it is (a course's keys are too far apart for it): none is begun.
+                after_landing = None
             frames = slice(cursor, end)
             shift[frames] = offset
             own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames],
@@ -138,7 +142,8 @@ class JointTrack:
             if gather is not None:
                 jumping[max(cursor, int(np.floor(gather.swung[gather.paws].min() / dt))):end] = True
             if after_landing is not None:
-                jumping[cursor:min(end, int(np.ceil(after_landing.lands / dt)) + 1)] = True
+                catching_up = int(np.floor(after_landing.lifts / dt)), int(np.ceil(after_landing.lands / dt)) + 1
+                jumping[catching_up[0]:min(end, catching_up[1])] = True
             if previous == _JUMP:
                 jumping[cursor:cursor + land(arrays, cursor, end, dt)] = True
             elif previous is not None and previous != name:
@@ -177,7 +182,7 @@ class JointTrack:
     def _steady(self, name, phase, alpha, turn, shifts=None):
         """Angles (M, J, 3), yaw (M, 4), stance and progress of one gait at steady controls; with
         ``shifts`` (M, 4), each paw's leg (its bones, stance, progress and twist) at the phase
-        shifted by its own (a gather's)."""
+        shifted by its own (a gather's, a landing stride's), where it has one."""
         gait, function = self.gaits[name], self.functions[name]
         angles = np.zeros((len(phase), self.rig.bone_count, 3))
         angles[:, gait.channel_bone, gait.channel_axis] = function.angles(phase, alpha)
@@ -187,11 +192,13 @@ class JointTrack:
         # Paws shifted alike (a trot's diagonal pair) take one evaluation of the gait between them.
         for column in np.unique(shifts[:, shifted], axis=1).T if shifted.size else ():
             paws = shifted[(shifts[:, shifted] == column[:, None]).all(axis=0)]
-            moved, moved_yaw, moved_stance, moved_progress = self._steady(name, phase + column, alpha, turn)
+            rows = np.flatnonzero(column)
+            moved, moved_yaw, moved_stance, moved_progress = self._steady(name, phase[rows] + column[rows],
+                                                                          alpha[rows], turn[rows])
             bones = np.concatenate([self.leg_bones[k] for k in paws])
-            angles[:, bones] = moved[:, bones]
-            yaw[:, paws], stance[:, paws], progress[:, paws] = (moved_yaw[:, paws], moved_stance[:, paws],
-                                                                moved_progress[:, paws])
+            angles[rows[:, None], bones] = moved[:, bones]
+            yaw[rows[:, None], paws], stance[rows[:, None], paws], progress[rows[:, None], paws] = (
+                moved_yaw[:, paws], moved_stance[:, paws], moved_progress[:, paws])
         return angles, yaw, stance, progress
 
     @staticmethod

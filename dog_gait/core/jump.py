@@ -6,10 +6,11 @@ comes before that step (a trot's), its paws land earlier, as the last paws of th
 lift, so that the body is carried from the approach's last step into the push (a gallop's step
 before ends on its forepaws, and is not gathered yet). The hind paws push while the
 body speeds up to its speed in the air, the postures run through the flight, and the forepaws then
-the hind paws land while it slows back to the approach's speed, and the gait it lands into keeps
-its first stride on the ground: the paws that would lift last before that stride's suspension
-stay down until the next paws land, and catch up over their next swing, so that the body is
-not launched again before it is back up. The clock runs the jump's
+the hind paws land while it slows back to the approach's speed. The paws that would lift last
+before the first suspension of the gait it lands into stay down into it, as far as they have
+been down in the gait, and catch up over their next swing, so that the body is not launched
+again before it is back up (a trot's first stride stays on the ground; a gallop's paws are not
+down long enough, and its suspension only comes later). The clock runs the jump's
 normalised time so that the planted paws sweep back under the centre of mass at the body's
 speed over the ground, so that the legs' postures match the body's travel.
 

@@ -136,6 +136,16 @@ class Simulation:
         self._pose_frames(rows)
         return self.engine.body.compose(self._posed["angles"][rows], self.yaw[rows])
 
+    def roots(self, frames=slice(None)) -> np.ndarray:
+        """(F, 4, 4) the root's transform at ``frames`` (all of them by default), which a rig or a
+        BVH writer places the body by. A frame between samples is posed first: posing it moves the
+        body (:meth:`_between`), so ``root`` holds a frame's own only once it is posed."""
+        if self._same:
+            return self.engine.roots(frames)
+        rows = np.arange(self.frame_count)[frames]
+        self._pose_frames(rows)
+        return self.root[rows]
+
     def hurdles(self) -> np.ndarray:
         """(H, 5): each bar's centre x, y, height, crossing direction (degrees) and width."""
         return self.engine.hurdles()
@@ -209,7 +219,8 @@ class Simulation:
         if engine.solved:
             legs.solve_frames(np.arange(len(frames)))
             # A millimetre off the curve between two samples is an acceleration that grows with
-            # the frame rate (a trot jump's landing reached 52 m/s^2 at 240 fps against 24 at 30).
+            # the frame rate (a 0.6 s trot jump's landing reached 56 m/s^2 at 240 fps against 28
+            # at 30). The root moves with it: :meth:`roots` poses a frame before it is read.
             keep_on_curve(legs, self._curve[frames])
             self.root[frames] = legs.root
         return world_poses(engine, legs, posed["trunk_points"], slice(None))
@@ -392,6 +403,10 @@ class EngineRun:
         """(F, J, 3, 3) each bone's rotation from its rest, relative to its parent, at ``frames``
         (all of them by default): what a rig or a BVH writer poses its bones by."""
         return self.body.compose(self.angles[frames], self.joints.yaw[frames])
+
+    def roots(self, frames=slice(None)) -> np.ndarray:
+        """(F, 4, 4) the root's transform at ``frames`` (all of them by default)."""
+        return self.root[frames]
 
     def _speed_at(self, joints, frame) -> float:
         """How fast the planted paws slide back under the body over the stride before ``frame``
