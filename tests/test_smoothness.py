@@ -265,6 +265,26 @@ def test_a_jumps_push_and_landing_sharpen_little_as_the_frames_get_finer(flight)
     assert push_fine <= 1.7 * push_coarse
 
 
+@pytest.mark.parametrize("flight", [0.45, 0.6])
+def test_the_placed_body_lands_the_same_in_time_at_any_engine_rate(flight):
+    """Item 6, the placement's part: the body as the placement puts it (``legs=False``: the
+    joint angles' own legs, before the leg IK) lands with the same deceleration at 30 to 240
+    samples a second. The legs' reach was eased back from the hind paws' touchdown into the
+    fore paws' landing, and pulled the body down within a sample of the touchdown: a 0.6 s trot
+    jump's landing at 32, 36, 42 and 246 m/s^2 at 30, 60, 120 and 240 (32, 36, 37 and 38 now)."""
+
+    def landing(rate):
+        course = {"gait": "trot", "duration": 5.0, "fps": rate, "engine_rate": rate,
+                  "keys": [{"time": 2.0, "jump": {"flight": flight}}]}
+        motion = Simulation(prepare(parse_course(course)), legs=False).run()
+        time, touchdown = motion["time"], motion["jumps"][0][1]
+        after = (time > touchdown) & (time <= touchdown + 0.3)
+        return np.abs(np.r_[0.0, vertical_acceleration(motion), 0.0])[after].max()
+
+    coarse = landing(30)
+    assert all(landing(rate) <= 1.25 * coarse for rate in (60, 120, 240))
+
+
 @pytest.mark.parametrize("flight", [0.436, 0.464, 0.466])
 def test_a_jump_lands_as_softly_wherever_its_touchdown_falls_between_samples(flight):
     """Found by the review: with the touchdown just before a sample, the legs' reach held that

@@ -33,6 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .flight import Touchdown, height_curve
+from .jump import INSTANT
 from .leg_ik import IK_TOLERANCE, REACH
 from .timeline import before, hold_last, laid_out, last_index, runs, smootherstep, smoothstep, stride_average
 
@@ -181,7 +182,8 @@ def _place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading
     hips_at = turn(R, hips)[..., :2] + translation[:, None, :2]
     across = np.linalg.norm(pinned_at - hips_at, axis=2)
     fold = np.where(_crouching(schedule.jumps, np.arange(F) * dt), JUMP_FOLD, FOLD)
-    translation[:, 2] = _height(paws, com, weights, schedule, _reachable_height(across, hips, reach, stance, dt),
+    ceiling = _reachable_height(across, hips, reach, stance, dt, _landing(schedule.jumps, F, dt))
+    translation[:, 2] = _height(paws, com, weights, schedule, ceiling,
                                 _foldable_height(across, hips, fold[:, None] * reach / REACH, stance))
 
     world = turn(R, paws) + translation[:, None, :]
@@ -249,11 +251,14 @@ def _running_height(paws, stance, period, dt):
     return np.where(count > 0, depth / np.maximum(count, 1e-12), -paws[..., 2].min(axis=1))
 
 
-def _reachable_height(across, hips, reach, stance, dt):
+def _reachable_height(across, hips, reach, stance, dt, landing):
     """(F,) the highest body origin from which every planted leg still reaches the ground, its
     paw ``across`` (F, 4) from the hip horizontally; the body starts lowering early, at most
     ``CEILING_RATE``, rather than drop at a touchdown (in proportion to the legs, so a bigger dog
-    moves as a scaled one)."""
+    moves as a scaled one), but for a jump's ``landing`` (F,) frames: a body falling onto its
+    legs comes down faster than that by itself, and lowered ahead of the legs that land after
+    the first, it was pulled down within a sample of the touchdown (a 0.6 s trot jump's landing
+    at ``engine_rate`` 240 planned at 225 m/s^2, 36 at 30 to 240 now)."""
     drop = np.sqrt(np.maximum(reach[None, :] ** 2 - across ** 2, 0.0))
     ceiling = np.where(stance, drop - hips[..., 2], np.inf).min(axis=1)
     step = CEILING_RATE * reach.min() * dt
@@ -261,7 +266,17 @@ def _reachable_height(across, hips, reach, stance, dt):
     for shift in range(1, int(np.ceil(CEILING_RANGE / (CEILING_RATE * dt))) + 1):
         eased[:-shift] = np.minimum(eased[:-shift], ceiling[shift:] + shift * step)
         eased[shift:] = np.minimum(eased[shift:], ceiling[:-shift] + shift * step)
-    return eased
+    return np.where(landing, ceiling, eased)
+
+
+def _landing(jumps, count: int, dt: float) -> np.ndarray:
+    """(count,) bool: the samples from each of ``jumps``' touchdown instants to its end
+    (:class:`~.jump.JumpTiming`), when its paws land one after another."""
+    frames = np.arange(count)
+    inside = np.zeros(count, dtype=bool)
+    for jump in jumps:
+        inside |= (frames * dt >= jump.touchdown - INSTANT) & (frames < jump.end)
+    return inside
 
 
 def _crouching(jumps, time) -> np.ndarray:
