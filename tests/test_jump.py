@@ -8,7 +8,7 @@ import pytest
 
 from dog_gait.core.course import ENGINE_RATE, CourseError, parse_course, with_tracks
 from dog_gait.core.jump import GATHER_SHARE
-from dog_gait.core.metrics import metrics, trunk_pitch
+from dog_gait.core.metrics import metrics, smoothness, trunk_pitch
 from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
@@ -233,6 +233,16 @@ def elbow_height(rig) -> float:
 DEMO = json.loads((Path(__file__).resolve().parents[1] / "demo" / "demo.json").read_text())
 GALLOP_COURSE = {"gait": "gallop", "duration": 10.0, "hurdles": [{"distance": 9.0, "height": 0.4},
                                                                {"distance": 19.0, "height": 0.6}]}
+
+
+@pytest.mark.parametrize("fps", [24, 30])
+def test_the_demo_course_keeps_its_centre_of_mass_within_3_g_with_a_paw_down(fps):
+    """Issue 20, item 4, at 24 and 30 fps (not yet at 60: 42.4 m/s^2): on every frame whose
+    neighbours also have a paw down, jumps included, the centre of mass's vertical acceleration is
+    at most 30 m/s^2. At 30 fps it was 32.6 while the body was lowered ahead of the reach its
+    hind legs have at the take-off, the third push peaking at its last steps; 29.8 now."""
+    motion = Simulation(prepare(parse_course(dict(DEMO, fps=fps)))).run()
+    assert smoothness(motion)["supported_acceleration"]["m_s2"] <= 30.0
 
 
 @pytest.mark.parametrize("course", [dict(DEMO, fps=24), pytest.param(dict(DEMO, fps=30), marks=pytest.mark.slow),

@@ -45,6 +45,7 @@ JUMP_FOLD = 0.65           # and as close while it crouches for a jump's push: a
 CROUCH_TIME = 0.4          # s before a take-off that the crouch may go that deep
 CEILING_RATE = 0.45        # shortest reaches a second, how fast the body lowers to let a leg reach
 CEILING_RANGE = 0.2        # shortest reaches, the largest such lowering eased in
+PUSH_REACH_TIME = 0.2      # s before a take-off over which the body is not lowered ahead of its reach
 HOLD_HEIGHT = 0.02         # m, the highest a swinging paw is held above the ground near it [EST]
 LIFT_SPEED = 0.6           # m/s, how fast that height rises from a lift-off [EST]
 SET_DOWN_SPEED = 0.25      # m/s, and falls onto a touchdown: softly, so the legs do not jolt the body [EST]
@@ -182,7 +183,7 @@ def _place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading
     hips_at = turn(R, hips)[..., :2] + translation[:, None, :2]
     across = np.linalg.norm(pinned_at - hips_at, axis=2)
     fold = np.where(_crouching(schedule.jumps, np.arange(F) * dt), JUMP_FOLD, FOLD)
-    ceiling = _reachable_height(across, hips, reach, stance, dt, _landing(schedule.jumps, F, dt))
+    ceiling = _reachable_height(across, hips, reach, stance, dt, _pushing_or_landing(schedule.jumps, F, dt))
     translation[:, 2] = _height(paws, com, weights, schedule, ceiling,
                                 _foldable_height(across, hips, fold[:, None] * reach / REACH, stance))
 
@@ -251,14 +252,17 @@ def _running_height(paws, stance, period, dt):
     return np.where(count > 0, depth / np.maximum(count, 1e-12), -paws[..., 2].min(axis=1))
 
 
-def _reachable_height(across, hips, reach, stance, dt, landing):
+def _reachable_height(across, hips, reach, stance, dt, jumping):
     """(F,) the highest body origin from which every planted leg still reaches the ground, its
     paw ``across`` (F, 4) from the hip horizontally; the body starts lowering early, at most
     ``CEILING_RATE``, rather than drop at a touchdown (in proportion to the legs, so a bigger dog
-    moves as a scaled one), but for a jump's ``landing`` (F,) frames: a body falling onto its
-    legs comes down faster than that by itself, and lowered ahead of the legs that land after
-    the first, it was pulled down within a sample of the touchdown (a 0.6 s trot jump's landing
-    at ``engine_rate`` 240 planned at 225 m/s^2, 36 at 30 to 240 now)."""
+    moves as a scaled one), but not on a jump's ``jumping`` (F,) frames, its push and its
+    landing. A push rises into its take-off: lowered ahead of the reach its hind legs have at
+    the take-off, the body was held down until the last steps (the demo's third push 38 m/s^2
+    at 30 fps, 34 now). A body falling onto its legs comes down faster than that by itself:
+    lowered ahead of the legs that land after the first, it was pulled down within a sample of
+    the touchdown (a 0.6 s trot jump's landing at ``engine_rate`` 240 planned at 225 m/s^2, 36
+    at 30 to 240 now)."""
     drop = np.sqrt(np.maximum(reach[None, :] ** 2 - across ** 2, 0.0))
     ceiling = np.where(stance, drop - hips[..., 2], np.inf).min(axis=1)
     step = CEILING_RATE * reach.min() * dt
@@ -266,16 +270,18 @@ def _reachable_height(across, hips, reach, stance, dt, landing):
     for shift in range(1, int(np.ceil(CEILING_RANGE / (CEILING_RATE * dt))) + 1):
         eased[:-shift] = np.minimum(eased[:-shift], ceiling[shift:] + shift * step)
         eased[shift:] = np.minimum(eased[shift:], ceiling[:-shift] + shift * step)
-    return np.where(landing, ceiling, eased)
+    return np.where(jumping, ceiling, eased)
 
 
-def _landing(jumps, count: int, dt: float) -> np.ndarray:
-    """(count,) bool: the samples from each of ``jumps``' touchdown instants to its end
-    (:class:`~.jump.JumpTiming`), when its paws land one after another."""
-    frames = np.arange(count)
+def _pushing_or_landing(jumps, count: int, dt: float) -> np.ndarray:
+    """(count,) bool: the samples of each of ``jumps`` (:class:`~.jump.JumpTiming`) over the
+    ``PUSH_REACH_TIME`` before its take-off and from its touchdown instant to its end, when its
+    paws land one after another."""
+    time = np.arange(count) * dt
     inside = np.zeros(count, dtype=bool)
     for jump in jumps:
-        inside |= (frames * dt >= jump.touchdown - INSTANT) & (frames < jump.end)
+        inside |= (time >= jump.takeoff - PUSH_REACH_TIME) & (time <= jump.takeoff + INSTANT)
+        inside |= (time >= jump.touchdown - INSTANT) & (np.arange(count) < jump.end)
     return inside
 
 
