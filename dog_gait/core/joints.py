@@ -84,7 +84,8 @@ class JointTrack:
         """Joint motion for per-frame controls. ``jumps`` are the jumps asked for
         (:class:`~.course.JumpRequest`, their approach and air speeds known): each takes off from
         the next hind-paw touchdown of the gait it interrupts, so that a planted hind leg pushes,
-        and the gait after it keeps its first stride on the ground (:func:`~.jump.landing_stride`)."""
+        and the gait after it keeps down the paws that would lift last before its first suspension
+        (:func:`~.jump.landing_stride`)."""
         gait_names = np.asarray(gait_names, dtype=object)
         alpha = np.array(alpha, dtype=float)
         period = np.asarray(period, dtype=float)

@@ -252,17 +252,16 @@ def _running_height(paws, stance, period, dt):
     return np.where(count > 0, depth / np.maximum(count, 1e-12), -paws[..., 2].min(axis=1))
 
 
-def _reachable_height(across, hips, reach, stance, dt, jumping):
+def _reachable_height(across, hips, reach, stance, dt, pushing_or_landing):
     """(F,) the highest body origin from which every planted leg still reaches the ground, its
     paw ``across`` (F, 4) from the hip horizontally; the body starts lowering early, at most
     ``CEILING_RATE``, rather than drop at a touchdown (in proportion to the legs, so a bigger dog
-    moves as a scaled one), but not on a jump's ``jumping`` (F,) frames, its push and its
-    landing. A push rises into its take-off: lowered ahead of the reach its hind legs have at
-    the take-off, the body was held down until the last steps (the demo's third push 38 m/s^2
-    at 30 fps, 34 now). A body falling onto its legs comes down faster than that by itself:
-    lowered ahead of the legs that land after the first, it was pulled down within a sample of
-    the touchdown (a 0.6 s trot jump's landing at ``engine_rate`` 240 planned at 225 m/s^2, 36
-    at 30 to 240 now)."""
+    moves as a scaled one), but not on a jump's ``pushing_or_landing`` (F,) frames. A push rises
+    into its take-off: lowered ahead of the reach its hind legs have at the take-off, the body
+    was held down until the last steps (the demo's third push 38 m/s^2 at 30 fps, 34 now). A
+    body falling onto its legs comes down faster than that by itself: lowered ahead of the legs
+    that land after the first, it was pulled down within a sample of the touchdown (a 0.6 s trot
+    jump's landing at ``engine_rate`` 240 planned at 225 m/s^2, 36 at 30 to 240 now)."""
     drop = np.sqrt(np.maximum(reach[None, :] ** 2 - across ** 2, 0.0))
     ceiling = np.where(stance, drop - hips[..., 2], np.inf).min(axis=1)
     step = CEILING_RATE * reach.min() * dt
@@ -270,7 +269,7 @@ def _reachable_height(across, hips, reach, stance, dt, jumping):
     for shift in range(1, int(np.ceil(CEILING_RANGE / (CEILING_RATE * dt))) + 1):
         eased[:-shift] = np.minimum(eased[:-shift], ceiling[shift:] + shift * step)
         eased[shift:] = np.minimum(eased[shift:], ceiling[:-shift] + shift * step)
-    return np.where(jumping, ceiling, eased)
+    return np.where(pushing_or_landing, ceiling, eased)
 
 
 def _pushing_or_landing(jumps, count: int, dt: float) -> np.ndarray:
