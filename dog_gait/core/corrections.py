@@ -15,10 +15,9 @@ from .timeline import runs, smoothstep
 LANDING_TIME = 0.03         # s; a flight's correction eases out over ten of these after its landing
 _FLIGHT_PASSES = 8
 _FLIGHT_TOLERANCE = 1e-7   # m
-_FLIGHT_GAIN = (0.5, 1.5)  # the range trusted of a body shift's effect on the centre of mass
+_SHIFT_GAIN = (0.5, 1.5)   # the range trusted of a body shift's effect on the centre of mass
 _CURVE_PASSES = 4
 _CURVE_TOLERANCE = 1e-5    # m
-_CURVE_GAIN = (0.5, 1.5)   # the range trusted of a move's effect on a frame's centre of mass
 _REACH_PASSES = 3
 _REACH_TOLERANCE = 1e-5    # m a planted paw may be left short of where it touched down
 _REACH_EASE = 0.1          # s over which a body moved into a planted leg's reach eases in and out
@@ -129,9 +128,7 @@ def keep_flights_ballistic(solve: LegSolve, flights: FlightFrames, planned, solv
         before = com[needed]
         com[needed] = solve.shift(core[needed], step[needed])
         total[needed] += step[needed]
-        measured = np.abs(step[needed]) > _FLIGHT_TOLERANCE
-        response = np.divide(com[needed] - before, step[needed], out=np.ones_like(before), where=measured)
-        gain[needed] = np.where(measured, np.clip(response, *_FLIGHT_GAIN), gain[needed])
+        gain[needed] = _shift_gain(before, com[needed], step[needed], gain[needed], _FLIGHT_TOLERANCE)
     state, total = kept
     solve.state(core, state)
     # Each easing frame's source and neighbour are core frames: their places among them.
@@ -201,6 +198,13 @@ def keep_on_curve(solve: LegSolveEach, wanted: np.ndarray) -> None:
         step = (wanted[going] - com[going]) / gain[going]
         before = com[going]
         com[going] = solve.move_body(going, step)
-        measured = np.abs(step) > _CURVE_TOLERANCE
-        response = np.divide(com[going] - before, step, out=np.ones_like(step), where=measured)
-        gain[going] = np.where(measured, np.clip(response, *_CURVE_GAIN), gain[going])
+        gain[going] = _shift_gain(before, com[going], step, gain[going], _CURVE_TOLERANCE)
+
+
+def _shift_gain(before, after, step, gain, tolerance):
+    """(N, 3) how far a body shift of ``step`` (N, 3) moved the centre of mass, from ``before`` to
+    ``after``, per coordinate, within ``_SHIFT_GAIN``, where the step was larger than
+    ``tolerance`` to measure it by; elsewhere ``gain`` as it was."""
+    measured = np.abs(step) > tolerance
+    response = np.divide(after - before, step, out=np.ones_like(step), where=measured)
+    return np.where(measured, np.clip(response, *_SHIFT_GAIN), gain)

@@ -182,7 +182,9 @@ def _place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading
     pinned_at = on_ground[np.maximum(last_index(stance & ~before(stance)), 0), np.arange(4)[None, :]]
     hips_at = turn(R, hips)[..., :2] + translation[:, None, :2]
     across = np.linalg.norm(pinned_at - hips_at, axis=2)
-    fold = np.where(_crouching(schedule.jumps, np.arange(F) * dt), JUMP_FOLD, FOLD)
+    # The floor drops as a crouch begins, which only frees the body, and comes back at the
+    # take-off, in the air, where no bound holds.
+    fold = np.where(_before_takeoffs(schedule.jumps, np.arange(F) * dt, CROUCH_TIME), JUMP_FOLD, FOLD)
     ceiling = _reachable_height(across, hips, reach, stance, dt, _pushing_or_landing(schedule.jumps, F, dt))
     translation[:, 2] = _height(paws, com, weights, schedule, ceiling,
                                 _foldable_height(across, hips, fold[:, None] * reach / REACH, stance))
@@ -277,20 +279,18 @@ def _pushing_or_landing(jumps, count: int, dt: float) -> np.ndarray:
     ``PUSH_REACH_TIME`` before its take-off and from its touchdown instant to its end, when its
     paws land one after another."""
     time = np.arange(count) * dt
-    inside = np.zeros(count, dtype=bool)
+    inside = _before_takeoffs(jumps, time, PUSH_REACH_TIME)
     for jump in jumps:
-        inside |= (time >= jump.takeoff - PUSH_REACH_TIME) & (time <= jump.takeoff + INSTANT)
         inside |= (time >= jump.touchdown - INSTANT) & (np.arange(count) < jump.end)
     return inside
 
 
-def _crouching(jumps, time) -> np.ndarray:
-    """(N,) bool: whether each of ``time`` (N,) s falls in the ``CROUCH_TIME`` before one of
-    ``jumps``' take-offs (:class:`~.jump.JumpTiming`). The floor drops as it begins, which only
-    frees the body, and comes back at the take-off, in the air, where no bound holds."""
+def _before_takeoffs(jumps, time, span: float) -> np.ndarray:
+    """(N,) bool: whether each of ``time`` (N,) s falls in the ``span`` s before one of ``jumps``'
+    take-offs (:class:`~.jump.JumpTiming`)."""
     inside = np.zeros(len(time), dtype=bool)
     for jump in jumps:
-        inside |= (time >= jump.takeoff - CROUCH_TIME) & (time <= jump.takeoff)
+        inside |= (time >= jump.takeoff - span) & (time <= jump.takeoff)
     return inside
 
 
