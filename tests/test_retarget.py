@@ -14,7 +14,7 @@ from dog_gait.core.retarget import Armature, MapError, retarget
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
-from dog_gait.core.skeleton import bone_rest_matrix
+from dog_gait.core.skeleton import Skeleton, bone_rest_matrix
 from support import REPO, assert_planted_paws_hold, lowest_crossings
 
 BASE = load_rig("labrador")
@@ -149,6 +149,17 @@ def test_the_wolf_maps_by_its_table_and_runs_a_hurdle_course():
     world = armature_pose(arm, mapped, simulation, frames)
     tails = world[..., :3, 3] + world[..., :3, 1] * arm.length[None, :, None]
     assert min(world[..., 2, 3].min(), tails[..., 2].min()) >= -1e-3
+
+
+def test_a_retargeted_rig_has_no_skin_below_the_ground_at_rest():
+    # The canonical radii, scaled to the wolf, put its toes' skin 26 mm into the ground at rest.
+    rig = retarget(BASE, wolf(), RIGIFY_WOLF).rig
+    skeleton = Skeleton(rig)
+    rest = skeleton.points(skeleton.rest[None])[0]
+    assert (rest[:, 2] - skeleton.point_radii).min() >= -1e-9
+    # A rig whose bones the canonical radii fit keeps them, scaled.
+    bigger = retarget(BASE, armature(scale=1.6), auto_map(armature(scale=1.6)).mapping).rig
+    np.testing.assert_allclose(bigger.radius, BASE.radius[[BASE.index(name) for name in bigger.names]] * 1.6)
 
 
 def test_a_leg_without_a_metacarpus_turns_as_the_segments_it_spans():

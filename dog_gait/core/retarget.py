@@ -339,14 +339,19 @@ class _Builder:
         paw_bone = np.array([names.index(digits_bone(paw)) for paw in PAW_ORDER])
         paw_offset = np.array([self._toe(bones[j]) for j in paw_bone]) - tail[paw_bone]
         scale = _leg_length(head, tail, names) / leg_length(base)
+        # The rest pose stands on z = 0, so no bone's skin reaches below the ground there: the
+        # canonical radii, scaled, would sink a rig's low toes (a wolf's tips, 13 mm up, by 26 mm).
+        radius = np.minimum(np.array([b["radius"] for b in bones]) * scale,
+                            np.maximum(np.minimum(head[:, 2], tail[:, 2]), 0.0))
         digest = hashlib.sha256(repr((base.digest, names, head.round(7).tolist(), tail.round(7).tolist(),
-                                      roll.round(7).tolist(), sorted(self.map.items()))).encode()).hexdigest()
+                                      roll.round(7).tolist(), radius.round(7).tolist(),
+                                      sorted(self.map.items()))).encode()).hexdigest()
         rig = Rig(name=_safe(armature.name), path=base.path, digest=digest, body_mass=base.body_mass * scale ** 3,
                   withers_height=float(head[names.index("spine.003"), 2]), names=names,
                   parent=np.array([names.index(b["parent"]) if b["parent"] else -1 for b in bones], dtype=np.int64),
                   head=head, tail=tail, roll=roll, mass=mass / mass.sum(),
                   weight=np.array([b["weight"] for b in bones]),
-                  radius=np.array([b["radius"] for b in bones]) * scale,
+                  radius=radius,
                   limits=np.array([b["limits"] for b in bones]), paw_bone=paw_bone, paw_offset=paw_offset,
                   anatomical={k: v for k, v in base.anatomical.items() if k in self.map},
                   spans={k: tuple(v) for k, v in self.spans.items()}, held=frozenset(self.held))
