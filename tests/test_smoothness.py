@@ -155,6 +155,15 @@ def test_random_courses_with_a_gait_change_move_smoothly_above_the_ground(gaits,
     assert_planted_paws_hold(motion)
 
 
+@pytest.mark.parametrize("alpha", [1.1, 1.15])
+def test_a_long_striding_trot_into_a_pace_rides_its_legs_reach_smoothly(alpha):
+    """The body rides under the legs' reach here. Lowered in advance along straight lines, the
+    reach came to a point at its lowest, which the body followed: 16.4 and 17.8 m/s^2 at 120 fps
+    (the random gait-change courses above drew it about once in 31 runs)."""
+    assert_smooth_on_the_ground(run({"gait": "trot", "duration": 5.0, "alpha": alpha, "fps": 120,
+                                     "keys": [{"time": 2.0, "gait": "pace"}]}))
+
+
 @pytest.mark.parametrize("fps", [24, 120])
 @pytest.mark.parametrize("old, new", [("walk", "trot"), ("walk", "gallop"), ("trot", "gallop"), ("gallop", "pace"),
                                       ("trot", "walk"), ("gallop", "trot"), ("pace", "walk")])

@@ -44,6 +44,7 @@ FOLD = 0.70                # of a leg's straight length, as close as a planted l
 JUMP_FOLD = 0.65           # and as close while it crouches for a jump's push: a dog crouches deeper [EST]
 CROUCH_TIME = 0.4          # s before a take-off that the crouch may go that deep
 CEILING_RATE = 0.45        # shortest reaches a second, how fast the body lowers to let a leg reach
+CEILING_BEND = 20.0        # shortest reaches a second squared, how sharply that lowering turns
 CEILING_RANGE = 0.2        # shortest reaches, the largest such lowering eased in
 PUSH_REACH_TIME = 0.2      # s before a take-off over which the body is not lowered ahead of its reach
 HOLD_HEIGHT = 0.02         # m, the highest a swinging paw is held above the ground near it [EST]
@@ -258,7 +259,10 @@ def _reachable_height(across, hips, reach, stance, dt, pushing_or_landing):
     """(F,) the highest body origin from which every planted leg still reaches the ground, its
     paw ``across`` (F, 4) from the hip horizontally; the body starts lowering early, at most
     ``CEILING_RATE``, rather than drop at a touchdown (in proportion to the legs, so a bigger dog
-    moves as a scaled one), but not on a jump's ``pushing_or_landing`` (F,) frames. A push rises
+    moves as a scaled one), but not on a jump's ``pushing_or_landing`` (F,) frames. The lowering
+    eases in and out at ``CEILING_BEND``: lowered along straight lines, the reach came to a point
+    at its lowest, which a body riding it followed (a trot into a pace at alpha 1.15, 17.8 m/s^2
+    at 120 fps). A push rises
     into its take-off: lowered ahead of the reach its hind legs have at the take-off, the body
     was held down until the last steps (the demo's third push 38 m/s^2 at 30 fps, 34 now). A
     body falling onto its legs comes down faster than that by itself: lowered ahead of the legs
@@ -266,11 +270,17 @@ def _reachable_height(across, hips, reach, stance, dt, pushing_or_landing):
     jump's landing at ``engine_rate`` 240 planned at 225 m/s^2, 36 at 30 to 240 now)."""
     drop = np.sqrt(np.maximum(reach[None, :] ** 2 - across ** 2, 0.0))
     ceiling = np.where(stance, drop - hips[..., 2], np.inf).min(axis=1)
-    step = CEILING_RATE * reach.min() * dt
+    rate, bend = CEILING_RATE * reach.min(), CEILING_BEND * reach.min()
+    # How far below a sample's reach the body is held a time s away: a parabola at ``bend``
+    # turning into the line at ``rate`` it is tangent to.
+    rounding = rate * rate / (2.0 * bend)
+    shifts = np.arange(1, int(np.ceil((CEILING_RANGE * reach.min() + rounding) / (rate * dt))) + 1)
+    s = shifts * dt
+    lowering = np.where(s < rate / bend, 0.5 * bend * s * s, rate * s - rounding)
     eased = ceiling.copy()
-    for shift in range(1, int(np.ceil(CEILING_RANGE / (CEILING_RATE * dt))) + 1):
-        eased[:-shift] = np.minimum(eased[:-shift], ceiling[shift:] + shift * step)
-        eased[shift:] = np.minimum(eased[shift:], ceiling[:-shift] + shift * step)
+    for shift, lower in zip(shifts, lowering):
+        eased[:-shift] = np.minimum(eased[:-shift], ceiling[shift:] + lower)
+        eased[shift:] = np.minimum(eased[shift:], ceiling[:-shift] + lower)
     return np.where(pushing_or_landing, ceiling, eased)
 
 
