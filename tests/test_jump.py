@@ -107,6 +107,15 @@ def test_a_slider_changing_on_every_frame_leaves_the_gathered_step_and_the_landi
     np.testing.assert_allclose(keyed.angles[end:end + 15], plain.angles[end:end + 15], atol=1e-4)
 
 
+@pytest.mark.parametrize("fps", [24, 60])
+def test_a_trot_jumps_fore_paws_leave_the_ground_without_a_fling(fps):
+    """Issue 19's bound on bones, 1,500 deg/s, through a 0.6 s trot jump: 2,081 at 60 fps while a
+    fore paw lifting before the push's end dropped its lift-off correction at once."""
+    motion = Simulation(prepare(parse_course({"gait": "trot", "duration": 5.0, "fps": fps,
+                                              "keys": [{"time": 2.0, "jump": {"flight": 0.6}}]}))).run()
+    assert smoothness(motion)["bone_angular_speed"]["deg_s"] <= 1500.0
+
+
 @pytest.mark.parametrize("flight", [0.3, 0.4, 0.5])
 def test_a_jump_off_the_left_or_the_right_hind_paw_is_the_same_jump(flight):
     """A trot's next hind step is the left or the right one, wherever the frames fall: both take

@@ -83,8 +83,12 @@ def test_strides_change_only_in_the_adjustment_zone_and_the_jump():
     takeoff, landing = motion["events"][0]
     jump_start, jump_end = engine.joints.jump_spans[0]
     assert np.all(~adjusted[:zone_start]) and np.all(~adjusted[jump_end + 1:])
-    # The zone is at least three strides long.
-    assert (jump_start - zone_start) / engine.fps >= 3 * period[zone_start] - 1.0 / engine.fps
+    # The zone is at least three strides long, to the hind step the gait would have made: the
+    # gathered step the jump begins at comes down its gather's distance early.
+    stride = int(round(period[jump_start - 1] * engine.fps))
+    approach = np.linalg.norm(motion["com"][jump_start, :2] - motion["com"][jump_start - stride, :2]) * engine.fps / stride
+    early = engine.joints.timings[0].gather_distance / approach
+    assert (jump_start - zone_start) / engine.fps + early >= 3 * period[zone_start] - 1.0 / engine.fps
     assert takeoff >= jump_start and landing < jump_end
 
 

@@ -193,7 +193,7 @@ def _place_body(shape: BodyShape, schedule: PawSchedule, start_xy, start_heading
     world = turn(R, paws) + translation[:, None, :]
     reached = turn(R, posed) + translation[:, None, :]
     holds = paw_holds(stance, jumping_samples(schedule.jumps, F), np.arange(F), np.arange(F) * dt, dt)
-    targets, pinned, footprint_share = _paw_targets(world, reached, stance, progress, holds)
+    targets, pinned, footprint_share = _paw_targets(world, reached, stance, progress, holds, schedule.jumps, dt)
     return Placement(heading=heading, translation=translation, contact=stance.copy(), flight=flight,
                      targets=targets, pinned=pinned, held_above=holds[0], on_footprint=footprint_share)
 
@@ -420,10 +420,17 @@ def on_footprint(path, held, coming, lands):
     return np.where(on, (1.0 - coming) * path + coming * lands, path), on
 
 
-def _paw_targets(world, reached, stance, progress, holds):
+def _paw_targets(world, reached, stance, progress, holds, jumps, dt):
     """Targets for the leg IK: planted paws where they touched down, on the ground; swinging paws
     where the body puts them (``world``; the joint angles put them at ``reached``), with the
-    lift-off correction fading out, and held near the ground as :func:`paw_holds` has them."""
+    lift-off correction fading out, and held near the ground as :func:`paw_holds` has them.
+
+    The correction fades over ``LIFTOFF_FADE`` of the swing's progress; a swing that begins in
+    one of ``jumps`` (:class:`~.jump.JumpTiming`) has the jump's progress, not a swing's, so it
+    fades over that share of the swing as the samples schedule it, from its lift-off to its
+    touchdown, and is gone by the take-off, where the flight turns the body with the postures'
+    own angular momentum: dropped at once, the fore legs flung up (2,081 deg/s in a 0.6 s trot
+    jump at 60 fps)."""
     held, coming, lands_at = holds
     touchdown = stance & ~before(stance)
     since = last_index(touchdown)                                  # (F, 4)
@@ -437,7 +444,17 @@ def _paw_targets(world, reached, stance, progress, holds):
     has = (~stance) & (left >= 0)
     last_stance = np.maximum(left - 1, 0)
     carried = targets[last_stance, np.arange(4)[None, :]] - world[last_stance, np.arange(4)[None, :]]
-    fade = np.where(has, 1.0 - smoothstep(progress / LIFTOFF_FADE), 0.0)
+    share = progress / LIFTOFF_FADE
+    F = len(stance)
+    next_down = F - 1 - last_index(stance[::-1])[::-1]                  # F where none comes
+    for jump in jumps:
+        takeoff = jump.takeoff / dt
+        inside = has & (left >= jump.first) & (left < jump.end) & (next_down < F)
+        # (A paw lifting at the take-off leaves the ground by the sample after it.)
+        span = np.where(left <= takeoff + 1.0, np.minimum(LIFTOFF_FADE * (next_down - left), takeoff - left),
+                        LIFTOFF_FADE * (next_down - left))
+        share = np.where(inside, (np.arange(F)[:, None] - left) / np.maximum(span, 1e-9), share)
+    fade = np.where(has, 1.0 - smoothstep(share), 0.0)
     swing = ~stance
     targets = np.where(swing[..., None], world + fade[..., None] * carried, targets)
     # Before its touchdown (outside jumps) the paw comes onto its footprint and settles onto it:
