@@ -108,9 +108,10 @@ def test_a_slider_changing_on_every_frame_leaves_the_gathered_step_and_the_landi
 
 
 @pytest.mark.parametrize("fps", [24, 60])
-def test_a_trot_jumps_fore_paws_leave_the_ground_without_a_fling(fps):
-    """Issue 19's bound on bones, 1,500 deg/s, through a 0.6 s trot jump: 2,081 at 60 fps while a
-    fore paw lifting before the push's end dropped its lift-off correction at once."""
+def test_a_trot_jumps_paws_lifting_before_the_take_off_leave_the_ground_without_a_fling(fps):
+    """Issue 19's bound on bones, 1,500 deg/s, through a 0.6 s trot jump: 2,081 at 60 fps (the
+    right tibia) while a hind paw lifting as the jump began dropped its lift-off correction at
+    once; at 24 fps it held before too (1,065)."""
     motion = Simulation(prepare(parse_course({"gait": "trot", "duration": 5.0, "fps": fps,
                                               "keys": [{"time": 2.0, "jump": {"flight": 0.6}}]}))).run()
     assert smoothness(motion)["bone_angular_speed"]["deg_s"] <= 1500.0

@@ -157,6 +157,12 @@ def test_a_retargeted_rig_has_no_skin_below_the_ground_at_rest():
     skeleton = Skeleton(rig)
     rest = skeleton.points(skeleton.rest[None])[0]
     assert (rest[:, 2] - skeleton.point_radii).min() >= -1e-9
+    # Only bones near the ground lose skin: the trunk keeps the canonical radii, scaled.
+    scale = rig.radius[rig.index("pelvis")] / BASE.radius[BASE.index("pelvis")]
+    trunk = [name for name in ("spine.001", "spine.002", "spine.003") if name in rig.names]
+    np.testing.assert_allclose([rig.radius[rig.index(name)] for name in trunk],
+                               [BASE.radius[BASE.index(name)] * scale for name in trunk])
+    assert len(trunk) == 3 and scale > 1.0
     # A rig whose bones the canonical radii fit keeps them, scaled.
     bigger = retarget(BASE, armature(scale=1.6), auto_map(armature(scale=1.6)).mapping).rig
     np.testing.assert_allclose(bigger.radius, BASE.radius[[BASE.index(name) for name in bigger.names]] * 1.6)

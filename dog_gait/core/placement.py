@@ -35,7 +35,8 @@ import numpy as np
 from .flight import Touchdown, height_curve
 from .jump import INSTANT
 from .leg_ik import IK_TOLERANCE, REACH
-from .timeline import before, hold_last, laid_out, last_index, runs, smootherstep, smoothstep, stride_average
+from .timeline import (before, hold_last, laid_out, last_index, next_index, runs, smootherstep, smoothstep,
+                       stride_average)
 
 WEIGHT_RAMP = 0.2          # fraction of a stance over which a paw's weight eases in and out
 LIFTOFF_FADE = 0.3         # fraction of a swing over which the stance correction fades out
@@ -259,10 +260,11 @@ def _reachable_height(across, hips, reach, stance, dt, pushing_or_landing):
     """(F,) the highest body origin from which every planted leg still reaches the ground, its
     paw ``across`` (F, 4) from the hip horizontally; the body starts lowering early, at most
     ``CEILING_RATE``, rather than drop at a touchdown (in proportion to the legs, so a bigger dog
-    moves as a scaled one), but not on a jump's ``pushing_or_landing`` (F,) frames. The lowering
-    eases in and out at ``CEILING_BEND``: lowered along straight lines, the reach came to a point
-    at its lowest, which a body riding it followed (a trot into a pace at alpha 1.15, 17.8 m/s^2
-    at 120 fps). A push rises
+    moves as a scaled one), but not on a jump's ``pushing_or_landing`` (F,) frames. Where the
+    lowering from two sides meets, at the reach's lowest, it is rounded at ``CEILING_BEND`` (a
+    parabola tangent to the lines, which lie ``CEILING_RATE``^2 / (2 ``CEILING_BEND``), 0.5 % of
+    the shortest reach, lower for it): straight lines came to a point there, which a body riding
+    the reach followed (a trot into a pace at alpha 1.15, 17.8 m/s^2 at 120 fps). A push rises
     into its take-off: lowered ahead of the reach its hind legs have at the take-off, the body
     was held down until the last steps (the demo's third push 38 m/s^2 at 30 fps, 34 now). A
     body falling onto its legs comes down faster than that by itself: lowered ahead of the legs
@@ -397,7 +399,7 @@ def paw_holds(stance, jumping, low, time, dt):
     """
     F = len(stance)
     last_down = last_index(stance)[low]
-    next_down = (F - 1 - last_index(stance[::-1])[::-1])[np.minimum(low + 1, F - 1)]
+    next_down = next_index(stance)[np.minimum(low + 1, F - 1)]
     swinging = ~(stance[low] & stance[np.minimum(low + 1, F - 1)])
     since = np.where(last_down >= 0, time[:, None] - last_down * dt, np.inf)
     until = np.where(next_down < F, next_down * dt - time[:, None], np.inf)
@@ -429,8 +431,8 @@ def _paw_targets(world, reached, stance, progress, holds, jumps, dt):
     one of ``jumps`` (:class:`~.jump.JumpTiming`) has the jump's progress, not a swing's, so it
     fades over that share of the swing as the samples schedule it, from its lift-off to its
     touchdown, and is gone by the take-off, where the flight turns the body with the postures'
-    own angular momentum: dropped at once, the fore legs flung up (2,081 deg/s in a 0.6 s trot
-    jump at 60 fps)."""
+    own angular momentum: dropped at once, a leg lifting as the jump began flung up (a hind leg
+    at 2,081 deg/s in a 0.6 s trot jump at 60 fps, a foreleg at 2,413 in a 0.45 s one)."""
     held, coming, lands_at = holds
     touchdown = stance & ~before(stance)
     since = last_index(touchdown)                                  # (F, 4)
@@ -445,15 +447,13 @@ def _paw_targets(world, reached, stance, progress, holds, jumps, dt):
     last_stance = np.maximum(left - 1, 0)
     carried = targets[last_stance, np.arange(4)[None, :]] - world[last_stance, np.arange(4)[None, :]]
     share = progress / LIFTOFF_FADE
-    F = len(stance)
-    next_down = F - 1 - last_index(stance[::-1])[::-1]                  # F where none comes
+    sample = np.arange(len(stance))[:, None]
+    next_down = next_index(stance)
     for jump in jumps:
-        takeoff = jump.takeoff / dt
-        inside = has & (left >= jump.first) & (left < jump.end) & (next_down < F)
-        # (A paw lifting at the take-off leaves the ground by the sample after it.)
-        span = np.where(left <= takeoff + 1.0, np.minimum(LIFTOFF_FADE * (next_down - left), takeoff - left),
-                        LIFTOFF_FADE * (next_down - left))
-        share = np.where(inside, (np.arange(F)[:, None] - left) / np.maximum(span, 1e-9), share)
+        inside = has & (left >= jump.first) & (left < jump.end)
+        # A paw lifting at the take-off keeps none of it in the air.
+        span = np.minimum(LIFTOFF_FADE * (next_down - left), jump.takeoff / dt - left)
+        share = np.where(inside, np.where(span > 0.0, (sample - left) / np.maximum(span, 1e-9), np.inf), share)
     fade = np.where(has, 1.0 - smoothstep(share), 0.0)
     swing = ~stance
     targets = np.where(swing[..., None], world + fade[..., None] * carried, targets)

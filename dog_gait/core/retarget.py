@@ -339,8 +339,9 @@ class _Builder:
         paw_bone = np.array([names.index(digits_bone(paw)) for paw in PAW_ORDER])
         paw_offset = np.array([self._toe(bones[j]) for j in paw_bone]) - tail[paw_bone]
         scale = _leg_length(head, tail, names) / leg_length(base)
-        # The rest pose stands on z = 0, so no bone's skin reaches below the ground there: the
-        # canonical radii, scaled, would sink a rig's low toes (a wolf's tips, 13 mm up, by 26 mm).
+        # The rest pose stands on z = 0, so no bone's skin reaches below the ground there, nor
+        # below the bone where it is (a bone ending on the ground has none): the canonical radii,
+        # scaled, would sink a rig's low toes (a wolf's tips, 13 mm up, by 26 mm).
         radius = np.minimum(np.array([b["radius"] for b in bones]) * scale,
                             np.maximum(np.minimum(head[:, 2], tail[:, 2]), 0.0))
         digest = hashlib.sha256(repr((base.digest, names, head.round(7).tolist(), tail.round(7).tolist(),

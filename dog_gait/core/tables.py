@@ -34,7 +34,7 @@ from .rigspec import Rig
 from .simulation import Simulation
 
 TABLE_VERSION = 10
-JUMP_TABLE_VERSION = 24
+JUMP_TABLE_VERSION = 25
 FLIGHTS = np.linspace(*JUMP_FLIGHT_RANGE, 12)  # s, the jump table's grid (the jump's own range)
 # m: the bar positions ahead of the take-off at which a jump's clearance is measured, 1 cm apart.
 PROFILE_DISTANCES = np.arange(0.0, 4.0, 0.01)

@@ -37,6 +37,12 @@ def last_index(mask: np.ndarray) -> np.ndarray:
     return np.maximum.accumulate(index, axis=0)
 
 
+def next_index(mask: np.ndarray) -> np.ndarray:
+    """For each frame, the index of the earliest frame at or after it where ``mask`` holds (the
+    frame count if none)."""
+    return len(mask) - 1 - last_index(mask[::-1])[::-1]
+
+
 def before(mask: np.ndarray) -> np.ndarray:
     """The mask one frame earlier: ``before(m)[n] = m[n - 1]``, False at frame 0."""
     out = np.roll(mask, 1, axis=0)
