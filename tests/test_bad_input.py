@@ -157,6 +157,19 @@ CASES = {
                                              "hurdles": [{"distance": 9, "height": 0.3}]}),
                                     r"hurdles\[0\]\.distance: 9 m stands where the path bends to a radius of "
                                     r"\d\.\d\d m; within 1\.5 m of a bar it bends no tighter than 5 m"),
+    # A standing start and a finish (issue 21, items 4 and 8).
+    "standing-not-a-bool": (_course({"start": {"standing": "yes"}}), r'start\.standing: must be true or false, got "yes"'),
+    "standing-off-its-path": (_course({"path": [[0, 0], [0, -5]], "start": {"standing": True, "position": [1, 0]}}),
+                              r"start\.position: \[1, 0\] is not the path's first point \[0, 0\]"),
+    "standing-facing-away": (_course({"path": [[0, 0], [0, -5]], "start": {"standing": True, "heading": 90}}),
+                             r"start\.heading: 90 is not the path's own heading at its start \(0\.00\)"),
+    "finish-unknown": (_course({"finish": "sit"}), r'finish: unknown finish "sit" \(allowed: stand\)'),
+    "finish-out-of-reach": (_course({"duration": 5, "finish": "stand", "path": [[0, 0], [0, -50]]}),
+                            r"finish: the dog runs 10\.\d m of the path's 50\.0 m in the course's 5 s; it cannot stop"),
+    "jump-within-a-standing-start": (_course({"duration": 5, "start": {"standing": True},
+                                              "keys": [{"time": 1.0, "jump": {"flight": 0.3}}]}),
+                                     r"keys\[0\]\.time: 1 s is within the standing start, which runs into the trot "
+                                     r"until 1\.75 s: a jump must come after it"),
     **{f"engine-rate-{rate}": (_course({"engine_rate": rate}), rf"engine_rate: {rate} is out of range \[20, 240\]")
        for rate in (5, 19, 241)},
     "engine-rate-too-long": (_course({"engine_rate": 240, "duration": 100}),

@@ -149,3 +149,31 @@ def test_a_densely_evaluated_path_keeps_its_shape(blender, dog):
     points = addon_module("scene").path_points(dog)
     assert len(points) > 100
     assert np.linalg.norm(np.diff(points, axis=0), axis=1).min() >= 0.01
+
+
+def test_a_standing_start_and_a_stand_at_the_paths_end_from_the_panel_live_and_baked(blender, dog):
+    """The panel's two toggles: the dog stands square, starts, follows its Path and comes to rest
+    at its end (the motion file's gait track and start_stop say when), and its bake plays the same."""
+    scene = walking_dog(blender, dog, frames=420)
+    dog.dog_gait.path = path_curve(blender, BEND)
+    dog.dog_gait.standing_start = dog.dog_gait.stand_at_end = True
+    blender.context.view_layer.objects.active = dog
+    log = []
+    blender.types.DOGGAIT_PT_main.draw(type("Panel", (), {"layout": RecordingLayout(log)})(), blender.context)
+    assert ("prop", "standing_start") in log and ("prop", "stand_at_end") in log
+    entry = entry_of(dog)
+    assert entry.error == "", entry.error
+    motion = entry.simulation.run()
+    moves, rests = motion["start_stop"]
+    assert 0 < moves < rests < len(motion["time"]) - 1
+    assert (motion["gait"][:moves + 1] == "stand").all() and (motion["gait"][rests:] == "stand").all()
+    assert np.linalg.norm(motion["com"][-1, :2] - np.array(BEND[-1])) <= 1.0
+    off = path_deviation(motion)
+    assert off["max_mm"] <= 50.0 and off["rms_mm"] <= 20.0, off
+    frames = range(scene.frame_start, scene.frame_end + 1, 3)
+    live = play(blender, dog, frames, RIG.names)
+    assert blender.ops.dog_gait.bake() == {"FINISHED"}
+    np.testing.assert_allclose(play(blender, dog, frames, RIG.names), live, atol=1e-5)
+    # Off again, the dog runs on from a flying start: the course changed with the toggles.
+    dog.dog_gait.standing_start = dog.dog_gait.stand_at_end = False
+    assert (entry_of(dog).simulation.run()["start_stop"] == -1).all()

@@ -11,8 +11,8 @@ CORE = REPO / "dog_gait" / "core"
 # From the bottom: names and files; the rig, its skeleton and its gaits; the course file; the
 # engine, from the frames' bookkeeping up to the simulation; the tables and the planner that run
 # it, and the stage that resolves a course through them; then what reads, writes and retargets.
-LAYERS = ["names", "files", "rigspec", "skeleton", "footfall", "gait", "path", "course",
-          "timeline", "flight", "leg_ik", "jump", "placement", "joints", "body_frame", "legs", "corrections", "sampling",
+LAYERS = ["names", "files", "rigspec", "skeleton", "footfall", "gait", "timeline", "standing", "path", "course",
+          "flight", "leg_ik", "jump", "placement", "joints", "body_frame", "legs", "corrections", "sampling",
           "simulation", "tables", "planner", "steering", "prepare",
           "retarget", "automap", "armature_pose", "readouts", "metrics", "bvh", "extract"]
 

@@ -67,6 +67,9 @@ class DOGGAIT_PT_main(_DogTab, bpy.types.Panel):
         turn.enabled = settings.path is None           # a Path sets the turn
         turn.prop(settings, "turn", slider=True)
         layout.prop(settings, "start_frame")
+        ends = layout.row(align=True)
+        ends.prop(settings, "standing_start", toggle=True)
+        ends.prop(settings, "stand_at_end", toggle=True)
         layout.prop(settings, "engine_rate")
         layout.prop(settings, "course")
         layout.prop(settings, "path")

@@ -78,6 +78,14 @@ class DogGaitSettings(bpy.types.PropertyGroup):
     start_frame: bpy.props.IntProperty(
         name="Start Frame", default=1, update=_changed,
         description="The frame at which the dog starts from where it stands")
+    standing_start: bpy.props.BoolProperty(
+        name="Standing Start", default=False, update=_changed, options=set(),
+        description="The dog stands square on four paws for half a second, then starts into its gait over a "
+                    "few strides; otherwise it starts already running")
+    stand_at_end: bpy.props.BoolProperty(
+        name="Stand at the End", default=False, update=_changed, options=set(),
+        description="The dog slows to a stop and stands square: at the Path's end, or without a Path 1.5 s "
+                    "before the scene's End; otherwise it runs on")
     baked_action: bpy.props.StringProperty(
         name="Baked Action", default="", description="The Action the last bake wrote")
 

@@ -210,8 +210,8 @@ def _signature(obj, scene) -> bytes:
     """Everything the dog's motion depends on, hashed."""
     s = obj.dog_gait
     digest = hashlib.sha256()
-    digest.update(repr((s.rig, s.gait, s.engine_rate, s.start_frame, scene.frame_end, scene.render.fps,
-                        scene.render.fps_base)).encode())
+    digest.update(repr((s.rig, s.gait, s.engine_rate, s.start_frame, s.standing_start, s.stand_at_end,
+                        scene.frame_end, scene.render.fps, scene.render.fps_base)).encode())
     digest.update(_map_digest(obj))
     for name in ANIMATED:
         # A keyframed value changes with the frame as it plays: its keys count instead.
@@ -287,8 +287,9 @@ def path_point(obj, distance: float):
 
 def build_course(obj, scene):
     """The dog's course in its armature's space: its settings, the frames from its start frame to
-    the scene's end, its keyframed settings at the engine's samples, its Path if it has one, and
-    its course collection's hurdles along its path (its Path, or -Y from where it stands).
+    the scene's end, its keyframed settings at the engine's samples, its Path if it has one, its
+    standing start and finish if it has them, and its course collection's hurdles along its
+    path (its Path, or -Y from where it stands).
     Returns (course, [(hurdle name, distance)])."""
     s = obj.dog_gait
     fps = scene.render.fps / scene.render.fps_base
@@ -305,6 +306,10 @@ def build_course(obj, scene):
                                                           "heading": 0.0})
     else:
         data["path"] = points.tolist()
+    if s.standing_start:
+        data["start"] = {**data.get("start", {}), "standing": True}
+    if s.stand_at_end:
+        data["finish"] = "stand"
     if placed:
         data["hurdles"] = [{"distance": round(distance, 6), "height": round(height, 6), "width": round(width, 6)}
                            for (distance, height, width), _ in placed]

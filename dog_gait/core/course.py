@@ -39,6 +39,7 @@ from .files import COURSE_BYTES, FileError, exists, read_text
 from .gait import Gait, GaitError, gaits_dir, load_gait, load_gaits
 from .path import MAX_LENGTH, PATH_GAP, direction_of, make_path
 from .rigspec import Rig, RigError, check_drivable, load_rig
+from .standing import start_end
 
 ALPHA_RANGE = (0.5, 1.5)
 JUMP_ALPHA_RANGE = (0.8, 1.2)    # outside it some landings do not hold their paws yet
@@ -56,13 +57,14 @@ MAX_ENGINE_SAMPLES = 18_001      # the engine's samples of a course: 10 min at 3
 START_RANGE = 1.0e4              # m, either way along x and y
 
 _FIELDS = {"rig", "fps", "engine_rate", "duration", "gait", "alpha", "period", "turn", "start", "keys", "hurdles",
-           "target", "gaits", "path"}
+           "target", "gaits", "path", "finish"}
 _KEY_FIELDS = {"time", "gait", "alpha", "period", "turn", "jump"}
 _JUMP_FIELDS = {"flight", "length", "height", "alpha", "speed"}
 JUMP_SPEED_RANGE = (0.5, 6.0)   # m/s over the ground in the air
 JUMP_FLIGHT_RANGE = (0.2, 0.75)  # s in the air: enough for a bar of about 0.7 m
 JUMP_SPAN = 0.30 + 0.40          # s a jump's push and landing take at most, around its flight
-_START_FIELDS = {"position", "heading"}
+_START_FIELDS = {"position", "heading", "standing"}
+FINISHES = ("stand",)
 _TARGET_FIELDS = {"stride", "speed"}
 _HURDLE_FIELDS = {"distance", "height", "width"}
 HURDLE_COUNT = (1, 20)
@@ -124,6 +126,9 @@ class Course:
     data: dict = field(default_factory=dict)
     engine_rate: float = ENGINE_RATE   # samples a second the engine runs the course at
     path: tuple | None = None          # ((x, y), ...) m: the points the dog's track runs through (path.py)
+    standing: bool = False             # the dog starts standing square (standing.py)
+    finish: str | None = None          # "stand": the dog comes to rest at the path's end, or at the end
+    stop: float | None = None          # s: the instant it is at rest, once resolved (prepare.py)
 
     @property
     def frame_count(self) -> int:
@@ -159,10 +164,11 @@ class Course:
         """Whether the course is all controls, keys and flights, ready to simulate: no target,
         every jump's flight known (and the speed of one whose length sets it), its hurdles (if
         any) planned into keys (a hurdle course has no keys of its own), and a path's turn given
-        over time (steering.py)."""
+        over time (steering.py), and a finish's stop known."""
         jumps = [key["jump"] for key in self.keys if "jump" in key]
         return (self.target is None and all(j["flight"] is not None and j.get("speed", 0.0) is not None for j in jumps)
-                and not (self.hurdles and not self.keys) and (self.path is None or self.steered))
+                and not (self.hurdles and not self.keys) and (self.path is None or self.steered)
+                and (self.finish is None or self.stop is not None))
 
     @property
     def steered(self) -> bool:
@@ -177,7 +183,8 @@ class Course:
         for n, key in enumerate(self.keys):
             if "jump" in key:
                 out.append((n, replace(self, **current, turn=0.0, start_position=(0.0, 0.0), start_heading=0.0,
-                                       keys=(), hurdles=(), target=None, tracks={}, sample_tracks={}, path=None)))
+                                       keys=(), hurdles=(), target=None, tracks={}, sample_tracks={}, path=None,
+                                       standing=False, finish=None, stop=None)))
                 continue
             current.update((name, key[name]) for name in ("gait", "alpha", "period") if name in key)
         return out
@@ -378,7 +385,13 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
         fail("turn", "a course with a path steers along it; give no turn")
 
     start = data.get("start", {})
-    _object(start, "start", _START_FIELDS, '{"position": [x, y], "heading": degrees}', fail)
+    _object(start, "start", _START_FIELDS, '{"position": [x, y], "heading": degrees, "standing": true}', fail)
+    standing = start.get("standing", False)
+    if not isinstance(standing, bool):
+        fail("start.standing", f"must be true or false, got {_json(standing)}")
+    finish = data.get("finish")
+    if finish is not None and finish not in FINISHES:
+        fail("finish", f"unknown finish {_json(finish)} (allowed: {', '.join(FINISHES)})")
     position = start.get("position", [0.0, 0.0] if path is None else list(path[0]))
     if not isinstance(position, list) or len(position) != 2:
         fail("start.position", "must be [x, y] in metres")
@@ -434,7 +447,8 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
 
     course = Course(source=source, rig=rig, gaits=gaits, fps=fps, duration=duration, gait=gait, alpha=alpha,
                     period=period, turn=turn, start_position=position, start_heading=heading, keys=tuple(keys),
-                    hurdles=hurdles, target=target, data=data, engine_rate=engine_rate, path=path)
+                    hurdles=hurdles, target=target, data=data, engine_rate=engine_rate, path=path,
+                    standing=standing, finish=finish)
     check_jumps(course)
     return course
 
@@ -451,10 +465,18 @@ def jump_end(course: Course, key: dict) -> float | None:
 
 def check_jumps(course: Course) -> None:
     """Refuse a jump whose flight is known that may last past the course's end, or a key that
-    falls inside it (a jump sized by its height or length is checked once its flight is known)."""
+    falls inside it (a jump sized by its height or length is checked once its flight is known),
+    or a jump asked for while a standing start is still engaging the gait."""
     last_end = -math.inf
+    moving = -math.inf
+    if course.standing:
+        gait, _, period, _, _ = course.controls()
+        moving = start_end(np.arange(course.frame_count) / course.fps, period)
     for n, key in enumerate(course.keys):
         where = f"{course.source}: keys[{n}]"
+        if "jump" in key and key["time"] < moving - 1e-9:
+            raise CourseError(f"{where}.time: {key['time']:g} s is within the standing start, which runs into the "
+                              f"{gait[0]} until {moving:.2f} s: a jump must come after it")
         if key["time"] < last_end - 1e-9:
             raise CourseError(f"{where}.time: {key['time']:g} falls inside the jump that ends at {last_end:g} s")
         end = jump_end(course, key) if "jump" in key else None

@@ -21,6 +21,7 @@ from .jump import (
 from .names import PAW_ORDER, TWIST_BONES, leg_bone_names
 from .rigspec import Rig
 from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
+from .standing import STAND, squaring_steps, stance_shifts
 from .timeline import smoothstep
 
 _STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
@@ -44,6 +45,7 @@ class JointArrays:
     jumping: np.ndarray    # (F,) bool: jump frames and the blend out of them
     settle: np.ndarray     # (F,) frames a blend starting here takes
     pitch: np.ndarray      # (F,) radians, nose-up: the body's own pitch (a jump's)
+    engaged: np.ndarray | None = None   # (F,) how far the gait is engaged (standing.py), None: fully
 
 
 @dataclass
@@ -58,6 +60,7 @@ class JointMotion:
     timings: tuple         # (N,) JumpTiming of each jump
     alpha: np.ndarray      # (F,) alpha in effect, a jump's own during the jump
     pitch: np.ndarray      # (F,) radians, nose-up: the body's own pitch about its centre of mass (a jump's)
+    engaged: np.ndarray    # (F,) how far the gait is engaged, 0 standing (standing.py)
 
 
 _JUMP = object()      # in evaluate: what came before was a jump
@@ -80,12 +83,13 @@ class JointTrack:
             jump, GaitFunction(jump, rig), skeleton, lambda angles, yaw: self.compose(skeleton, angles, yaw))
 
     def evaluate(self, gait_names, alpha, period, turn_degrees, fps: float, start_phase: float = 0.0,
-                 jumps=()) -> JointMotion:
+                 jumps=(), engaged=None) -> JointMotion:
         """Joint motion for per-frame controls. ``jumps`` are the jumps asked for
         (:class:`~.course.JumpRequest`, their approach and air speeds known): each takes off from
         the next hind-paw touchdown of the gait it interrupts, so that a planted hind leg pushes,
         and the gait after it keeps down the paws that would lift last before its first suspension
-        (:func:`~.jump.landing_stride`)."""
+        (:func:`~.jump.landing_stride`). ``engaged`` (F,) is how far the gait is engaged at each
+        frame, for a standing start and a stop (:mod:`.standing`; fully, without it)."""
         gait_names = np.asarray(gait_names, dtype=object)
         alpha = np.array(alpha, dtype=float)
         period = np.asarray(period, dtype=float)
@@ -93,12 +97,17 @@ class JointTrack:
         F = len(alpha)
         J = self.rig.bone_count
         dt = 1.0 / fps
-        phase = accumulate_phase(_eased_across_gait_changes(gait_names, period, dt), dt, start_phase)
+        eased = _eased_across_gait_changes(gait_names, period, dt)
+        if engaged is not None:
+            with np.errstate(divide="ignore"):
+                eased = eased / np.sqrt(engaged)     # the cadence slows as the gait goes (standing.py)
+        phase = accumulate_phase(eased, dt, start_phase)
 
         arrays = JointArrays(phase=phase, shift=np.zeros(F), alpha=alpha, turn=turn, angles=np.zeros((F, J, 3)),
                              yaw=np.zeros((F, 4)), stance=np.zeros((F, 4), dtype=bool), progress=np.zeros((F, 4)),
                              active=gait_names.copy(), asked=gait_names.copy(), jumping=np.zeros(F, dtype=bool),
-                             settle=np.zeros(F, dtype=np.int64), pitch=np.zeros(F))
+                             settle=np.zeros(F, dtype=np.int64), pitch=np.zeros(F),
+                             engaged=None if engaged is None else np.asarray(engaged, dtype=float))
         shift, angles, yaw, stance, progress = arrays.shift, arrays.angles, arrays.yaw, arrays.stance, arrays.progress
         active, asked, jumping, settle = arrays.active, arrays.asked, arrays.jumping, arrays.settle
         jump_spans, timings = [], []
@@ -136,7 +145,8 @@ class JointTrack:
             frames = slice(cursor, end)
             shift[frames] = offset
             own = self._steady(name, phase[frames] + offset, alpha[frames], turn[frames],
-                               _leg_shifts((gather, after_landing), np.arange(cursor, end), dt))
+                               _leg_shifts((gather, after_landing), np.arange(cursor, end), dt),
+                               _part(arrays.engaged, frames))
             angles[frames], yaw[frames], stance[frames], progress[frames] = own
             # The gathered swing and the swing the landing stride catches up in run faster than
             # the gait's rates: the jump's own, not transients to limit.
@@ -159,20 +169,27 @@ class JointTrack:
                 jumping[frames] = True
                 ahead = _leg_shifts((gather, after_landing), np.arange(cursor, cursor + length), dt)
                 leaving = LeftGait(*self._steady(name, phase[frames] + shift[cursor - 1],
-                                                 alpha[cursor - 1:cursor].repeat(length), turn[frames], ahead),
+                                                 alpha[cursor - 1:cursor].repeat(length), turn[frames], ahead,
+                                                 _part(arrays.engaged, frames)),
                                    duty=self.gaits[name].duty)
                 timings.append(self.jump.write(arrays, jump, leaving, dt))
                 jump_spans.append((cursor, cursor + length))
                 down = np.maximum(length * dt + jump.lag - self.jump.landings(jump.clock), 0.0)
                 previous, cursor = _JUMP, cursor + length
 
+        squaring = None if arrays.engaged is None else squaring_steps(np.arange(F) * dt, arrays.engaged)
+        if squaring is not None:        # at rest after a stop, the paws step square one by one
+            swinging, through = squaring
+            stance[swinging], progress[swinging] = False, through[swinging]
         target = np.concatenate([angles.reshape(F, -1), yaw], axis=1)
         limited = self._limit_transients(target, arrays, period, dt)
+        engaged = np.ones(F) if arrays.engaged is None else arrays.engaged
+        active[engaged <= 0.0] = STAND
         return JointMotion(
             phase=phase + shift, angles=limited[:, : J * 3].reshape(F, J, 3), yaw=limited[:, J * 3:],
             stance=stance, progress=progress, gait=active,
             jump_spans=np.array(jump_spans, dtype=np.int64).reshape(-1, 2),
-            timings=tuple(timings), alpha=alpha, pitch=arrays.pitch)
+            timings=tuple(timings), alpha=alpha, pitch=arrays.pitch, engaged=engaged)
 
     def _gait(self, name) -> Gait:
         if name not in self.functions:
@@ -180,27 +197,42 @@ class JointTrack:
             raise KeyError(f"unknown gait '{name}' (known: {known})")
         return self.gaits[name]
 
-    def _steady(self, name, phase, alpha, turn, shifts=None):
+    def _steady(self, name, phase, alpha, turn, shifts=None, engaged=None):
         """Angles (M, J, 3), yaw (M, 4), stance and progress of one gait at steady controls; with
         ``shifts`` (M, 4), each paw's leg (its bones, stance, progress and twist) at the phase
-        shifted by its own (a gather's, a landing stride's), where it has one."""
-        gait, function = self.gaits[name], self.functions[name]
-        angles = np.zeros((len(phase), self.rig.bone_count, 3))
-        angles[:, gait.channel_bone, gait.channel_axis] = function.angles(phase, alpha)
-        stance, progress = stance_schedule(phase, gait.offsets, gait.duty)
-        yaw = leg_twist(progress, stance, twist_amplitude(turn, gait)[:, None])
+        shifted by its own (a gather's, a landing stride's), where it has one; with ``engaged``
+        (M,), the gait engaged that far (:mod:`.standing`: its motion scaled about the reference
+        posture, each paw at its own point of the stretched stance or the shortened swing)."""
+        gait = self.gaits[name]
+        if engaged is not None:
+            warp = stance_shifts(phase, gait.offsets, gait.duty, engaged)
+            shifts = warp if shifts is None else shifts + warp
+        angles, yaw, stance, progress = self._at_phase(name, phase, alpha, turn, engaged)
         shifted = np.flatnonzero(np.any(shifts, axis=0)) if shifts is not None else np.zeros(0, dtype=np.int64)
         # Paws shifted alike (a trot's diagonal pair) take one evaluation of the gait between them.
         for column in np.unique(shifts[:, shifted], axis=1).T if shifted.size else ():
             paws = shifted[(shifts[:, shifted] == column[:, None]).all(axis=0)]
             rows = np.flatnonzero(column)
-            moved, moved_yaw, moved_stance, moved_progress = self._steady(name, phase[rows] + column[rows],
-                                                                          alpha[rows], turn[rows])
+            moved, moved_yaw, moved_stance, moved_progress = self._at_phase(
+                name, phase[rows] + column[rows], alpha[rows], turn[rows], None if engaged is None else engaged[rows])
             bones = np.concatenate([self.leg_bones[k] for k in paws])
             angles[rows[:, None], bones] = moved[:, bones]
             yaw[rows[:, None], paws], stance[rows[:, None], paws], progress[rows[:, None], paws] = (
                 moved_yaw[:, paws], moved_stance[:, paws], moved_progress[:, paws])
         return angles, yaw, stance, progress
+
+    def _at_phase(self, name, phase, alpha, turn, engaged=None):
+        """:meth:`_steady` of every paw at ``phase`` itself."""
+        gait, function = self.gaits[name], self.functions[name]
+        angles = np.zeros((len(phase), self.rig.bone_count, 3))
+        values = function.angles(phase, alpha)
+        twist = twist_amplitude(turn, gait)[:, None]
+        if engaged is not None:
+            values = function.reference + engaged[:, None] * (values - function.reference)
+            twist = twist * engaged[:, None]
+        angles[:, gait.channel_bone, gait.channel_axis] = values
+        stance, progress = stance_schedule(phase, gait.offsets, gait.duty)
+        return angles, leg_twist(progress, stance, twist), stance, progress
 
     @staticmethod
     def _gathered(gait: Gait, phase, offset, earliest: int, cursor: int, F: int, dt: float):
@@ -241,7 +273,7 @@ class JointTrack:
         frames = slice(start, stop)
         old_shift = shift[start - 1]
         old_angles, old_yaw, old_stance, old_progress = self._steady(
-            old, phase[frames] + old_shift, alpha[frames], turn[frames])
+            old, phase[frames] + old_shift, alpha[frames], turn[frames], engaged=_part(arrays.engaged, frames))
         angles[frames] = (1.0 - w)[:, None, None] * old_angles + w[:, None, None] * angles[frames]
         yaw[frames] = (1.0 - w)[:, None] * old_yaw + w[:, None] * yaw[frames]
         early = w < 0.5
@@ -365,6 +397,11 @@ class JointTrack:
         twist = np.concatenate([np.cos(half), np.sin(half) * up_local], axis=-1)       # (F, 4, 4)
         quaternions[:, self.twist_bones] = quaternion_product(twist, quaternions[:, self.twist_bones])
         return np.where(quaternions[..., :1] < 0.0, -quaternions, quaternions)
+
+
+def _part(values, frames: slice):
+    """``values[frames]``, or None without ``values``."""
+    return None if values is None else values[frames]
 
 
 def _leg_shifts(steps, frames: np.ndarray, dt: float):

@@ -35,12 +35,13 @@ _SHAPES = {"fps": (), "time": ("F",), "point_names": ("P",), "points": ("F", "P"
 # frames in free fall (no paw down over the frame's whole step; without it, the frames with no paw
 # planted), and "steps", each time a paw stands (its index, its first and last planted instants,
 # and where: x, y; files written before that have the first three only); "path", the points of
-# the path the course follows (a course without one has none).
-_OPTIONAL_SHAPES = {"airborne": ("F",), "steps": ("S", 5), "path": ("K", 2)}
+# the path the course follows (a course without one has none); "start_stop", the last frame a
+# standing start stands still on and the first a finish is at rest on (-1 for none).
+_OPTIONAL_SHAPES = {"airborne": ("F",), "steps": ("S", 5), "path": ("K", 2), "start_stop": (2,)}
 _OLDER_STEPS = ("S", 3)
 _TEXT = ("point_names", "gait", "bone_names", "rig")
 _FLAGS = ("contact", "airborne")           # bools
-_COUNTS = ("events",)                       # frame numbers
+_COUNTS = ("events", "start_stop")          # frame numbers
 _EXTENT = 1.0e7                             # no number of a motion is larger (m, s, degrees)
 
 
@@ -133,6 +134,8 @@ def load_motion(path: str | Path) -> dict:
     if "path" in motion and (len(motion["path"]) < 2
                              or (np.linalg.norm(np.diff(motion["path"], axis=0), axis=1) < PATH_GAP).any()):
         refuse(f"'path' must be 2 or more points, each at least {PATH_GAP * 100:g} cm from the one before")
+    if "start_stop" in motion and not ((motion["start_stop"] >= -1) & (motion["start_stop"] < sizes["F"])).all():
+        refuse(f"'start_stop' must be frames (0-{sizes['F'] - 1}) or -1")
     if "steps" in motion:
         steps, time = motion["steps"], motion["time"]
         if not (np.isin(steps[:, 0], np.arange(4)).all() and (steps[:, 1] <= steps[:, 2]).all()

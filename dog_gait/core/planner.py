@@ -12,6 +12,7 @@ take-off point and flight corrected until the bar sits in the span the body clea
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -19,6 +20,7 @@ import numpy as np
 from .course import JUMP_APPROACH, CourseError
 from .names import HIND, paws_of
 from .simulation import Simulation
+from .standing import START_PHASE, start_end, time_at_phase
 from .timeline import runs
 from .tables import (
     FLIGHTS, PROFILE_DISTANCES, GaitTable, JumpTable, TargetError, clearance_profile, gait_table, jump_key, jump_table)
@@ -84,6 +86,7 @@ def plan(course):
     approach = Approach(strides=strides, free=free, jumps=jumps, air=air,
                         start=np.asarray(course.start_position, dtype=float), direction=course.direction)
     keys, landed = [], 0.0
+    standing = _standing_start(course, approach) if course.standing else None
     for i, hurdle in enumerate(course.hurdles):
         where = f"{course.source}: hurdles[{i}]"
         if hurdle["height"] > highest(jumps):
@@ -94,7 +97,8 @@ def plan(course):
         # The zone's strides end at the hind step the gait would have made, a little past where
         # the gathered step the jump begins at lands.
         step = ideal + jumps.at(flight, "gather_distance")
-        if step - FEWEST_STRIDES * free < landed:
+        # (From a standing start the zone's first strides are the start's own, shorter ones.)
+        if step - FEWEST_STRIDES * free < landed and not (i == 0 and course.standing):
             before = "the previous landing" if i else "the start"
             short = FEWEST_STRIDES * free - (step - landed)
             if i:
@@ -106,17 +110,38 @@ def plan(course):
             raise PlanError(f"{where}: too close to {before} to adjust for: the stride "
                             f"adjustment needs {FEWEST_STRIDES * free:.2f} m before the step it takes "
                             f"off from, {step - landed:.2f} m are left{shortest}")
-        keys, landed = _plan_hurdle(course, keys, hurdle, approach, where)
+        keys, landed = _plan_hurdle(course, keys, hurdle, approach, where, standing if i == 0 else None)
     return replace(asked, keys=tuple(keys))
 
 
-def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
+@dataclass(frozen=True)
+class StandingStart:
+    """A standing start, as a first hurdle's adjustment zone when no zone of steady strides fits
+    between it and the hurdle: it covers ``deficit`` strides less ground than as many steady
+    strides of the same length, by the time its phase has run ``START_PHASE`` strides."""
+
+    engaged: int            # the first sample with the gait fully engaged
+    deficit: float          # strides
+
+
+def _standing_start(course, approach: Approach) -> StandingStart:
+    motion = Simulation(_trial(course, []), legs=False)
+    engine = motion.engine
+    engaged = int(np.searchsorted(engine.time, start_end(engine.time, engine.period) - 1e-9))
+    ground = ((_com_track(motion) - approach.start) @ approach.direction)[[0, engaged]]
+    strides = float(engine.joints.phase[engaged])
+    return StandingStart(engaged=engaged, deficit=strides - float(ground[1] - ground[0]) / approach.free)
+
+
+def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: StandingStart | None):
     """Keys for one more hurdle: an alpha change at the first hind step of the adjustment zone
     that fits a whole number of strides to the take-off point, the jump, and the free alpha
     after it. Each pass runs the plan and measures its jump as it really comes out of the
     adjusted approach: how high the body clears a bar at each distance, and where it takes off;
     the flight and the stride are corrected until the bar sits at the jump's best distance with
-    the margin over it."""
+    the margin over it. After a ``standing`` start, the zone's steady strides begin once the
+    gait is engaged; where none fit, the start is the zone: its alpha and period are the
+    adjusted ones from the first instant, and the jump is asked for once it is engaged."""
     fps, period = course.fps, course.period
     strides, free, jumps, air = approach.strides, approach.free, approach.jumps, approach.air
     start, direction = approach.start, approach.direction
@@ -131,30 +156,41 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where):
     # The zone starts at the last hind step that leaves at least three strides to go, after the
     # previous jump has landed; between close hurdles, at the first that leaves one.
     settled = motion.engine.joints.jump_spans[-1][1] if len(motion.engine.joints.jump_spans) else 0
+    settled = max(settled, standing.engaged) if standing is not None else settled
     if along[-1] < ideal:
         raise _beyond_reach(where, hurdle, along[-1], course)
     gather_distance = jumps.at(flight, "gather_distance")    # the zone ends that much past the take-off point
     step = ideal + gather_distance                            # where the hind step the jump leaves from lands
     candidates = steps[(steps >= settled) & (along[steps] <= step - FEWEST_STRIDES * free + 1e-9)]
-    if not candidates.size:
+    from_start = standing is not None and not candidates.size
+    if not candidates.size and not from_start:
         before = "the previous landing" if keys else "the start"
         raise PlanError(f"{where}: too close to {before} to adjust for: the stride adjustment needs "
                         f"{FEWEST_STRIDES * free:.2f} m before the step it takes off from")
-    roomy = candidates[along[candidates] <= step - ZONE_STRIDES * free + 1e-9]
-    first = int(roomy[-1] if roomy.size else candidates[0])
-    count = _stride_count(strides, step - along[first], free, period)
+    if from_start:
+        first = 0
+        count = _start_count(strides, step - along[0], free, period, standing.deficit, where, hurdle)
+    else:
+        roomy = candidates[along[candidates] <= step - ZONE_STRIDES * free + 1e-9]
+        first = int(roomy[-1] if roomy.size else candidates[0])
+        count = _stride_count(strides, step - along[first], free, period)
 
     t0 = first / fps
     distances = PROFILE_DISTANCES
     wanted = hurdle["height"] + MARGIN
     for _ in range(PASSES):
         step = ideal + gather_distance
-        if count < ZONE_STRIDES:          # a short zone: its take-off point moved, so may its count
-            count = _stride_count(strides, step - along[first], free, period)
-        stride = (step - along[first]) / count
+        if from_start:
+            count = _start_count(strides, step - along[0], free, period, standing.deficit, where, hurdle)
+            stride = (step - along[0]) / (count - standing.deficit)
+        else:
+            if count < ZONE_STRIDES:      # a short zone: its take-off point moved, so may its count
+                count = _stride_count(strides, step - along[first], free, period)
+            stride = (step - along[first]) / count
         alpha, adjusted = _controls_for(strides, stride, free / period, period, where)
+        asked_at = time_at_phase(count - 0.25, adjusted) if from_start else t0 + (count - 0.25) * adjusted
         trial = keys + [{"time": t0, "alpha": alpha, "period": adjusted},
-                        {"time": t0 + (count - 0.25) * adjusted, "jump": jump_key(flight, 1.0, air)}]
+                        {"time": asked_at, "jump": jump_key(flight, 1.0, air)}]
         simulation = Simulation(_trial(course, trial))
         spans = simulation.engine.joints.jump_spans
         if len(spans) < sum("jump" in key for key in keys) + 1:
@@ -207,6 +243,26 @@ def _stride_count(strides, zone, free, period) -> int:
         except PlanError:
             continue
     return counts[0]
+
+
+def _start_count(strides, zone, free, period, deficit: float, where, hurdle) -> int:
+    """How many strides of phase a standing start that is its first hurdle's zone runs, ``zone``
+    m to the step the jump leaves from: the whole number nearest the free stride whose stride
+    the gait's table reaches, with the jump asked for (a quarter stride before that step) once
+    the gait is engaged."""
+    fewest = int(np.ceil(START_PHASE + 0.25 - 1e-9))
+    nearest = max(fewest, int(round(zone / free + deficit)))
+    counts = {fewest, nearest, nearest + 1, max(fewest, nearest - 1)}
+    for n in sorted(counts, key=lambda n: abs(zone / (n - deficit) - free)):
+        try:
+            _controls_for(strides, zone / (n - deficit), free / period, period, "")
+            return n
+        except PlanError:
+            continue
+    least = math.ceil((hurdle["distance"] + (fewest - deficit) * float(strides.stride.min()) - zone) * 100) / 100
+    raise PlanError(f"{where}: distance {hurdle['distance']:g} m is too close to the standing start: the "
+                    f"{strides.gait} is up to speed {fewest} strides in, which at its shortest stride takes it "
+                    f"past the step this jump leaves from; a first hurdle at least {least:.2f} m from the start")
 
 
 def _beyond_reach(where, hurdle, reach, course):

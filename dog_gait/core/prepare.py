@@ -17,13 +17,18 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from .course import JUMP_SPEED_RANGE, Course, CourseError, check_jumps, length_speed
+from .path import make_path
 from .planner import plan
 from .simulation import Simulation
+from .standing import FINISH_HOLD, SQUARING, start_end, stop_begins
 from .steering import steer
 from .tables import TargetError, bar_clearances, gait_table, jump_size, jump_table
 
 SIZE_TOLERANCE = 0.002      # of the wanted size: how close a jump sized by length or height must come
 SIZE_PASSES = 4
+STOP_TOLERANCE = 0.1        # m from the path's end that a finish's centre of mass may come to rest
+STOP_PASSES = 6
+STOP_SHARE = 0.35           # of the ground the gait covers over a stop's ease, about what the ease covers
 
 
 def prepare(course: Course) -> Course:
@@ -37,7 +42,7 @@ def prepare(course: Course) -> Course:
     resolved = _resolve(course.at_engine_rate())
     steered = {"turn": resolved.sample_tracks["turn"]} if course.path is not None else {}
     return replace(course, alpha=resolved.alpha, period=resolved.period, target=None, keys=resolved.keys,
-                   sample_tracks={**course.sample_tracks, **steered})
+                   sample_tracks={**course.sample_tracks, **steered}, stop=resolved.stop)
 
 
 def _resolve(course: Course) -> Course:
@@ -45,9 +50,11 @@ def _resolve(course: Course) -> Course:
     course = _first_flights(course)
     check_jumps(course)
     if course.hurdles:
-        course = _as_if_straight(plan, course)
+        course = _as_if_straight(_without_finish(plan), course)
     if any({"length", "height"} & set(key["jump"]) for key in course.keys if "jump" in key):
-        course = _as_if_straight(size_jumps, course)
+        course = _as_if_straight(_without_finish(size_jumps), course)
+    if course.finish is not None:
+        course = resolve_stop(course)
     if course.path is not None:
         course = steer(course)
         if course.hurdles:
@@ -60,6 +67,71 @@ def _as_if_straight(resolve, course: Course) -> Course:
     the dog steered along it covers the same ground in the same time (its centre of mass keeps
     to the path), so the keys it gives hold on the path; the path is put back."""
     return replace(resolve(replace(course, path=None)), path=course.path)
+
+
+def _without_finish(resolve):
+    """``resolve`` (the planner, the jump sizing) run on a course as if it ran on past its end:
+    a finish's stop is found once the rest is resolved (:func:`resolve_stop`)."""
+    return lambda course: replace(resolve(replace(course, finish=None)), finish=course.finish)
+
+
+def resolve_stop(course: Course) -> Course:
+    """The course (at the engine's rate) with its finish's ``stop``: the instant the dog comes to
+    rest, ``FINISH_HOLD`` before the course's end or, with a path, where the centre of mass
+    comes to rest within ``STOP_TOLERANCE`` of the path's end, found on the course run as if its
+    path ran straight (steered along it, the dog covers the same ground in the same time). The
+    stop must come after the standing start and the last jump, and within the course."""
+    time = np.arange(course.frame_count) / course.fps
+    period = course.controls()[2]
+    straight = replace(course, path=None, finish=None)
+    if course.path is None:
+        stop = course.duration - FINISH_HOLD
+    else:
+        length = make_path(course.path).length
+        motion = Simulation(straight, legs=False).run()
+        along = (motion["com"][:, :2] - np.asarray(course.start_position)) @ course.direction
+        if along[-1] < length:
+            raise CourseError(f"{course.source}: finish: the dog runs {along[-1]:.1f} m of the path's {length:.1f} m "
+                              f"in the course's {course.duration:g} s; it cannot stop at the path's end")
+        reaches = float(np.interp(length, along, time))     # (a track that runs on only moves forward)
+        speed = float(np.gradient(along, time)[int(np.searchsorted(time, reaches))])
+        # A first guess: the stop's ease covers about a third of the ground the gait would.
+        stop = reaches + (1.0 - STOP_SHARE) * (reaches - stop_begins(time, period, reaches))
+        for _ in range(STOP_PASSES):
+            stop = min(stop, course.duration)
+            rest = Simulation(replace(straight, stop=stop), legs=False).run()["com"][-1, :2]
+            miss = length - float((rest - np.asarray(course.start_position)) @ course.direction)
+            if abs(miss) <= STOP_TOLERANCE:
+                break
+            stop += miss / max(speed, 1e-3)
+        else:
+            raise CourseError(f"{course.source}: finish: the dog comes to rest {abs(miss):.2f} m "
+                              f"{'short of' if miss > 0 else 'past'} the path's end; a longer course lets it "
+                              f"stop there")
+    _check_stop(course, straight, time, period, stop)
+    return replace(course, stop=stop)
+
+
+def _check_stop(course: Course, straight: Course, time, period, stop: float) -> None:
+    """Refuse a stop that begins before the course does, before its standing start has ended
+    or before its last jump has landed, or that leaves the dog no time to step square."""
+    begins = stop_begins(time, period, stop)
+    where = f"{course.source}: finish"
+    if stop + SQUARING > course.duration + 1e-9:
+        raise CourseError(f"{where}: the dog comes to rest at {stop:.2f} s and steps square until "
+                          f"{stop + SQUARING:.2f} s, after the course's {course.duration:g} s; a longer course lets it")
+    moving = start_end(time, period) if course.standing else 0.0
+    if begins < moving - 1e-9:
+        after = f"the standing start has ended ({moving:.2f} s)" if course.standing else "the course begins"
+        raise CourseError(f"{where}: the stop would begin at {begins:.2f} s, before {after}: it takes "
+                          f"{stop - begins:.2f} s, to rest at {stop:.2f} s; a longer course leaves room for it")
+    jumps = [key for key in straight.keys if "jump" in key]
+    if jumps:
+        spans = Simulation(straight, legs=False).engine.joints.jump_spans
+        landed = float(spans[-1][1]) / course.fps if len(spans) else 0.0
+        if begins < landed - 1e-9:
+            raise CourseError(f"{where}: the stop would begin at {begins:.2f} s, before the last jump has landed "
+                              f"({landed:.2f} s); a path running on further after it leaves room to stop")
 
 
 def _check_bars(course: Course) -> None:

@@ -32,6 +32,7 @@ from .placement import (BodyShape, PawSchedule, Placement, curvature, jumping_sa
                         paw_speed, place_body)
 from .sampling import sampling, spline_tangents
 from .skeleton import Skeleton
+from .standing import engagement, still_frames
 from .timeline import runs, stances
 
 BLOCK = 32           # frames per cached block of world poses
@@ -268,7 +269,8 @@ class Simulation:
             self._posed, fps=np.float64(self.fps), time=self.time, contact=self.contact, airborne=self.airborne,
             steps=steps, root=self.root, heading=on.values(np.degrees(engine.placement.heading)),
             phase=on.clock(engine.joints.phase), gait=on.states(np.array(engine.joints.gait, dtype=str)),
-            alpha=self.alpha, period=self.period, turn=self.turn, events=self.events())
+            alpha=self.alpha, period=self.period, turn=self.turn, events=self.events(),
+            start_stop=still_frames(self.fps, self.frame_count, self.course.standing, self.course.stop))
 
 
 def _check_frame(frame: int, frame_count: int) -> None:
@@ -349,15 +351,16 @@ class EngineRun:
         self.frame_count = course.frame_count
         gait, alpha, self.period, self.turn, jumps = course.controls()
         self.time = np.arange(self.frame_count) / self.fps
+        engaged = engagement(self.time, self.period, course.standing, course.stop)
         self.ik = LegIK(self.skeleton, partial(self.track.compose_bones, self.skeleton))
         self.body = BodyFrame(self.skeleton, self.track, self.ik)
         if jumps:
             # Each jump's approach speed, measured on the course run without its jumps.
-            running = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps)
+            running = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps, engaged=engaged)
             approach = [self._speed_at(running, request.frame) for request in jumps]
             jumps = [replace(request, approach=speed, air=request.speed or speed)
                      for request, speed in zip(jumps, approach)]
-        self.joints = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps, jumps=jumps)
+        self.joints = self.track.evaluate(gait, alpha, self.period, self.turn, self.fps, jumps=jumps, engaged=engaged)
         self.alpha = self.joints.alpha
 
         dt = 1.0 / self.fps
@@ -478,7 +481,8 @@ class EngineRun:
             airborne=self.placement.flight, steps=self.steps(), root=self.root,
             heading=np.degrees(self.placement.heading), phase=self.joints.phase,
             gait=np.array(self.joints.gait, dtype=str), alpha=self.alpha, period=self.period, turn=self.turn,
-            events=self.events())
+            events=self.events(), start_stop=still_frames(self.fps, self.frame_count, self.course.standing,
+                                                          self.course.stop))
 
     def motion(self, posed: dict, **frames) -> dict[str, np.ndarray]:
         """The motion file's arrays: the world poses ``posed`` (points, paws, centre of mass,

@@ -34,6 +34,7 @@ from scipy.sparse.linalg import spsolve
 from .course import TURN_RANGE, Course, CourseError
 from .path import Path, make_path
 from .simulation import Simulation
+from .standing import STAND, turning_share
 from .timeline import in_flights, runs, stride_average
 
 PASSES = 8              # runs of the course at most to steer it
@@ -59,9 +60,10 @@ def steer(course: Course) -> Course:
         # tenth of a millimetre of the solved one's, at about half the cost.
         steered = replace(course, sample_tracks={**course.sample_tracks, "turn": np.clip(turn, *TURN_RANGE)})
         simulation = Simulation(steered, legs=False)
-        return steered, simulation.run(), simulation.engine.joints.jump_spans
+        return steered, simulation.run(), simulation.engine.joints
 
-    _, motion, spans = run(np.zeros(course.frame_count))
+    _, motion, joints = run(np.zeros(course.frame_count))
+    spans = joints.jump_spans
     along = _travelled(motion)
     speed = np.gradient(along, dt)
     period = motion["period"]
@@ -71,6 +73,7 @@ def steer(course: Course) -> Course:
     for first, end in spans:
         jumping[first:end] = True
     turn = np.degrees(path.curvature_at(along) * speed * period)
+    duty = np.array([1.0 if name == STAND else float(np.mean(course.gaits[name].duty)) for name in motion["gait"]])
     # A jump runs straight (its postures do not twist the legs): the track to follow is the path
     # with each jump's stretch replaced by the straight line between its ends.
     track = path.with_chords([(along[first], along[min(end, len(along) - 1)]) for first, end in spans])
@@ -88,7 +91,8 @@ def steer(course: Course) -> Course:
             best_worst, best_at = float(abs(offset[worst])), float(along[worst])
             if best_worst <= TOLERANCE:
                 break
-            change = _correction(offset, weight, flying, _gains(jumping, period, dt), np.gradient(along, dt), dt)
+            gains = _gains(jumping, period, dt) * turning_share(joints.engaged, duty)
+            change = _correction(offset, weight, flying, gains, np.gradient(along, dt), dt)
             correction = stride_average(change, period, dt)
         else:
             step *= 0.5             # the model overshot: a shorter step from the best track
@@ -112,7 +116,7 @@ def _check_tightness(course: Course, path: Path, along, gait_names, stride) -> N
     follows (its ``tightest_radius``) or than the turn control turns at its stride: the tightest
     bend between each sample and the next, so that none slips between two samples."""
     curvature = _tightest_between(path, along)
-    tightest = np.array([course.gaits[name].tightest_radius for name in gait_names])
+    tightest = np.array([0.0 if name == STAND else course.gaits[name].tightest_radius for name in gait_names])
     needed = np.degrees(curvature * stride)
     bad = np.flatnonzero((curvature * tightest > 1.0 + 1e-9) | (needed > TIGHTEST_TURN))
     if not bad.size:

@@ -1,0 +1,224 @@
+"""A standing start and a stop (issue 21, item 4): the dog stands square on four paws, engages its
+gait without dragging a paw and runs on at the gait's own speed; a finish slows it until it stands
+square again, at the path's end or at the course's; both show in the motion file."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from dog_gait.core.course import CourseError, parse_course
+from dog_gait.core.gait import accumulate_phase
+from dog_gait.core.metrics import load_motion, path_deviation, save_motion, smoothness
+from dog_gait.core.path import direction_of, make_path
+from dog_gait.core.prepare import prepare
+from dog_gait.core.simulation import Simulation
+from dog_gait.core.standing import (
+    FINISH_HOLD, SQUARING, STAND, STAND_TIME, STOP_STRIDES, engagement, stance_shifts, start_end, stop_begins)
+from dog_gait.core.tables import bar_clearances, jump_table
+from support import assert_planted_paws_hold, examples
+from test_smoothness import assert_above_the_ground, assert_paws_do_not_skid, assert_smooth_on_the_ground
+
+GAITS = ("walk", "trot", "pace", "gallop")
+BONE_SPEED = 1500.0         # deg/s: issue 19's bound on any bone's turning
+SQUARE = 0.01               # m: how far a standing pair's paws may be apart along the body
+STILL = (5e-4, 2e-3)        # m: how far the centre of mass may move, over the ground and up or down,
+                            # while the dog stands (after the paws have stepped square the body settles
+                            # by 0.1 mm over the ground and a millimetre in height)
+MAX_OFF, RMS_OFF = 50.0, 20.0     # mm: issue 21's bounds on the path's deviation
+REST_ON_THE_END = 1.0       # m: issue 21's bound on where a finish comes to rest from the path's end
+
+
+def run(data):
+    course = prepare(parse_course(data))
+    return course, Simulation(course).run()
+
+
+def along_body(motion, frame):
+    """(4,) how far forward each paw stands along the body's heading at ``frame``, m."""
+    return motion["paws"][frame, :, :2] @ direction_of(math.radians(motion["heading"][frame]))
+
+
+def assert_stands_square(motion, frames):
+    """Over ``frames`` the dog stands still on four planted paws, its fore pair and its hind pair
+    each side by side."""
+    assert motion["contact"][frames].all()
+    com = motion["com"][frames]
+    moved = com - com[0]
+    assert np.linalg.norm(moved[:, :2], axis=1).max() <= STILL[0] and np.abs(moved[:, 2]).max() <= STILL[1], moved
+    for frame in (frames.start, frames.stop - 1):
+        lf, rf, lh, rh = along_body(motion, frame)
+        assert abs(lf - rf) <= SQUARE and abs(lh - rh) <= SQUARE, (frame, lf - rf, lh - rh)
+
+
+def assert_smooth_and_held(motion):
+    assert_planted_paws_hold(motion)
+    assert_smooth_on_the_ground(motion)
+    assert_above_the_ground(motion)
+    assert_paws_do_not_skid(motion)
+    bones = smoothness(motion)["bone_angular_speed"]
+    assert bones["deg_s"] <= BONE_SPEED, bones
+
+
+@pytest.mark.parametrize("fps", [24, 120])
+@pytest.mark.parametrize("gait", GAITS)
+def test_a_standing_start_and_a_finish_stand_square_and_run_the_gait_between(gait, fps):
+    """Standing, starting and stopping within every bound of a steady run; up to the gait's own
+    speed between (it runs as fast as the course without them does)."""
+    course, motion = run({"gait": gait, "duration": 10.0, "fps": fps, "start": {"standing": True}, "finish": "stand"})
+    _, flying = run({"gait": gait, "duration": 10.0, "fps": fps})
+    assert course.stop == pytest.approx(10.0 - FINISH_HOLD)
+    moves, rests = motion["start_stop"]
+    assert moves == math.floor(STAND_TIME * fps) and rests == math.ceil(course.stop * fps)
+    assert_stands_square(motion, slice(0, moves + 1))
+    assert_stands_square(motion, slice(math.ceil((course.stop + SQUARING) * fps), len(motion["time"])))
+    time, period = motion["time"], motion["period"]
+    assert (motion["gait"][time <= STAND_TIME] == STAND).all() and (motion["gait"][time >= course.stop] == STAND).all()
+    sample = 1.0 / course.engine_rate        # (the track is the engine's: a frame reads the sample at or before it)
+    assert (motion["gait"][(time >= STAND_TIME + sample) & (time < course.stop - sample)] == gait).all()
+    assert_smooth_and_held(motion)
+    # Two whole strides once the gait is engaged cover as much ground as two of the course run
+    # without a start (any two whole strides of a steady gait do).
+    engaged = start_end(time, period)
+    strides = (time >= engaged + period[0]) & (time < engaged + 3 * period[0])
+    assert (time[strides] < stop_begins(time, period, course.stop)).all()
+
+    def speed(run):
+        return np.linalg.norm(np.gradient(run["com"][:, :2], axis=0), axis=1)[strides] * fps
+
+    assert speed(motion).mean() == pytest.approx(speed(flying).mean(), rel=0.01)
+
+
+@settings(max_examples=examples(60), deadline=None)
+@given(gait=st.sampled_from(GAITS), period_share=st.floats(0.0, 1.0), start_phase=st.floats(0.0, 1.0))
+def test_each_paw_goes_through_its_cycle_forwards_as_the_gait_is_engaged_and_let_go(gait, period_share, start_phase):
+    """No paw is dragged: at every instant of a start's and a stop's eases each paw's point in its
+    gait's cycle moves on (a swing never turns back into a stance, nor a stance back), and the
+    stance's share of the cycle runs from all of it to the gait's duty and back."""
+    from dog_gait.core.gait import load_gaits
+    from dog_gait.core.rigspec import load_rig
+    own = load_gaits(load_rig("labrador"))[gait]
+    period = own.period_range[0] + period_share * (own.period_range[1] - own.period_range[0])
+    rate = 240.0
+    time = np.arange(int(12 * period * rate)) / rate
+    periods = np.full(len(time), period)
+    stop = time[-1] - 0.2
+    engaged = engagement(time, periods, True, stop)
+    phase = accumulate_phase(periods / np.sqrt(np.maximum(engaged, 1e-300)), 1.0 / rate, start_phase)
+    local = np.mod(phase[:, None] - own.offsets[None, :], 1.0)
+    point = local + stance_shifts(phase, own.offsets, own.duty, engaged)      # the point in the gait's cycle
+    step = np.mod(np.diff(point, axis=0) + 0.5, 1.0) - 0.5
+    # (The sample that lets the gait go all the way steps its phase at the cadence it ends at, none,
+    # while the stance's share still grows: a step back of a few tenths of a millionth of a cycle,
+    # under a micrometre of a stride.)
+    assert step.min() >= -1e-6
+    standing = point < own.duty[None, :]
+    assert standing[engaged == 0.0].all()
+    full = engaged == 1.0
+    cycles = full & (phase >= np.ceil(phase[full][0])) & (phase < np.floor(phase[full][-1]))   # whole ones
+    np.testing.assert_allclose(standing[cycles].mean(axis=0), own.duty, atol=1.0 / (period * rate))   # a sample
+
+
+def test_a_finish_on_a_path_comes_to_rest_at_its_end_within_the_bounds():
+    path = [[0, 0], [0, -6], [4, -10], [8, -12], [14, -12]]
+    course, motion = run({"gait": "trot", "duration": 16, "fps": 30, "path": path, "start": {"standing": True},
+                          "finish": "stand"})
+    end = make_path(course.path).at(np.array([make_path(course.path).length]))[0][0]
+    assert np.linalg.norm(motion["com"][-1, :2] - end) <= REST_ON_THE_END
+    moves, rests = motion["start_stop"]
+    assert 0 < moves < rests < len(motion["time"]) - 1
+    assert_stands_square(motion, slice(math.ceil((course.stop + SQUARING) * 30), len(motion["time"])))
+    off = path_deviation(motion)
+    assert off["max_mm"] <= MAX_OFF and off["rms_mm"] <= RMS_OFF, off
+    assert_smooth_and_held(motion)
+
+
+@settings(max_examples=examples(8), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["walk", "trot", "gallop"]), st.sampled_from([24, 30, 60]),
+       st.lists(st.floats(-1.0, 1.0), min_size=1, max_size=3), st.integers(0, 3), st.booleans())
+def test_random_paths_from_a_standing_start_are_followed_within_the_bounds(gait, fps, bends, seed, finish):
+    """Paths of straight legs joined at bends within the gait's reach (as the path tests draw
+    them), from a standing start, some to a stop at their end."""
+    speed = {"walk": 0.9, "trot": 2.0, "gallop": 4.5}[gait]
+    duration = 10.0
+    leg = speed * (duration - 4.0) / (len(bends) + 1)
+    largest = min(0.9, 0.3 * leg / {"walk": 1.01, "trot": 1.6, "gallop": 3.16}[gait])
+    points, heading = [np.zeros(2)], float(seed)
+    for bend in [0.0, *bends]:
+        heading += bend * largest
+        points.append(points[-1] + leg * direction_of(heading))
+    data = {"gait": gait, "duration": duration, "fps": fps, "path": np.round(points, 3).tolist(),
+            "start": {"standing": True}}
+    course, motion = run({**data, "finish": "stand"} if finish else data)
+    off = path_deviation(motion)
+    assert off["max_mm"] <= MAX_OFF and off["rms_mm"] <= RMS_OFF, off
+    assert_smooth_and_held(motion)
+    if finish:
+        end = make_path(course.path).at(np.array([make_path(course.path).length]))[0][0]
+        assert np.linalg.norm(motion["com"][-1, :2] - end) <= REST_ON_THE_END
+
+
+@pytest.mark.parametrize("gait, speed, bars", [
+    ("gallop", 4.3, [3.0, 10.0]),       # the issue's first hurdle 3 m from where the dog stood
+    ("trot", None, [3.0, 9.0]),
+])
+def test_hurdles_from_a_standing_start_are_cleared_and_the_dog_stops_after_them(gait, speed, bars):
+    data = {"gait": gait, "duration": 9.0, "fps": 30, "start": {"standing": True}, "finish": "stand",
+            "hurdles": [{"distance": d, "height": 0.4} for d in bars]}
+    course, motion = run({**data, "target": {"speed": speed}} if speed else data)
+    assert (bar_clearances(motion) >= 0.0).all(), bar_clearances(motion)
+    times = [key["time"] for key in course.keys]
+    assert times == sorted(times)
+    assert min(key["time"] for key in course.keys if "jump" in key) >= start_end(motion["time"], motion["period"])
+    assert_planted_paws_hold(motion)
+    assert_above_the_ground(motion)
+    assert_stands_square(motion, slice(math.ceil((course.stop + SQUARING) * 30), len(motion["time"])))
+
+
+def test_a_standing_start_does_not_change_the_jump_table_its_hurdles_are_planned_from():
+    """The table is measured on a flying run of the approach gait: before, a standing course's
+    table was measured with its jumps asked for within the start (and cached for every course)."""
+    flying = parse_course({"gait": "gallop", "duration": 6.0})
+    standing = parse_course({"gait": "gallop", "duration": 6.0, "start": {"standing": True}, "finish": "stand"})
+    ours, theirs = jump_table(standing, 1.0, 4.0), jump_table(flying, 1.0, 4.0)
+    for name in ("clearance", "takeoff", "length", "apex"):
+        np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name))
+
+
+def test_a_motion_file_keeps_when_the_dog_stood_and_metrics_reads_it_back(tmp_path):
+    _, motion = run({"gait": "trot", "duration": 5.0, "fps": 24, "start": {"standing": True}, "finish": "stand"})
+    save_motion(tmp_path / "m.npz", motion)
+    np.testing.assert_array_equal(load_motion(tmp_path / "m.npz")["start_stop"], motion["start_stop"])
+    _, plain = run({"gait": "trot", "duration": 2.0})
+    np.testing.assert_array_equal(plain["start_stop"], [-1, -1])
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"gait": "trot", "duration": 5, "start": {"standing": True}, "keys": [{"time": 1.0, "jump": {"flight": 0.3}}]},
+     r"keys\[0\]\.time: 1 s is within the standing start, which runs into the trot until 1\.\d\d s"),
+    ({"gait": "gallop", "target": {"speed": 4.3}, "duration": 6, "start": {"standing": True},
+      "hurdles": [{"distance": 2.0, "height": 0.4}]},
+     r"hurdles\[0\]: distance 2 m is too close to the standing start: .* a first hurdle at least 2\.\d\d m"),
+    ({"gait": "trot", "duration": 8, "finish": "stand", "path": [[0, 0], [0, -7.5]],
+      "hurdles": [{"distance": 6, "height": 0.3}]},
+     r"finish: the stop would begin at \d\.\d\d s, before the last jump has landed"),
+    ({"gait": "trot", "duration": 1.0, "start": {"standing": True}, "finish": "stand"},
+     r"finish: the stop would begin at -?\d\.\d\d s, before the standing start has ended"),
+    ({"duration": 5, "finish": "stand", "path": [[0, 0], [0, -50]]},
+     r"finish: the dog runs 10\.\d m of the path's 50\.0 m in the course's 5 s; it cannot stop at the path's end"),
+])
+def test_a_start_or_finish_that_cannot_be_run_is_refused_naming_why(data, message):
+    with pytest.raises(CourseError, match=message):
+        prepare(parse_course(data))
+
+
+def test_the_stop_eases_over_its_strides_to_rest_at_its_instant():
+    time = np.arange(0, 6.0, 1 / 30)
+    period = np.full(len(time), 0.5)
+    engaged = engagement(time, period, False, 5.0)
+    assert (engaged[time <= 5.0 - STOP_STRIDES * 0.5] == 1.0).all()
+    assert (engaged[time >= 5.0] == 0.0).all()
+    assert (np.diff(engaged) <= 0.0).all()
+    assert engagement(time, period, False, None) is None
