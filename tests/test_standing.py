@@ -10,14 +10,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dog_gait.core.course import CourseError, parse_course
-from dog_gait.core.gait import accumulate_phase
+from dataclasses import replace
 from dog_gait.core.metrics import load_motion, path_deviation, save_motion, smoothness
 from dog_gait.core.path import direction_of, make_path
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from dog_gait.core.standing import (
-    FINISH_HOLD, SQUARING, STAND, STAND_TIME, STOP_STRIDES, engagement, stance_shifts, start_end, stop_begins)
-from dog_gait.core.tables import bar_clearances, jump_table
+    FINISH_HOLD, SHORTEST_SWING, SQUARING, STAND, STAND_TIME, STOP_STRIDES, engagement, start_end, stop_begins)
+from dog_gait.core.tables import bar_clearances, measure_jumps
+from dog_gait.core.timeline import runs
 from support import assert_planted_paws_hold, examples
 from test_smoothness import assert_above_the_ground, assert_paws_do_not_skid, assert_smooth_on_the_ground
 
@@ -71,12 +72,13 @@ def test_a_standing_start_and_a_finish_stand_square_and_run_the_gait_between(gai
     _, flying = run({"gait": gait, "duration": 10.0, "fps": fps})
     assert course.stop == pytest.approx(10.0 - FINISH_HOLD)
     moves, rests = motion["start_stop"]
-    assert moves == math.floor(STAND_TIME * fps) and rests == math.ceil(course.stop * fps)
+    time = motion["time"]
+    sample = 1.0 / course.engine_rate        # (the track is the engine's: a frame reads the sample nearest it)
+    assert abs(time[moves] - STAND_TIME) <= sample and abs(time[rests] - course.stop) <= sample
     assert_stands_square(motion, slice(0, moves + 1))
     assert_stands_square(motion, slice(math.ceil((course.stop + SQUARING) * fps), len(motion["time"])))
-    time, period = motion["time"], motion["period"]
+    period = motion["period"]
     assert (motion["gait"][time <= STAND_TIME] == STAND).all() and (motion["gait"][time >= course.stop] == STAND).all()
-    sample = 1.0 / course.engine_rate        # (the track is the engine's: a frame reads the sample at or before it)
     assert (motion["gait"][(time >= STAND_TIME + sample) & (time < course.stop - sample)] == gait).all()
     assert_smooth_and_held(motion)
     # Two whole strides once the gait is engaged cover as much ground as two of the course run
@@ -91,34 +93,48 @@ def test_a_standing_start_and_a_finish_stand_square_and_run_the_gait_between(gai
     assert speed(motion).mean() == pytest.approx(speed(flying).mean(), rel=0.01)
 
 
-@settings(max_examples=examples(60), deadline=None)
-@given(gait=st.sampled_from(GAITS), period_share=st.floats(0.0, 1.0), start_phase=st.floats(0.0, 1.0))
-def test_each_paw_goes_through_its_cycle_forwards_as_the_gait_is_engaged_and_let_go(gait, period_share, start_phase):
-    """No paw is dragged: at every instant of a start's and a stop's eases each paw's point in its
-    gait's cycle moves on (a swing never turns back into a stance, nor a stance back), and the
-    stance's share of the cycle runs from all of it to the gait's duty and back."""
-    from dog_gait.core.gait import load_gaits
-    from dog_gait.core.rigspec import load_rig
-    own = load_gaits(load_rig("labrador"))[gait]
-    period = own.period_range[0] + period_share * (own.period_range[1] - own.period_range[0])
-    rate = 240.0
-    time = np.arange(int(12 * period * rate)) / rate
-    periods = np.full(len(time), period)
-    stop = time[-1] - 0.2
-    engaged = engagement(time, periods, True, stop)
-    phase = accumulate_phase(periods / np.sqrt(np.maximum(engaged, 1e-300)), 1.0 / rate, start_phase)
-    local = np.mod(phase[:, None] - own.offsets[None, :], 1.0)
-    point = local + stance_shifts(phase, own.offsets, own.duty, engaged)      # the point in the gait's cycle
-    step = np.mod(np.diff(point, axis=0) + 0.5, 1.0) - 0.5
-    # (The sample that lets the gait go all the way steps its phase at the cadence it ends at, none,
-    # while the stance's share still grows: a step back of a few tenths of a millionth of a cycle,
-    # under a micrometre of a stride.)
-    assert step.min() >= -1e-6
-    standing = point < own.duty[None, :]
-    assert standing[engaged == 0.0].all()
-    full = engaged == 1.0
-    cycles = full & (phase >= np.ceil(phase[full][0])) & (phase < np.floor(phase[full][-1]))   # whole ones
-    np.testing.assert_allclose(standing[cycles].mean(axis=0), own.duty, atol=1.0 / (period * rate))   # a sample
+@settings(max_examples=examples(30), deadline=None)
+@given(gait=st.sampled_from(GAITS), period_share=st.floats(0.0, 1.0), rate=st.sampled_from([30.0, 60.0, 240.0]),
+       slower=st.floats(0.0, 1.0))
+def test_each_paw_goes_through_its_cycle_forwards_as_the_gait_is_engaged_and_let_go(gait, period_share, rate, slower):
+    """No paw is dragged: at every sample of the engine's run, through a start's and a stop's eases
+    (and a change of period between them), each paw's progress through its stance or its swing
+    only moves on; a swing ends where a stance begins (it is not cut short back into one), and
+    lasts at least ``SHORTEST_SWING``. The dog stands on all four paws while the gait is not
+    engaged, and on the gait's own duty once it is."""
+    own = parse_course({"gait": gait}).gaits[gait]
+    low, high = own.period_range
+    period = low + period_share * (high - low)
+    duration, stop = 12.0, 10.5
+    data = {"gait": gait, "period": period, "duration": duration, "fps": rate, "engine_rate": rate,
+            "start": {"standing": True}, "keys": [{"time": 3.2, "period": low + slower * (high - low)}]}
+    course = replace(parse_course(data), stop=stop)
+    joints = Simulation(course, legs=False).engine.joints
+    time = np.arange(len(joints.phase)) / rate
+    moving = time <= stop + 1e-9              # (at rest the paws step square, out of their cycle)
+    stance, progress = joints.stance[moving], joints.progress[moving]
+    # The sample that lets the gait go all the way steps its phase at the cadence it ends at, none,
+    # while the stance's share still grows over it: there, and only there, a step back, by less
+    # than that share's growth (a few hundred-thousandths of a stance at 30 samples a second).
+    last = np.r_[(joints.engaged[:-1] > 0.0) & (joints.engaged[1:] == 0.0), False][moving]
+    for paw in range(4):
+        for runs_of, ends_at in ((stance[:, paw], None), (~stance[:, paw], 0.5)):
+            for first, end in runs(runs_of):
+                through = progress[first:end, paw]
+                steps = np.diff(through)
+                allowed = np.where(last[first:end - 1], -joints.engaged[moving][first:end - 1], -1e-12)
+                # A stance may run on into the next one where the paw stays down over a swing it
+                # does not take (the gait barely engaged): its progress starts again there.
+                again = (through[:-1] >= 0.5) & (through[1:] < 0.5) & (ends_at is None)
+                assert ((steps >= allowed) | again).all(), (paw, first, steps.min())
+                if ends_at is not None and end < len(stance):
+                    assert progress[end - 1, paw] >= ends_at and progress[end, paw] <= 0.5, (paw, first, end)
+                    assert (end - first) / rate >= SHORTEST_SWING - 1e-9, (paw, first, end)
+    still = (joints.engaged == 0.0) & (time <= stop)
+    assert joints.stance[still].all()
+    full = (joints.engaged == 1.0) & (time > 3.2 + high)
+    cycles = full & (joints.phase >= np.ceil(joints.phase[full][0])) & (joints.phase < np.floor(joints.phase[full][-1]))
+    np.testing.assert_allclose(joints.stance[cycles].mean(axis=0), own.duty, atol=1.0 / (low * rate) + 1e-9)
 
 
 def test_a_finish_on_a_path_comes_to_rest_at_its_end_within_the_bounds():
@@ -178,13 +194,24 @@ def test_hurdles_from_a_standing_start_are_cleared_and_the_dog_stops_after_them(
 
 
 def test_a_standing_start_does_not_change_the_jump_table_its_hurdles_are_planned_from():
-    """The table is measured on a flying run of the approach gait: before, a standing course's
-    table was measured with its jumps asked for within the start (and cached for every course)."""
+    """The table is measured on a flying run of the approach gait (the cache's key holds no start):
+    before, a standing course's table was measured with its jumps asked for within the start."""
     flying = parse_course({"gait": "gallop", "duration": 6.0})
     standing = parse_course({"gait": "gallop", "duration": 6.0, "start": {"standing": True}, "finish": "stand"})
-    ours, theirs = jump_table(standing, 1.0, 4.0), jump_table(flying, 1.0, 4.0)
+    ours, theirs = measure_jumps(standing, 1.0, 4.0), measure_jumps(flying, 1.0, 4.0)
     for name in ("clearance", "takeoff", "length", "apex"):
         np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name))
+
+
+@pytest.mark.parametrize("rate", [25, 45])
+def test_the_frames_a_motion_file_says_the_dog_stands_on_are_those_its_gait_track_says(rate):
+    """At an engine rate other than the frame rate too: before, the frames were worked out from
+    the start's and the stop's instants, while the track reads the engine's samples."""
+    course, motion = run({"gait": "trot", "duration": 8.0, "fps": 24, "engine_rate": rate,
+                          "path": [[0, 0], [0, -9.3]], "start": {"standing": True}, "finish": "stand"})
+    moves, rests = motion["start_stop"]
+    still = motion["gait"] == STAND
+    assert still[:moves + 1].all() and not still[moves + 1] and still[rests:].all() and not still[rests - 1]
 
 
 def test_a_motion_file_keeps_when_the_dog_stood_and_metrics_reads_it_back(tmp_path):
@@ -208,7 +235,23 @@ def test_a_motion_file_keeps_when_the_dog_stood_and_metrics_reads_it_back(tmp_pa
      r"finish: the stop would begin at -?\d\.\d\d s, before the standing start has ended"),
     ({"duration": 5, "finish": "stand", "path": [[0, 0], [0, -50]]},
      r"finish: the dog runs 10\.\d m of the path's 50\.0 m in the course's 5 s; it cannot stop at the path's end"),
+    # A course that ends before its standing start is up to speed (an IndexError before).
+    ({"gait": "trot", "duration": 1.5, "start": {"standing": True}, "hurdles": [{"distance": 3, "height": 0.3}]},
+     r"hurdles: the course ends at 1\.50 s, before its standing start is up to speed \(1\.75 s\)"),
+    # A change of period within the stop's ease (a paw dragged back before).
+    ({"gait": "gallop", "period": 0.55, "duration": 8, "finish": "stand", "keys": [{"time": 6.25, "period": 0.4}]},
+     r"finish: the gait or its period changes after \d\.\d\d s, when the stop begins"),
+    # A change of gait while the dog stands (it moved the standing body 15 mm before).
+    ({"gait": "trot", "duration": 6, "start": {"standing": True}, "keys": [{"time": 0.2, "gait": "gallop"}]},
+     r"keys\[0\]\.time: 0\.2 s is within the standing start, which runs into the gallop until 1\.6\d s: "
+     r"a change of gait must come after it"),
+    # A target's period sets how long the start takes (the gait's own period did, before).
+    ({"gait": "gallop", "target": {"speed": 5.0}, "duration": 6, "start": {"standing": True},
+      "keys": [{"time": 1.45, "jump": {"flight": 0.3}}]},
+     r"keys\[0\]\.time: 1\.45 s is within the standing start, which runs into the gallop until 1\.50 s"),
 ])
+
+
 def test_a_start_or_finish_that_cannot_be_run_is_refused_naming_why(data, message):
     with pytest.raises(CourseError, match=message):
         prepare(parse_course(data))
@@ -222,3 +265,19 @@ def test_the_stop_eases_over_its_strides_to_rest_at_its_instant():
     assert (engaged[time >= 5.0] == 0.0).all()
     assert (np.diff(engaged) <= 0.0).all()
     assert engagement(time, period, False, None) is None
+
+
+def test_a_standing_start_with_a_target_is_checked_at_the_period_the_target_sets():
+    """A jump just after the start at the target's period runs (it was refused before at the gait's own)."""
+    course = prepare(parse_course({"gait": "gallop", "target": {"speed": 5.0}, "duration": 6,
+                                   "start": {"standing": True}, "keys": [{"time": 1.521, "jump": {"flight": 0.3}}]}))
+    assert course.period == pytest.approx(0.4, abs=0.005)
+
+
+def test_the_least_distance_a_standing_start_refusal_gives_is_beyond_the_hurdle_refused():
+    data = {"gait": "gallop", "target": {"speed": 4.3}, "duration": 6, "start": {"standing": True}}
+    for distance in (2.0, 2.4, 2.5):
+        with pytest.raises(CourseError, match="a first hurdle at least") as refused:
+            prepare(parse_course({**data, "hurdles": [{"distance": distance, "height": 0.4}]}))
+        least = float(str(refused.value).rsplit("at least ", 1)[1].split(" m")[0])
+        assert least > distance

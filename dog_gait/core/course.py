@@ -466,17 +466,22 @@ def jump_end(course: Course, key: dict) -> float | None:
 def check_jumps(course: Course) -> None:
     """Refuse a jump whose flight is known that may last past the course's end, or a key that
     falls inside it (a jump sized by its height or length is checked once its flight is known),
-    or a jump asked for while a standing start is still engaging the gait."""
+    or a jump or a change of gait asked for while a standing start is still engaging the gait (a
+    change of gait would blend the standing posture into another's). A course whose ``target``
+    is not resolved yet is checked for the start once it is, at the period it sets."""
     last_end = -math.inf
     moving = -math.inf
-    if course.standing:
+    if course.standing and course.target is None:
         gait, _, period, _, _ = course.controls()
-        moving = start_end(np.arange(course.frame_count) / course.fps, period)
+        time = np.arange(course.frame_count) / course.fps
+        moving = start_end(time, period)
+        running = gait[min(int(np.searchsorted(time, moving)), len(gait) - 1)]
     for n, key in enumerate(course.keys):
         where = f"{course.source}: keys[{n}]"
-        if "jump" in key and key["time"] < moving - 1e-9:
+        if ("jump" in key or "gait" in key) and key["time"] < moving - 1e-9:
+            what = "a jump" if "jump" in key else "a change of gait"
             raise CourseError(f"{where}.time: {key['time']:g} s is within the standing start, which runs into the "
-                              f"{gait[0]} until {moving:.2f} s: a jump must come after it")
+                              f"{running} until {moving:.2f} s: {what} must come after it")
         if key["time"] < last_end - 1e-9:
             raise CourseError(f"{where}.time: {key['time']:g} falls inside the jump that ends at {last_end:g} s")
         end = jump_end(course, key) if "jump" in key else None

@@ -21,8 +21,8 @@ from .jump import (
 from .names import PAW_ORDER, TWIST_BONES, leg_bone_names
 from .rigspec import Rig
 from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
-from .standing import STAND, squaring_steps, stance_shifts
-from .timeline import smoothstep
+from .standing import STAND, short_swings, squaring_steps, stance_shifts
+from .timeline import hold_last, smoothstep
 
 _STEADY_CYCLES = 3   # the steady motion after a change is measured over this many strides
 _MIN_SLEW = 1e-3     # rad per frame, so that every transient ends
@@ -177,10 +177,16 @@ class JointTrack:
                 down = np.maximum(length * dt + jump.lag - self.jump.landings(jump.clock), 0.0)
                 previous, cursor = _JUMP, cursor + length
 
-        squaring = None if arrays.engaged is None else squaring_steps(np.arange(F) * dt, arrays.engaged)
-        if squaring is not None:        # at rest after a stop, the paws step square one by one
-            swinging, through = squaring
-            stance[swinging], progress[swinging] = False, through[swinging]
+        if arrays.engaged is not None:
+            held = short_swings(stance, arrays.engaged, dt)
+            # A paw kept down holds its stance's progress (and its weight, eased out by then).
+            progress[held] = hold_last(np.where(held, np.nan, progress).ravel(order="F")).reshape(
+                progress.shape, order="F")[held]
+            stance[held] = True
+            squaring = squaring_steps(np.arange(F) * dt, arrays.engaged)
+            if squaring is not None:        # at rest after a stop, the paws step square one by one
+                swinging, through = squaring
+                stance[swinging], progress[swinging] = False, through[swinging]
         target = np.concatenate([angles.reshape(F, -1), yaw], axis=1)
         limited = self._limit_transients(target, arrays, period, dt)
         engaged = np.ones(F) if arrays.engaged is None else arrays.engaged

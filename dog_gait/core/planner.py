@@ -128,6 +128,9 @@ def _standing_start(course, approach: Approach) -> StandingStart:
     motion = Simulation(_trial(course, []), legs=False)
     engine = motion.engine
     engaged = int(np.searchsorted(engine.time, start_end(engine.time, engine.period) - 1e-9))
+    if engaged >= len(engine.time):
+        raise PlanError(f"{course.source}: hurdles: the course ends at {engine.time[-1]:.2f} s, before its standing "
+                        f"start is up to speed ({start_end(engine.time, engine.period):.2f} s)")
     ground = ((_com_track(motion) - approach.start) @ approach.direction)[[0, engaged]]
     strides = float(engine.joints.phase[engaged])
     return StandingStart(engaged=engaged, deficit=strides - float(ground[1] - ground[0]) / approach.free)
@@ -259,7 +262,9 @@ def _start_count(strides, zone, free, period, deficit: float, where, hurdle) -> 
             return n
         except PlanError:
             continue
-    least = math.ceil((hurdle["distance"] + (fewest - deficit) * float(strides.stride.min()) - zone) * 100) / 100
+    # (A bound from this pass's zone: the hurdle itself, when it falls short by less than a centimetre.)
+    least = max(math.ceil((hurdle["distance"] + (fewest - deficit) * float(strides.stride.min()) - zone) * 100) / 100,
+                hurdle["distance"] + 0.01)
     raise PlanError(f"{where}: distance {hurdle['distance']:g} m is too close to the standing start: the "
                     f"{strides.gait} is up to speed {fewest} strides in, which at its shortest stride takes it "
                     f"past the step this jump leaves from; a first hurdle at least {least:.2f} m from the start")

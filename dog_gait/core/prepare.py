@@ -132,6 +132,13 @@ def _check_stop(course: Course, straight: Course, time, period, stop: float) -> 
         if begins < landed - 1e-9:
             raise CourseError(f"{where}: the stop would begin at {begins:.2f} s, before the last jump has landed "
                               f"({landed:.2f} s); a path running on further after it leaves room to stop")
+    gait = course.controls()[0]
+    easing = time >= begins - 1e-9
+    if len(set(gait[easing])) > 1 or np.ptp(period[easing]) > 1e-9:
+        # (Its ease is as long as strides at the period at the stop: a longer one within it would let
+        # the stance's share grow faster than a paw's phase runs, and drag it back.)
+        raise CourseError(f"{where}: the gait or its period changes after {begins:.2f} s, when the stop begins "
+                          f"(it rests at {stop:.2f} s): keep them steady from then on")
 
 
 def _check_bars(course: Course) -> None:

@@ -265,12 +265,13 @@ class Simulation:
         steps = engine.steps()
         steps = steps[steps[:, 1] <= self.time[-1] + 1e-9]           # (the engine runs to the sample
         steps[:, 2] = np.minimum(steps[:, 2], self.time[-1])        # at or after the last frame)
+        gait = on.states(np.array(engine.joints.gait, dtype=str))
         return engine.motion(
             self._posed, fps=np.float64(self.fps), time=self.time, contact=self.contact, airborne=self.airborne,
             steps=steps, root=self.root, heading=on.values(np.degrees(engine.placement.heading)),
-            phase=on.clock(engine.joints.phase), gait=on.states(np.array(engine.joints.gait, dtype=str)),
+            phase=on.clock(engine.joints.phase), gait=gait,
             alpha=self.alpha, period=self.period, turn=self.turn, events=self.events(),
-            start_stop=still_frames(self.fps, self.frame_count, self.course.standing, self.course.stop))
+            start_stop=still_frames(gait, self.course.standing, self.course.stop is not None))
 
 
 def _check_frame(frame: int, frame_count: int) -> None:
@@ -476,13 +477,13 @@ class EngineRun:
     def run(self, progress=None) -> dict[str, np.ndarray]:
         """Every sample, as the motion file's arrays."""
         _pose_all(self._posed_blocks, self._pose_blocks, self.frame_count, progress)
+        gait = np.array(self.joints.gait, dtype=str)
         return self.motion(
             self._posed, fps=np.float64(self.fps), time=self.time, contact=self.placement.contact,
             airborne=self.placement.flight, steps=self.steps(), root=self.root,
             heading=np.degrees(self.placement.heading), phase=self.joints.phase,
-            gait=np.array(self.joints.gait, dtype=str), alpha=self.alpha, period=self.period, turn=self.turn,
-            events=self.events(), start_stop=still_frames(self.fps, self.frame_count, self.course.standing,
-                                                          self.course.stop))
+            gait=gait, alpha=self.alpha, period=self.period, turn=self.turn,
+            events=self.events(), start_stop=still_frames(gait, self.course.standing, self.course.stop is not None))
 
     def motion(self, posed: dict, **frames) -> dict[str, np.ndarray]:
         """The motion file's arrays: the world poses ``posed`` (points, paws, centre of mass,

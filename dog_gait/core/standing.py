@@ -7,27 +7,29 @@ about that posture and the legs' twist, and stretches each paw's stance over a s
 its swings short: each paw lifts off from the gait's own lift-off posture when its stance's
 share shrinks to where it is in its cycle, and swings at the gait's own rate through a swing as
 much shorter as its motion is smaller (the phase is each paw's own; no paw is dragged). Let go,
-each swing ends on a touchdown and the paws stay down. The speed over the ground follows: the
-stride's length scales with ``engaged`` while the cadence stays the gait's.
+each swing ends on a touchdown and the paws stay down. The cadence slows with the square root of
+``engaged``, so that a short swing still takes about the gait's own time; the speed over the
+ground goes about as ``engaged`` to the power 1.5.
 
 The start stands ``STAND_TIME`` and engages the gait over ``START_STRIDES`` strides; a stop lets
 it go over ``STOP_STRIDES`` strides ending at the instant the dog is at rest, where its paws
 stand wherever they last came down: each then steps, one at a time, onto its place in the
 standing posture (``squaring_steps``), so that the dog stands square. Both eases are
-quintic (smooth to their second derivative), and no faster than a paw's phase runs, so that a
-swing never turns back (the stance's share changes by at most ``1.9 (1 - duty)`` of the cycle a
-stride).
+quintic (smooth to their second derivative), and slow enough that a paw's point in its cycle
+only moves on, at a steady period (a stop's ease is refused where the period changes in it,
+:func:`~.prepare.resolve_stop`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .timeline import smootherstep
+from .timeline import runs, smootherstep
 
 STAND_TIME = 0.5        # s a standing start stands square before it moves [EST]
 START_STRIDES = 2.5     # strides of the course's gait over which a standing start engages it [EST]
 STOP_STRIDES = 3.0      # strides over which a stop lets the gait go, braking less sharply [EST]
+SHORTEST_SWING = 0.1    # s: a swing of a barely engaged gait shorter than this is not taken [EST]
 SQUARE_STEP = 0.25      # s each paw takes to step square once the dog is at rest [EST]
 SQUARE_ORDER = (2, 3, 0, 1)   # the paws (PAW_ORDER) in the order they step: the hind pair under first
 SQUARING = SQUARE_STEP * len(SQUARE_ORDER)   # s from coming to rest to standing square
@@ -107,6 +109,19 @@ def time_at_phase(phase: float, period: float) -> float:
     return STAND_TIME + START_STRIDES * period * float(np.interp(phase, phases, u))
 
 
+def short_swings(stance: np.ndarray, engaged: np.ndarray, dt: float) -> np.ndarray:
+    """(F, 4) bool: the samples of each swing, at ``dt`` s a sample, that ``stance`` (F, 4) makes
+    shorter than ``SHORTEST_SWING`` while the gait is not fully engaged (``engaged`` (F,)): the
+    barely engaged gait's first and last swings are short in time too, and a swing of a sample or
+    two flicked the paw up (6 mm in one sample at a pace); such a paw stays down instead."""
+    out = np.zeros_like(stance)
+    for paw in range(stance.shape[1]):
+        for first, end in runs(~stance[:, paw]):
+            if (end - first) * dt < SHORTEST_SWING - 1e-9 and (engaged[first:end] < 1.0).any():
+                out[first:end, paw] = True
+    return out
+
+
 def squaring_steps(time: np.ndarray, engaged: np.ndarray):
     """(swinging (F, 4) bool, progress (F, 4)) the paws' steps onto their standing places after
     a stop: from the first instant of ``time`` at which the gait is let go (``engaged`` back to
@@ -125,10 +140,11 @@ def squaring_steps(time: np.ndarray, engaged: np.ndarray):
     return swinging, progress
 
 
-def still_frames(fps: float, count: int, standing: bool, stop: float | None) -> np.ndarray:
-    """(2,) the motion file's ``start_stop``: the last of ``count`` frames at ``fps`` that a
-    standing start stands still on before it moves, and the first on which a finish is at
-    rest; -1 for a course without one."""
-    moves = min(int(np.floor(STAND_TIME * fps + 1e-9)), count - 1) if standing else -1
-    rests = min(int(np.ceil(stop * fps - 1e-9)), count - 1) if stop is not None else -1
+def still_frames(gait: np.ndarray, standing: bool, stops: bool) -> np.ndarray:
+    """(2,) the motion file's ``start_stop`` from its ``gait`` track (F,): the last frame a
+    standing start stands on before it moves, and the first of the frames a finish stands on to
+    the end; -1 for a course without one."""
+    still = gait == STAND
+    moves = int(np.argmin(still)) - 1 if standing and not still.all() else -1
+    rests = len(still) - int(np.argmin(still[::-1])) if stops and not still.all() else -1
     return np.array([moves, rests], dtype=np.int64)
