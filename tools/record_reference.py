@@ -31,7 +31,7 @@ LONG = 6000            # frames: a course this long keeps its points every LONG_
 # The tests whose courses are noted: the core's (the Blender tests build theirs from scenes).
 TESTS = ("tests/test_simulation.py", "tests/test_jump.py", "tests/test_planner.py", "tests/test_tracks.py",
          "tests/test_gait.py", "tests/test_tables.py", "tests/test_extract.py", "tests/test_bad_input.py",
-         "tests/test_rates.py")
+         "tests/test_rates.py", "tests/test_standing.py")
 
 
 class Noted:
@@ -58,8 +58,10 @@ class Noted:
                     text = None
                 if text is not None and course.rig.path.name == "labrador.toml" and course.rig.name == "labrador":
                     tracks = {name: np.asarray(values).tolist() for name, values in course.tracks.items()}
+                    # (A path's turn track is the steering's, which the course's prepare gives again.)
                     tracks.update({f"samples.{name}": np.asarray(values).tolist()
-                                   for name, values in course.sample_tracks.items()})
+                                   for name, values in course.sample_tracks.items()
+                                   if not (name == "turn" and course.path is not None)})
                     key = hashlib.sha256((text + json.dumps(tracks, sort_keys=True)).encode()).hexdigest()[:16]
                     noted.setdefault(key, (course.data, tracks))
 
