@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from dog_gait.core.rigspec import load_rig
 from dog_gait.core.skeleton import (
-    Skeleton, axis_angle_matrix, bone_rest_matrix, euler_xyz_matrix, matrix_to_quaternion)
+    Skeleton, affine_inverse, axis_angle_matrix, bone_rest_matrix, euler_xyz_matrix, inverse_3x3, matrix_to_quaternion)
 
 CHAIN = """
 [rig]
@@ -187,3 +187,16 @@ def test_the_poses_quaternions_are_its_rotation_matrices(angles, yaw):
     off = np.minimum(np.abs(found - expected).max(axis=-1), np.abs(found + expected).max(axis=-1))
     assert off.max() <= 1e-12
     assert found[..., 0].min() >= 0.0
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_the_closed_form_inverses_are_numpys(seed):
+    """inverse_3x3 and affine_inverse (the body's frames, a run's largest cost when numpy
+    inverted each small matrix on its own) give numpy's inverses of well-conditioned matrices."""
+    rng = np.random.default_rng(seed)
+    turns = np.linalg.qr(rng.normal(size=(64, 3, 3)))[0] * rng.uniform(0.5, 2.0, size=(64, 1, 3))
+    np.testing.assert_allclose(inverse_3x3(turns), np.linalg.inv(turns), rtol=0, atol=1e-12)
+    affine = np.tile(np.eye(4), (64, 1, 1))
+    affine[:, :3, :3], affine[:, :3, 3] = turns, rng.normal(size=(64, 3)) * 10.0
+    np.testing.assert_allclose(affine_inverse(affine), np.linalg.inv(affine), rtol=0, atol=1e-10)

@@ -13,7 +13,7 @@ import numpy as np
 from .joints import JointTrack
 from .leg_ik import LegIK
 from .names import SPINE_BONES
-from .skeleton import Skeleton, pitch_matrix
+from .skeleton import Skeleton, affine_inverse, inverse_3x3, pitch_matrix
 
 BODY_CHUNK = 1024    # frames per FK chunk, to bound memory
 SPINE_MARGIN = 0.9   # of the spine joints' side-bend limits
@@ -94,7 +94,7 @@ class BodyFrame:
             mid = self.skeleton.midpoints(world, legs)
             moments[:, frames] = np.swapaxes(mass, -1, -2)[:, None] @ mid[None]
         # (Not quite orthonormal: Blender's rest frames of bones close to -Y are not.)
-        twist = frame @ self.compose_bones(np.zeros((F, 4, 3)), yaw, twisting) @ np.linalg.inv(frame)
+        twist = frame @ self.compose_bones(np.zeros((F, 4, 3)), yaw, twisting) @ inverse_3x3(frame)
         twisted = np.einsum("fkab,fkb->fka", twist, pads - pivot) + pivot
         turned = mass[0].sum(axis=0)[:, None] * pivot
         moment = np.einsum("fkab,fkb->fka", twist, moments[0] - turned) + turned + moments[1]
@@ -143,7 +143,7 @@ class BodyFrame:
                 girdle = turn @ np.swapaxes(rest, -1, -2)[None]
                 out["girdle_turn"][frames] = np.arctan2(girdle[..., 1, 0], girdle[..., 0, 0])
                 unroot = (np.broadcast_to(unroot_level, world[:, 0].shape) if turns is None
-                          else np.linalg.inv(world[:, 0]))
+                          else affine_inverse(world[:, 0]))
                 out["anchors"][frames] = unroot[:, None] @ world[:, anchors]
                 points = self.skeleton.points(world, trunk_points)
                 out["trunk_points"][frames] = (np.einsum("fab,fpb->fpa", unroot[:, :3, :3], points)

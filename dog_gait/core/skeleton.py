@@ -152,6 +152,26 @@ def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
     return np.where(q[..., :1] < 0, -q, q)
 
 
+def inverse_3x3(m: np.ndarray) -> np.ndarray:
+    """The inverses of 3x3 matrices (..., 3, 3), in closed form (the adjugate over the
+    determinant): numpy's batched inverse solves each small matrix on its own, about 10 us
+    apiece, which made it the largest cost of a run."""
+    c0, c1, c2 = m[..., :, 0], m[..., :, 1], m[..., :, 2]
+    rows = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=-2)
+    det = np.sum(c0 * rows[..., 0, :], axis=-1)
+    return rows / det[..., None, None]
+
+
+def affine_inverse(m: np.ndarray) -> np.ndarray:
+    """The inverses of affine 4x4 transforms (..., 4, 4) (their last row 0, 0, 0, 1)."""
+    out = np.zeros_like(m)
+    turn = inverse_3x3(m[..., :3, :3])
+    out[..., :3, :3] = turn
+    out[..., :3, 3] = -np.einsum("...ab,...b->...a", turn, m[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
 def _local(relative, rotations):
     """Bones' transforms relative to their parents (F, n, 3, 4), ``[R_rel @ R | t_rel]``, from
     their local rotations (F, n, 3, 3) and parent-relative rest transforms ``relative`` (n, 3, 4)."""
