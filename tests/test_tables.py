@@ -41,6 +41,21 @@ def test_a_target_stride_or_speed_is_achieved_within_2_percent(gait, target, fps
         assert stride / course.period == pytest.approx(target["speed"], rel=0.02)
 
 
+@pytest.mark.parametrize("speed, gait", [(0.8, "walk"), (2.0, "trot"), (2.5, "trot"), (3.0, "gallop"), (4.3, "gallop")])
+def test_gait_auto_runs_the_gait_whose_froude_band_holds_the_target_speed(speed, gait):
+    """Issue 21, item 5: "gait": "auto" with a target speed: walk, trot and gallop by their gait
+    files' Froude bands (v^2 / (g h), h the rig's hip height), at that speed."""
+    course = prepare(parse_course({"gait": "auto", "target": {"speed": speed}, "duration": 6}))
+    assert course.gait == gait
+    assert achieved_stride(course) / course.period == pytest.approx(speed, rel=0.02)
+
+
+def test_gait_auto_over_hurdles_chooses_among_the_gaits_that_jump():
+    course = parse_course({"gait": "auto", "target": {"speed": 0.8}, "duration": 8,
+                           "hurdles": [{"distance": 6.0, "height": 0.3}]})
+    assert course.gait == "trot"
+
+
 @pytest.mark.parametrize("gait, speed", [("trot", 3.4), ("trot", 1.0), ("gallop", 6.0)])
 def test_a_speed_alone_beyond_alpha_1s_periods_sets_alpha_as_well(gait, speed):
     """Issue 21, item 5: a speed the gait reaches at some alpha is not refused (before, a speed

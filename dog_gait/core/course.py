@@ -36,8 +36,9 @@ from pathlib import Path
 import numpy as np
 
 from .files import COURSE_BYTES, FileError, exists, read_text
-from .gait import Gait, GaitError, gaits_dir, load_gait, load_gaits
+from .gait import Gait, GaitError, choose_gait, gaits_dir, load_gait, load_gaits
 from .path import MAX_LENGTH, PATH_GAP, direction_of, make_path
+from .names import HIND, PAW_ORDER, leg_bone_names, paws_of
 from .rigspec import Rig, RigError, check_drivable, load_rig
 from .standing import start_end
 
@@ -65,6 +66,7 @@ JUMP_FLIGHT_RANGE = (0.2, 0.75)  # s in the air: enough for a bar of about 0.7 m
 JUMP_SPAN = 0.30 + 0.40          # s a jump's push and landing take at most, around its flight
 _START_FIELDS = {"position", "heading", "standing"}
 FINISHES = ("stand",)
+AUTO = "auto"                    # the course's gait chosen from its target speed (gait.choose_gait)
 _TARGET_FIELDS = {"stride", "speed"}
 _HURDLE_FIELDS = {"distance", "height", "width"}
 HURDLE_COUNT = (1, 20)
@@ -218,6 +220,12 @@ class Course:
         return gait, alpha, period, turn, jumps
 
 
+def hip_height(rig: Rig) -> float:
+    """m: how high the rig's hips stand at rest (the heads of its hind legs' first bones), the
+    height a gait's Froude number is reckoned by."""
+    return float(np.mean([rig.head[rig.index(leg_bone_names(PAW_ORDER[k])[0]), 2] for k in paws_of(HIND)]))
+
+
 def engine_samples(duration: float, rate: float) -> int:
     """How many samples at ``rate`` a second run from 0 to ``duration`` s or just past it."""
     return int(math.ceil(duration * rate - 1e-9)) + 1
@@ -357,9 +365,9 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
     if not cyclic:
         fail("rig", f"'{rig.name}' has no gait files to run (they belong in {gaits_dir(rig)})")
 
-    def gait_name(where, value):
+    def gait_name(where, value, also=()):
         if value not in cyclic:
-            fail(where, f"unknown gait {_json(value)} (allowed: {', '.join(cyclic)})")
+            fail(where, f"unknown gait {_json(value)} (allowed: {', '.join([*cyclic, *also])})")
         return value
 
     def period_of(where, value, gait):
@@ -376,7 +384,14 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
     if engine_samples(duration, engine_rate) > MAX_ENGINE_SAMPLES:
         fail("duration", f"{duration:g} s is more than a course runs at an engine rate of {engine_rate:g}: at most "
                          f"{(MAX_ENGINE_SAMPLES - 1) / engine_rate:g} s")
-    gait = gait_name("gait", data.get("gait", "trot"))
+    target = _parse_target(data, fail, number) if "target" in data else None
+    if data.get("gait") == AUTO:
+        if target is None or target["speed"] is None:
+            fail("gait", f'"{AUTO}" chooses the gait from the speed: give "target": {{"speed": m/s}}')
+        approach = JUMP_APPROACH if data.get("hurdles") else cyclic
+        gait = choose_gait(target["speed"], hip_height(rig), {name: gaits[name] for name in approach})
+    else:
+        gait = gait_name("gait", data.get("gait", "trot"), also=(AUTO,))
     alpha = number("alpha", data.get("alpha", 1.0), *ALPHA_RANGE)
     period = period_of("period", data.get("period", gaits[gait].period), gait)
     turn = number("turn", data.get("turn", 0.0), *TURN_RANGE)
@@ -399,8 +414,6 @@ def parse_course(data, source: str = "<course>", base: Path | None = None, rig: 
     heading = number("start.heading", start.get("heading", 0.0), -360.0, 360.0)
     if path is not None:
         position, heading = _path_start(path, position, heading if "heading" in start else None, fail)
-
-    target = _parse_target(data, fail, number) if "target" in data else None
 
     keys_in = data.get("keys", [])
     if not isinstance(keys_in, list):
