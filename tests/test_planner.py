@@ -189,18 +189,19 @@ def test_a_clear_span_narrower_than_a_sample_of_travel_is_not_aimed_at():
     assert clear_middle(clear, distances, bar=1.35, fewest=31) is None
 
 
-def test_a_zone_that_starts_on_the_previous_landing_keeps_its_adjustment():
-    """Each hurdle's keys come after the key that restores the free stride after the jump before:
-    before, a zone could start on the sample the previous jump ended on, a sample before that key,
-    which then put the free stride back over the zone's own (keys out of time order)."""
+def test_a_zone_that_starts_on_the_previous_landing_has_its_keys_in_time_order():
+    """A hurdle's zone may start on the sample the previous jump ends on, a sample before the key
+    that puts the free stride back after that jump: that key is dropped (before, it was kept out
+    of time order, after the zone's key; the zone's controls won, as keys are applied in order).
+    Each zone's controls are in effect from its first hind step to its jump."""
     course = prepare(parse_course({"gait": "gallop", "target": {"speed": 4.3}, "duration": 10,
                                    "hurdles": [{"distance": d, "height": 0.4} for d in (6.0, 11.5, 17.0)]}))
     times = [key["time"] for key in course.keys]
-    assert times == sorted(times)
-    # Each zone's controls are still in effect when its jump is asked for.
-    zones = [key for key in course.keys if "alpha" in key]
-    jumps = [key for key in course.keys if "jump" in key]
+    assert all(a < b for a, b in zip(times, times[1:])), times
     _, alpha, period, _, _ = course.controls()
-    for zone, jump in zip(zones[::2], jumps):
-        frame = int(round(jump["time"] * course.fps))
-        assert (alpha[frame], period[frame]) == pytest.approx((zone["alpha"], zone["period"]))
+    zones = [key for key in course.keys if "alpha" in key and key["alpha"] != course.alpha]
+    jumps = [key for key in course.keys if "jump" in key]
+    for zone, jump in zip(zones, jumps):
+        frames = np.arange(int(round(zone["time"] * course.fps)), int(round(jump["time"] * course.fps)) + 1)
+        np.testing.assert_allclose(alpha[frames], zone["alpha"])
+        np.testing.assert_allclose(period[frames], zone["period"])

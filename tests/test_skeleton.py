@@ -195,8 +195,10 @@ def test_the_closed_form_inverses_are_numpys(seed):
     """inverse_3x3 and affine_inverse (the body's frames, a run's largest cost when numpy
     inverted each small matrix on its own) give numpy's inverses of well-conditioned matrices."""
     rng = np.random.default_rng(seed)
-    turns = np.linalg.qr(rng.normal(size=(64, 3, 3)))[0] * rng.uniform(0.5, 2.0, size=(64, 1, 3))
+    # General matrices (sheared too) of condition number under 10, in a batch of two dimensions.
+    u, v = np.linalg.qr(rng.normal(size=(2, 5, 4, 3, 3)))[0]
+    turns = u * rng.uniform(0.3, 3.0, size=(5, 4, 1, 3)) @ v
     np.testing.assert_allclose(inverse_3x3(turns), np.linalg.inv(turns), rtol=0, atol=1e-12)
-    affine = np.tile(np.eye(4), (64, 1, 1))
-    affine[:, :3, :3], affine[:, :3, 3] = turns, rng.normal(size=(64, 3)) * 10.0
-    np.testing.assert_allclose(affine_inverse(affine), np.linalg.inv(affine), rtol=0, atol=1e-10)
+    affine = np.broadcast_to(np.eye(4), (5, 4, 4, 4)).copy()
+    affine[..., :3, :3], affine[..., :3, 3] = turns, rng.normal(size=(5, 4, 3)) * 10.0
+    np.testing.assert_allclose(affine_inverse(affine), np.linalg.inv(affine), rtol=0, atol=1e-11)

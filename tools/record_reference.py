@@ -57,11 +57,12 @@ class Noted:
                 except (TypeError, ValueError):
                     text = None
                 if text is not None and course.rig.path.name == "labrador.toml" and course.rig.name == "labrador":
-                    tracks = {name: np.asarray(values).tolist() for name, values in course.tracks.items()}
                     # (A path's turn track is the steering's, which the course's prepare gives again.)
+                    steered = {"turn"} if course.path is not None else set()
+                    tracks = {name: np.asarray(values).tolist() for name, values in course.tracks.items()
+                              if name not in steered}
                     tracks.update({f"samples.{name}": np.asarray(values).tolist()
-                                   for name, values in course.sample_tracks.items()
-                                   if not (name == "turn" and course.path is not None)})
+                                   for name, values in course.sample_tracks.items() if name not in steered})
                     key = hashlib.sha256((text + json.dumps(tracks, sort_keys=True)).encode()).hexdigest()[:16]
                     noted.setdefault(key, (course.data, tracks))
 

@@ -178,9 +178,11 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: Stan
         first = int(roomy[-1] if roomy.size else candidates[0])
         count = _stride_count(strides, step - along[first], free, period)
 
-    # (A zone starting on the sample the previous jump ends on has its key after the one that
-    # puts the free stride back a sample later, so that it is not undone.)
-    t0 = max(first / fps, keys[-1]["time"] if keys else 0.0)
+    t0 = first / fps
+    if keys and t0 <= keys[-1]["time"] + 1e-9:
+        # A zone starting on the sample the previous jump ends on, before the key that would put
+        # the free stride back a sample later: that key is not needed (the zone's sets the stride).
+        keys = keys[:-1]
     distances = PROFILE_DISTANCES
     wanted = hurdle["height"] + MARGIN
     for _ in range(PASSES):

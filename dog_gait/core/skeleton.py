@@ -164,7 +164,7 @@ def inverse_3x3(m: np.ndarray) -> np.ndarray:
 
 def affine_inverse(m: np.ndarray) -> np.ndarray:
     """The inverses of affine 4x4 transforms (..., 4, 4) (their last row 0, 0, 0, 1)."""
-    out = np.zeros_like(m)
+    out = np.zeros(m.shape, dtype=np.result_type(m, float))
     turn = inverse_3x3(m[..., :3, :3])
     out[..., :3, :3] = turn
     out[..., :3, 3] = -np.einsum("...ab,...b->...a", turn, m[..., :3, 3])
