@@ -255,7 +255,11 @@ def hurdle_size(obj, hurdle, start=None, path=None) -> tuple[float, float, float
 
 def _ground_path(obj):
     """The dog's Path as the core's path (None without one, or with fewer than two points)."""
-    points = path_points(obj)
+    return _path_through(path_points(obj))
+
+
+def _path_through(points):
+    """The core's path through a Path's ``points`` (None for none, or fewer than two)."""
     return None if points is None or len(points) < 2 else make_path(points)
 
 
@@ -297,7 +301,7 @@ def build_course(obj, scene):
     start, end = _frame_range(obj, scene)
     rest_com = _start(obj)
     points = path_points(obj)
-    path = None if points is None or len(points) < 2 else make_path(points)
+    path = _path_through(points)
     placed = sorted(((hurdle_size(obj, h, rest_com, path), h) for h in hurdles_of(obj)), key=lambda item: item[0])
     data = {"rig": s.rig or "labrador", "fps": fps, "engine_rate": s.engine_rate, "duration": (end - start) / fps,
             "gait": s.gait, "alpha": s.alpha, "period": s.period}

@@ -177,6 +177,15 @@ class Course:
         """Whether the course's turn is given over time (steering.py sets it for a path)."""
         return "turn" in self.tracks or "turn" in self.sample_tracks
 
+    def bare(self, **kept) -> Course:
+        """The course's rig, gaits and rates running straight on from the origin at steady
+        controls, with nothing else: no keys, hurdles, target, tracks, path, standing start or
+        finish, but what ``kept`` gives back (its controls, a jump key, a duration). What a
+        lookup table is measured on, whatever course it is measured for."""
+        return replace(self, **{**dict(turn=0.0, start_position=(0.0, 0.0), start_heading=0.0, keys=(), hurdles=(),
+                                       target=None, tracks={}, sample_tracks={}, path=None, standing=False,
+                                       finish=None, stop=None), **kept})
+
     def jump_approaches(self):
         """For each jump key, (its index among the keys, the course's gait and controls in effect
         when it is asked for, as a course of its own without keys)."""
@@ -184,9 +193,7 @@ class Course:
         out = []
         for n, key in enumerate(self.keys):
             if "jump" in key:
-                out.append((n, replace(self, **current, turn=0.0, start_position=(0.0, 0.0), start_heading=0.0,
-                                       keys=(), hurdles=(), target=None, tracks={}, sample_tracks={}, path=None,
-                                       standing=False, finish=None, stop=None)))
+                out.append((n, self.bare(**current)))
                 continue
             current.update((name, key[name]) for name in ("gait", "alpha", "period") if name in key)
         return out

@@ -86,7 +86,9 @@ def plan(course):
     approach = Approach(strides=strides, free=free, jumps=jumps, air=air,
                         start=np.asarray(course.start_position, dtype=float), direction=course.direction)
     keys, landed = [], 0.0
-    standing = _standing_start(course, approach) if course.standing else None
+    # The course as it runs unplanned: a standing start's measure, and the first hurdle's run.
+    unplanned = Simulation(_trial(course, keys), legs=False) if course.standing else None
+    standing = _standing_start(unplanned, approach) if course.standing else None
     for i, hurdle in enumerate(course.hurdles):
         where = f"{course.source}: hurdles[{i}]"
         if hurdle["height"] > highest(jumps):
@@ -110,7 +112,8 @@ def plan(course):
             raise PlanError(f"{where}: too close to {before} to adjust for: the stride "
                             f"adjustment needs {FEWEST_STRIDES * free:.2f} m before the step it takes "
                             f"off from, {step - landed:.2f} m are left{shortest}")
-        keys, landed = _plan_hurdle(course, keys, hurdle, approach, where, standing if i == 0 else None)
+        keys, landed = _plan_hurdle(course, keys, hurdle, approach, where, standing if i == 0 else None,
+                                    unplanned if i == 0 else None)
     return replace(asked, keys=tuple(keys))
 
 
@@ -124,9 +127,9 @@ class StandingStart:
     deficit: float          # strides
 
 
-def _standing_start(course, approach: Approach) -> StandingStart:
-    motion = Simulation(_trial(course, []), legs=False)
-    engine = motion.engine
+def _standing_start(motion, approach: Approach) -> StandingStart:
+    """The standing start of ``motion``, the course run unplanned."""
+    engine, course = motion.engine, motion.engine.course
     engaged = int(np.searchsorted(engine.time, start_end(engine.time, engine.period) - 1e-9))
     if engaged >= len(engine.time):
         raise PlanError(f"{course.source}: hurdles: the course ends at {engine.time[-1]:.2f} s, before its standing "
@@ -136,7 +139,7 @@ def _standing_start(course, approach: Approach) -> StandingStart:
     return StandingStart(engaged=engaged, deficit=strides - float(ground[1] - ground[0]) / approach.free)
 
 
-def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: StandingStart | None):
+def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: StandingStart | None, run=None):
     """Keys for one more hurdle: an alpha change at the first hind step of the adjustment zone
     that fits a whole number of strides to the take-off point, the jump, and the free alpha
     after it. Each pass runs the plan and measures its jump as it really comes out of the
@@ -144,14 +147,15 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: Stan
     the flight and the stride are corrected until the bar sits at the jump's best distance with
     the margin over it. After a ``standing`` start, the zone's steady strides begin once the
     gait is engaged; where none fit, the start is the zone: its alpha and period are the
-    adjusted ones from the first instant, and the jump is asked for once it is engaged."""
+    adjusted ones from the first instant, and the jump is asked for once it is engaged. ``run``
+    is the course with ``keys`` run already, if it has been."""
     fps, period = course.fps, course.period
     strides, free, jumps, air = approach.strides, approach.free, approach.jumps, approach.air
     start, direction = approach.start, approach.direction
     # Aim higher than needed: the adjusted approach changes the jump a little.
     flight = flight_for(jumps, max(hurdle["height"] + ALLOWANCE, LOWEST_AIM)) or float(FLIGHTS[-1])
     ideal = hurdle["distance"] - jumps.at(flight, "takeoff")
-    motion = Simulation(_trial(course, keys), legs=False)
+    motion = run or Simulation(_trial(course, keys), legs=False)
     hind = list(paws_of(HIND))
     stance = motion.engine.joints.stance[:, hind]
     steps = np.flatnonzero((stance[1:] & ~stance[:-1]).any(axis=1)) + 1
@@ -171,8 +175,7 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: Stan
         raise PlanError(f"{where}: too close to {before} to adjust for: the stride adjustment needs "
                         f"{FEWEST_STRIDES * free:.2f} m before the step it takes off from")
     if from_start:
-        first = 0
-        count = _start_count(strides, step - along[0], free, period, standing.deficit, where, hurdle)
+        first = 0                       # (its count is the pass's, below)
     else:
         roomy = candidates[along[candidates] <= step - ZONE_STRIDES * free + 1e-9]
         first = int(roomy[-1] if roomy.size else candidates[0])

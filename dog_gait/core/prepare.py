@@ -50,9 +50,9 @@ def _resolve(course: Course) -> Course:
     course = _first_flights(course)
     check_jumps(course)
     if course.hurdles:
-        course = _as_if_straight(_without_finish(plan), course)
+        course = _as_if_straight(plan, course)
     if any({"length", "height"} & set(key["jump"]) for key in course.keys if "jump" in key):
-        course = _as_if_straight(_without_finish(size_jumps), course)
+        course = _as_if_straight(size_jumps, course)
     if course.finish is not None:
         course = resolve_stop(course)
     if course.path is not None:
@@ -63,16 +63,16 @@ def _resolve(course: Course) -> Course:
 
 
 def _as_if_straight(resolve, course: Course) -> Course:
-    """``resolve`` (the planner, the jump sizing) run on ``course`` as if its path ran straight:
-    the dog steered along it covers the same ground in the same time (its centre of mass keeps
-    to the path), so the keys it gives hold on the path; the path is put back."""
-    return replace(resolve(replace(course, path=None)), path=course.path)
+    """``resolve`` (the planner, the jump sizing) run on ``course`` as if its path ran straight
+    and on past its end: the dog steered along it covers the same ground in the same time (its
+    centre of mass keeps to the path), so the keys it gives hold on the path, and a finish's
+    stop is found once the rest is resolved (:func:`resolve_stop`); both are put back."""
+    return replace(resolve(_straight(course)), path=course.path, finish=course.finish)
 
 
-def _without_finish(resolve):
-    """``resolve`` (the planner, the jump sizing) run on a course as if it ran on past its end:
-    a finish's stop is found once the rest is resolved (:func:`resolve_stop`)."""
-    return lambda course: replace(resolve(replace(course, finish=None)), finish=course.finish)
+def _straight(course: Course) -> Course:
+    """The course with no path and no finish."""
+    return replace(course, path=None, finish=None)
 
 
 def resolve_stop(course: Course) -> Course:
@@ -82,13 +82,16 @@ def resolve_stop(course: Course) -> Course:
     path ran straight (steered along it, the dog covers the same ground in the same time). The
     stop must come after the standing start and the last jump, and within the course."""
     time = np.arange(course.frame_count) / course.fps
-    period = course.controls()[2]
-    straight = replace(course, path=None, finish=None)
+    gait, _, period, _, _ = course.controls()
+    straight = _straight(course)
+    # Run once, as if straight and on past the end: where the dog reaches and where it lands.
+    unstopped = Simulation(straight, legs=False) if course.path is not None or any(
+        "jump" in key for key in straight.keys) else None
     if course.path is None:
         stop = course.duration - FINISH_HOLD
     else:
         length = make_path(course.path).length
-        motion = Simulation(straight, legs=False).run()
+        motion = unstopped.run()
         along = (motion["com"][:, :2] - np.asarray(course.start_position)) @ course.direction
         if along[-1] < length:
             raise CourseError(f"{course.source}: finish: the dog runs {along[-1]:.1f} m of the path's {length:.1f} m "
@@ -108,13 +111,15 @@ def resolve_stop(course: Course) -> Course:
             raise CourseError(f"{course.source}: finish: the dog comes to rest {abs(miss):.2f} m "
                               f"{'short of' if miss > 0 else 'past'} the path's end; a longer course lets it "
                               f"stop there")
-    _check_stop(course, straight, time, period, stop)
+    spans = unstopped.engine.joints.jump_spans if unstopped is not None else np.zeros((0, 2))
+    _check_stop(course, spans, time, gait, period, stop)
     return replace(course, stop=stop)
 
 
-def _check_stop(course: Course, straight: Course, time, period, stop: float) -> None:
+def _check_stop(course: Course, spans, time, gait, period, stop: float) -> None:
     """Refuse a stop that begins before the course does, before its standing start has ended
-    or before its last jump has landed, or that leaves the dog no time to step square."""
+    or before its last jump has landed (``spans``, the jumps' first and end samples), or that
+    leaves the dog no time to step square."""
     begins = stop_begins(time, period, stop)
     where = f"{course.source}: finish"
     if stop + SQUARING > course.duration + 1e-9:
@@ -125,14 +130,11 @@ def _check_stop(course: Course, straight: Course, time, period, stop: float) -> 
         after = f"the standing start has ended ({moving:.2f} s)" if course.standing else "the course begins"
         raise CourseError(f"{where}: the stop would begin at {begins:.2f} s, before {after}: it takes "
                           f"{stop - begins:.2f} s, to rest at {stop:.2f} s; a longer course leaves room for it")
-    jumps = [key for key in straight.keys if "jump" in key]
-    if jumps:
-        spans = Simulation(straight, legs=False).engine.joints.jump_spans
-        landed = float(spans[-1][1]) / course.fps if len(spans) else 0.0
+    if len(spans):
+        landed = float(spans[-1][1]) / course.fps
         if begins < landed - 1e-9:
             raise CourseError(f"{where}: the stop would begin at {begins:.2f} s, before the last jump has landed "
                               f"({landed:.2f} s); a path running on further after it leaves room to stop")
-    gait = course.controls()[0]
     easing = time >= begins - 1e-9
     if len(set(gait[easing])) > 1 or np.ptp(period[easing]) > 1e-9:
         # (Its ease is as long as strides at the period at the stop: a longer one within it would let

@@ -265,13 +265,11 @@ class Simulation:
         steps = engine.steps()
         steps = steps[steps[:, 1] <= self.time[-1] + 1e-9]           # (the engine runs to the sample
         steps[:, 2] = np.minimum(steps[:, 2], self.time[-1])        # at or after the last frame)
-        gait = on.states(np.array(engine.joints.gait, dtype=str))
         return engine.motion(
             self._posed, fps=np.float64(self.fps), time=self.time, contact=self.contact, airborne=self.airborne,
             steps=steps, root=self.root, heading=on.values(np.degrees(engine.placement.heading)),
-            phase=on.clock(engine.joints.phase), gait=gait,
-            alpha=self.alpha, period=self.period, turn=self.turn, events=self.events(),
-            start_stop=still_frames(gait, self.course.standing, self.course.stop is not None))
+            phase=on.clock(engine.joints.phase), gait=on.states(np.array(engine.joints.gait, dtype=str)),
+            alpha=self.alpha, period=self.period, turn=self.turn, events=self.events())
 
 
 def _check_frame(frame: int, frame_count: int) -> None:
@@ -477,22 +475,23 @@ class EngineRun:
     def run(self, progress=None) -> dict[str, np.ndarray]:
         """Every sample, as the motion file's arrays."""
         _pose_all(self._posed_blocks, self._pose_blocks, self.frame_count, progress)
-        gait = np.array(self.joints.gait, dtype=str)
         return self.motion(
             self._posed, fps=np.float64(self.fps), time=self.time, contact=self.placement.contact,
             airborne=self.placement.flight, steps=self.steps(), root=self.root,
             heading=np.degrees(self.placement.heading), phase=self.joints.phase,
-            gait=gait, alpha=self.alpha, period=self.period, turn=self.turn,
-            events=self.events(), start_stop=still_frames(gait, self.course.standing, self.course.stop is not None))
+            gait=np.array(self.joints.gait, dtype=str), alpha=self.alpha, period=self.period, turn=self.turn,
+            events=self.events())
 
     def motion(self, posed: dict, **frames) -> dict[str, np.ndarray]:
         """The motion file's arrays: the world poses ``posed`` (points, paws, centre of mass,
         rotations) and the fields given per frame in ``frames`` (of the engine's samples, or of
         a course's frames sampled from them); the rest is the course's own (its ``path``, the
-        points it gives, if it has one)."""
+        points it gives, if it has one) or read off them (``start_stop``, from the gait track)."""
         path = {} if self.course.path is None else {"path": np.array(self.course.path, dtype=float)}
+        start_stop = still_frames(frames["gait"], self.course.standing, self.course.stop is not None)
         return dict(
-            frames, **path, point_names=np.array(self.skeleton.point_names), points=posed["points"].copy(),
+            frames, start_stop=start_stop, **path, point_names=np.array(self.skeleton.point_names),
+            points=posed["points"].copy(),
             radii=self.skeleton.point_radii, paws=posed["paws"].copy(), com=posed["com"].copy(),
             hurdles=self.hurdles(),
             jumps=np.array([[j.takeoff, j.touchdown] for j in self.joints.timings]).reshape(-1, 2),

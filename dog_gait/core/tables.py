@@ -19,7 +19,7 @@ import os
 import re
 import warnings
 import zipfile
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -314,9 +314,7 @@ def measure_jumps(course, jump_alpha: float = 1.0, speed: float | None = None) -
     direction = np.array([0.0, -1.0])
     measured = {name: [] for name in ("clearance", "takeoff", "length", "apex", "gather_distance")}
     for flight in FLIGHTS:
-        trial = replace(course, keys=({"time": 1.0, "jump": jump_key(flight, jump_alpha, speed)},), hurdles=(),
-                        duration=4.0, start_position=(0.0, 0.0), start_heading=0.0, turn=0.0, path=None,
-                        standing=False, finish=None, stop=None)
+        trial = course.bare(keys=({"time": 1.0, "jump": jump_key(flight, jump_alpha, speed)},), duration=4.0)
         simulation = Simulation(trial)
         motion = simulation.run()
         start, _ = simulation.engine.joints.jump_spans[0]
