@@ -2,6 +2,7 @@
 along it by the turn control alone, its planted paws still, its centre of mass on the path."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,9 +13,10 @@ from dog_gait.core import steering
 from dog_gait.core.course import CourseError, parse_course
 from dog_gait.core.metrics import MotionError, format_metrics, load_motion, metrics, path_deviation, save_motion
 from dog_gait.core.path import direction_of, make_path
+from dog_gait.core.placement import heading_steps
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
-from support import lowest_crossings
+from support import examples, lowest_crossings
 
 # The issue's bounds on the centre of mass's ground track, a paw down.
 MAX_OFF, RMS_OFF = 50.0, 20.0     # mm
@@ -208,10 +210,43 @@ def test_a_path_that_turns_back_within_a_sample_is_refused():
 
 
 def test_a_path_the_passes_cannot_steer_the_dog_along_is_refused_not_run_astray(monkeypatch):
-    monkeypatch.setattr(steering, "PASSES", 1)       # one pass: the first guess alone, far off
+    monkeypatch.setattr(steering, "PASSES", 1)       # one pass: the first guess alone,
+    monkeypatch.setattr(steering, "STRAY", 0.001)    # held to a millimetre
     with pytest.raises(CourseError, match=r"path: the dog could not be steered along it: after 1 pass it strays"):
         prepare(parse_course({"gait": "gallop", "duration": 12.0,
                               "path": [[0, 0], [0, -10], [5, -20], [15, -26], [28, -26], [40, -20]]}))
+
+
+@settings(max_examples=examples(6), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["walk", "trot", "pace", "gallop"]), st.integers(0, 2 ** 32 - 1), st.booleans())
+def test_the_steering_model_is_the_placements_heading_for_any_turn(gait, seed, standing):
+    """What the steering corrects by: under a turn that changes as a path's does, the heading
+    the placement gives is the model's, from each leg's twist under a unit turn in proportion
+    to the turn, through a jump's push, flight and landing, a standing start and a stop. (The
+    model departs from it only where the joints' transient limiter clips a twist changing
+    faster than the gait's own.) The steering's old model, a jump not turning and a turn
+    reaching the heading 0.1 s later at the gait's rate, strayed 1.8-12 m along an 80 m
+    serpentine with twelve bars."""
+    data = {"gait": gait, "duration": 8.0, "fps": 30}
+    if gait in ("trot", "gallop"):
+        data["keys"] = [{"time": 3.5, "jump": {"flight": 0.35}}]
+    if standing:
+        data.update(start={"standing": True}, finish="stand")
+    course = prepare(parse_course(data)).at_engine_rate()
+    rng = np.random.default_rng(seed)
+    time = np.arange(course.frame_count) / course.fps
+    turn = sum(rng.uniform(-8.0, 8.0) * np.sin(2 * np.pi * rng.uniform(0.05, 0.3) * time + rng.uniform(0, 6.3))
+               for _ in range(3))
+
+    def joints(track):
+        steered = replace(course, sample_tracks={**course.sample_tracks, "turn": track})
+        return Simulation(steered, legs=False).engine.joints
+
+    unit, turned = joints(np.ones(len(time))), joints(turn)
+    now, then, source = steering._heading_response(unit.yaw, unit.stance)
+    model = np.where(source >= 1, now[source] * turn[source] + then[source] * turn[np.maximum(source - 1, 0)], 0.0)
+    heading = np.cumsum(heading_steps(turned.stance, turned.yaw))
+    assert np.abs(np.cumsum(model) - heading).max() <= 0.02 * np.ptp(heading)
 
 
 def test_a_motion_file_keeps_its_path_and_metrics_reads_it_back(tmp_path):
@@ -250,17 +285,6 @@ def crossing_angles(motion):
     return out
 
 
-def away_from_jumps(course, motion):
-    """The centre of mass's offsets from the path (m) at the frames more than a stride from any
-    jump (from its first sample, the gather, to its last)."""
-    simulation = Simulation(course)
-    time, stride = motion["time"], float(motion["period"].max())
-    near = np.zeros(len(time), dtype=bool)
-    for first, end in np.array(simulation.engine.joints.jump_spans).reshape(-1, 2) / simulation.engine.fps:
-        near |= (time >= first - stride) & (time < end + stride)
-    return make_path(course.path).project(motion["com"][:, :2])[1][~near]
-
-
 @pytest.mark.parametrize("gait, fps, path, hurdles", [
     ("trot", 24, U_BEND, [{"distance": 11, "height": 0.35}, {"distance": 19, "height": 0.45}]),
     ("trot", 30, [[0, 0], [0, -6], [2, -10], [6, -13], [12, -14], [20, -14]],
@@ -279,11 +303,10 @@ def test_hurdles_on_a_bending_path_stand_across_it_and_are_cleared_squarely(gait
     assert skate(motion) <= SKATE
     figures = metrics(motion)
     assert figures["planted_height_mm"] <= 0.5 and figures["penetration_mm"] <= 1.0
-    if gait == "trot":
-        # Away from the jumps the dog keeps to the path; a jump runs straight across a bend
-        # (its postures do not twist the legs), see the README.
-        off = away_from_jumps(course, motion)
-        assert np.abs(off).max() <= MAX_OFF / 1000 and np.sqrt(np.mean(off ** 2)) <= RMS_OFF / 1000
+    # On the path but in the jumps' flights, which fly straight across its bends; the gallop's
+    # strayed 118-185 mm (56-76 mm RMS) when the steering took a jump not to turn.
+    off = path_deviation(motion)
+    assert off["max_mm"] <= MAX_OFF and off["rms_mm"] <= RMS_OFF, off
 
 
 def test_hurdles_on_a_straight_path_are_the_straight_courses():

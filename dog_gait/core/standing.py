@@ -81,14 +81,6 @@ def stance_shifts(phase: np.ndarray, offsets: np.ndarray, duty: np.ndarray, enga
     return np.where(engaged[:, None] >= 1.0, 0.0, shifted)
 
 
-def turning_share(engaged: np.ndarray, duty: np.ndarray) -> np.ndarray:
-    """(F,) how fast the legs' twist turns the body at ``engaged`` (F,), as a share of the rate
-    at the gait fully engaged, for stances ``duty`` (F,) of the stride: the twist is scaled by
-    ``engaged`` and untwists over a stance stretched to ``1 - engaged (1 - duty)`` of a cycle
-    run at the cadence ``sqrt(engaged)``."""
-    return np.where(engaged >= 1.0, 1.0, engaged ** 1.5 * duty / (1.0 - engaged * (1.0 - duty)))
-
-
 def _start_phases(count: int = 2001):
     """(u, phase): a standing start's phase (strides) at each share ``u`` of its ease."""
     u = np.linspace(0.0, 1.0, count)

@@ -5,21 +5,23 @@ untwist and turn the body over the paws (:mod:`.placement`), so on a curve the p
 where they are and the root is never rotated. A course with a ``path`` is resolved into a turn
 track, one value per engine sample, that puts the centre of mass's ground track on the path.
 
-The first guess is the path's curvature at the distance a straight run has reached, times the
-stride. Each pass then runs the course, measures the centre of mass's sideways offset from the
-path (outside jumps' flights, which fly straight on), and corrects the track by the smooth
-least-squares change that removes the offset under a model of how a turn moves the body
-(Gauss-Newton with that model as its Jacobian): a turn of u degrees a stride turns the heading u / T degrees a second,
-``RESPONSE`` s later (the planted legs untwist through their stance; a step in the turn reaches
-the heading about that much later at a trot, a pace and a gallop, and the heading's change is
-within 5 % of the model's), and a heading off by an angle moves the body sideways at its speed
-times that angle. The change's rate is penalised (``SMOOTHING``) and it is averaged over a
-stride, so that the legs' twist does not jerk and the change does not depend on which legs
-happen to be down (a change within a stance turns the heading by more or less as the planted
-legs are early or late in it). A jump is not turned: its postures do not twist the legs, so its
-push, flight and landing run straight on, the approach aiming it. The model only has to point
-the right way; the runs measure: a pass that comes out worse than the best is tried again at
-half the step.
+The steering model is the placement's own heading (:func:`~.placement.heading_steps`): each
+planted leg's untwist turns the body, and a leg's twist is in proportion to the turn at each
+sample (the gait's, a jump's push and landing blending out of it and back, a standing start's
+or a stop's engaged share), so one run with a unit turn everywhere gives, through the legs'
+twists and stances, the heading's exact response to any turn: in a jump's push less turning as
+its twist blends out, in a flight the turning rate it took off with. A heading off by an angle
+moves the centre of mass sideways at its speed times that angle; in a flight it flies on along
+the line it took off on, so the track to follow is the path with each flight's stretch
+replaced by the chord between its take-off and its touchdown.
+
+The first guess is the smooth least-squares turn that keeps the centre of mass on that track
+under the model linearised about the track itself (the dog on it, heading along it). Each pass
+then runs the course, measures the centre of mass's sideways offset from the track (outside
+flights), and corrects the turn by the smooth least-squares change that removes it under the
+model linearised about that pass (Gauss-Newton). The turn's rate is penalised
+(``SMOOTHING``), so that the legs' twist does not jerk. The runs measure: a pass that comes out
+worse than the best is tried again at half the step.
 """
 
 from __future__ import annotations
@@ -34,12 +36,11 @@ from scipy.sparse.linalg import spsolve
 from .course import TURN_RANGE, Course, CourseError
 from .path import Path, make_path
 from .simulation import Simulation
-from .standing import STAND, turning_share
-from .timeline import in_flights, runs, stride_average
+from .standing import STAND
+from .timeline import before, in_flights, last_index, runs
 
 PASSES = 8              # runs of the course at most to steer it
 TOLERANCE = 0.005       # m: a pass whose centre of mass stays this close to the path is the last
-RESPONSE = 0.1          # s from a turn to the heading's change, about half a stance
 SMOOTHING = 1.0e-6      # m^2 s^2 per (degree a stride)^2 a sample: the penalty on the turn's rate of change
 TIGHTEST_TURN = TURN_RANGE[1]   # degrees a stride the turn control reaches
 STRAY = 0.25            # m: a course whose best pass strays further than this from its path is refused
@@ -62,26 +63,24 @@ def steer(course: Course) -> Course:
         simulation = Simulation(steered, legs=False)
         return steered, simulation.run(), simulation.engine.joints
 
-    _, motion, joints = run(np.zeros(course.frame_count))
-    spans = joints.jump_spans
+    # A unit turn everywhere: the legs' twists are in proportion to the turn at each sample, so
+    # this run's twists, per degree a stride, give the heading's response to any turn.
+    _, motion, joints = run(np.ones(course.frame_count))
+    unit_twist, stance = joints.yaw, joints.stance
     along = _travelled(motion)
     speed = np.gradient(along, dt)
     period = motion["period"]
     _check_tightness(course, path, along, motion["gait"], speed * period)
     flying = in_flights(motion["time"], motion["jumps"])     # (a gait's own suspensions are steered through)
-    jumping = np.zeros(course.frame_count, dtype=bool)
-    for first, end in spans:
-        jumping[first:end] = True
-    turn = np.degrees(path.curvature_at(along) * speed * period)
-    duty = np.array([1.0 if name == STAND else float(np.mean(course.gaits[name].duty)) for name in motion["gait"]])
-    # A jump runs straight (its postures do not twist the legs): the track to follow is the path
-    # with each jump's stretch replaced by the straight line between its ends.
-    track = path.with_chords([(along[first], along[min(end, len(along) - 1)]) for first, end in spans])
+    # A jump's flight runs straight: the track to follow is the path with each flight's stretch
+    # replaced by the straight line between its take-off and its touchdown.
+    track = path.with_chords([(along[first - 1], along[min(end, len(along) - 1)]) for first, end in runs(flying)])
+    weight = (~flying).astype(float)
+    turn = _first_turn(track, along, math.radians(course.start_heading), weight, flying, unit_twist, stance, speed, dt)
     best, best_error, step = None, np.inf, 1.0
     for _ in range(PASSES):
         steered, motion, _ = run(turn)
         along, offset = track.project(motion["com"][:, :2])
-        weight = (~flying).astype(float)
         # A pass is judged by its mean square offset: each corrects the course from its start on,
         # and the largest offset, near the end, may lag behind.
         error = float(np.sum(weight * offset ** 2))
@@ -91,9 +90,7 @@ def steer(course: Course) -> Course:
             best_worst, best_at = float(abs(offset[worst])), float(along[worst])
             if best_worst <= TOLERANCE:
                 break
-            gains = _gains(jumping, period, dt) * turning_share(joints.engaged, duty)
-            change = _correction(offset, weight, flying, gains, np.gradient(along, dt), dt)
-            correction = stride_average(change, period, dt)
+            correction = _correction(offset, weight, flying, unit_twist, stance, np.gradient(along, dt), dt)
         else:
             step *= 0.5             # the model overshot: a shorter step from the best track
         turn = best_turn + step * correction
@@ -132,17 +129,6 @@ def _check_tightness(course: Course, path: Path, along, gait_names, stride) -> N
                       f"a {gait} at this stride follows no tighter than {limit:.2f} m")
 
 
-def _lag(dt) -> int:
-    """Samples from a turn to the heading's change."""
-    return max(1, int(round(RESPONSE / dt)))
-
-
-def _gains(jumping, period, dt) -> np.ndarray:
-    """(F,) the heading's change a sample, radians, per degree a stride of turn: none in a jump,
-    whose postures do not twist the legs."""
-    return np.where(jumping, 0.0, np.radians(dt / period))
-
-
 def _tightest_between(path: Path, along) -> np.ndarray:
     """(F,) the largest curvature (1/m) of ``path`` from each distance along it to the next."""
     inside = np.clip(along, 0.0, path.length)
@@ -155,48 +141,69 @@ def _tightest_between(path: Path, along) -> np.ndarray:
     return np.where((along < 0.0) | (along > path.length), 0.0, out)
 
 
-def _correction(offset, weight, flying, gain, speed, dt) -> np.ndarray:
-    """(F,) degrees a stride to add to the turn so that the centre of mass's ``offset`` from the
-    path (m, left positive; counted where ``weight`` is 1) goes, under the steering model: the
-    least-squares sideways change d, plus ``SMOOTHING`` times the turn's change's rate squared.
+def _first_turn(track: Path, along, start_heading, weight, flying, unit_twist, stance, speed, dt) -> np.ndarray:
+    """(F,) degrees a stride: the turn that keeps the centre of mass on ``track`` under the
+    steering model linearised about the track itself (the dog on it, heading along it, at the
+    distances ``along`` it has run at each sample), from ``start_heading`` (radians)."""
+    _, aim = track.at(along)
+    first = math.remainder(start_heading - aim[0], 2.0 * math.pi)
+    return _solve(np.zeros(len(along)), weight, flying, unit_twist, stance, speed, dt, aim, first)
 
-    The model, in the changes u (turn), h (heading, radians) and d (sideways, m) from this pass:
-    h[t] - h[t - 1] = gain[t] u[t - lag] and d[t + 1] - d[t] = moves[t] h[t], except that in a
-    jump's flight (``flying``) the heading's change holds and the centre of mass flies on along the direction it
-    took off in. Nothing changes before ``lag`` samples. Minimising under these constraints is one
+
+def _correction(offset, weight, flying, unit_twist, stance, speed, dt) -> np.ndarray:
+    """(F,) degrees a stride to add to this pass's turn so that the centre of mass's ``offset``
+    from the track (m, left positive) goes, under the steering model linearised about this pass."""
+    return _solve(offset, weight, flying, unit_twist, stance, speed, dt, np.zeros(len(offset)), 0.0)
+
+
+def _solve(offset, weight, flying, unit_twist, stance, speed, dt, aim, first) -> np.ndarray:
+    """(F,) degrees a stride of turn u (or of change to it) that minimises the sum of ``weight``
+    times the squared offset, ``offset`` + d (m, left positive), plus ``SMOOTHING`` times the
+    turn's rate squared, under the steering model. In it the heading's departure h (radians)
+    from ``aim`` (F,) is ``first`` at the start and takes the placement's heading steps
+    (:func:`~.placement.heading_steps`: each planted leg's untwist, ``unit_twist`` (F, 4)
+    radians per degree a stride with the legs' ``stance``; without a paw down, the step the
+    body left the ground with) less the aim's own; d starts at zero and moves by the ground
+    covered times h, except that in a jump's flight (``flying``) the centre of mass flies on
+    along the line it took off on. About a pass, ``aim`` is zero, ``offset`` that pass's and u
+    a change; about the track, ``aim`` its heading, ``offset`` zero and u the turn itself. One
     sparse linear (KKT) system."""
     F = len(offset)
-    lag = _lag(dt)
+    now, then, source = _heading_response(unit_twist, stance)
     moves = np.maximum(speed, _MIN_SPEED) * dt
     takeoff = np.arange(F)                  # each flight's samples: the last sample on the ground
-    for first, last in runs(flying):
-        takeoff[first:last] = max(first - 1, 1)
+    for start, last in runs(flying):
+        takeoff[start:last] = max(start - 1, 1)
     u, h, d = np.arange(F), F + np.arange(F), 2 * F + np.arange(F)
-    rows, cols, vals = [], [], []
-
-    def equation(n, entries):
-        for col, val in entries:
-            rows.append(n)
-            cols.append(col)
-            vals.append(val)
-
-    n = 0
-    for k in range(F):                       # the heading
-        if k <= lag:
-            equation(n, [(h[k], 1.0)])
-        elif flying[k]:
-            equation(n, [(h[k], 1.0), (h[k - 1], -1.0)])
-        else:
-            equation(n, [(h[k], 1.0), (h[k - 1], -1.0), (u[k - lag], -gain[k])])
-        n += 1
-    equation(n, [(d[0], 1.0)])
-    n += 1
-    for k in range(F - 1):                   # the centre of mass sideways
-        equation(n, [(d[k + 1], 1.0), (d[k], -1.0), (h[takeoff[k]], -moves[k])])
-        n += 1
-    constraints = coo_matrix((vals, (rows, cols)), shape=(n, 3 * F)).tocsr()
+    k = np.arange(1, F)
+    j = source[1:]
+    moving = j >= 1                          # a step from a supported sample; none before any
+    # The heading: h[k] - h[k - 1] = now[j] u[j] + then[j] u[j - 1] less the aim's step, j the
+    # latest supported sample at or before k (unsupported, the body keeps the step it left the
+    # ground with).
+    rows = [np.array([0]), k, k, k[moving], k[moving]]
+    cols = [np.array([h[0]]), h[k], h[k - 1], u[j[moving]], u[j[moving] - 1]]
+    vals = [np.array([1.0]), np.ones(F - 1), -np.ones(F - 1), -now[j[moving]], -then[j[moving]]]
+    # The centre of mass sideways: d[k] - d[k - 1] = moves[k - 1] (h + aim)[takeoff[k - 1]] - aim[k - 1].
+    rows += [np.array([F]), F + k, F + k, F + k]
+    cols += [np.array([d[0]]), d[k], d[k - 1], h[takeoff[k - 1]]]
+    vals += [np.array([1.0]), np.ones(F - 1), -np.ones(F - 1), -moves[k - 1]]
+    constraints = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(2 * F, 3 * F)).tocsr()
+    given = np.r_[first, -np.diff(aim), 0.0, moves[:-1] * (aim[takeoff[:-1]] - aim[:-1])]
     rate = diags([-1.0, 1.0], [0, 1], shape=(F - 1, F)) / dt
     objective = block_diag([SMOOTHING * (rate.T @ rate) + 1e-9 * eye(F), 1e-9 * eye(F), diags(weight)])
     system = bmat([[objective, constraints.T], [constraints, None]]).tocsc()
-    right = np.r_[np.zeros(2 * F), -weight * offset, np.zeros(n)]
+    right = np.r_[np.zeros(2 * F), -weight * offset, given]
     return spsolve(system, right)[:F]
+
+
+def _heading_response(unit_twist, stance):
+    """How the placement's heading step into each sample (:func:`~.placement.heading_steps`)
+    changes with the turn: by ``now[k] du[k] + then[k] du[k - 1]`` at a sample ``k`` with a paw
+    planted, and at one without by the step of ``source[k]``, the latest sample with one (-1 if none)."""
+    planted = stance & before(stance)
+    count = np.maximum(planted.sum(axis=1), 1)
+    now = -(planted * unit_twist).sum(axis=1) / count
+    then = (planted * np.roll(unit_twist, 1, axis=0)).sum(axis=1) / count
+    return now, then, last_index(planted.any(axis=1))
