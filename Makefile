@@ -71,19 +71,32 @@ test: lint setup42 wheels
 test-core: setup
 	DOG_GAIT_TEST_CORE=1 $(PY) -m pytest -m "not slow" $(CORE_TESTS)
 
-# The demo: a trot over three hurdles rendered headless with Workbench into out/demo/. With a
-# real Blender (BLENDER=... or `blender` on PATH) it runs inside it; else in the .venv's bpy.
-DEMO_COURSE ?= demo/demo.json
-DEMO_OUT ?= out/demo
+# The demo: a trot over three hurdles and an agility course (a gallop along a serpentine over
+# twelve bars), rendered headless with Workbench side by side, each into DEMO_OUT/<its name>/
+# (out/demo/, out/agility/), each line of their progress led by the course's name. With a real
+# Blender (BLENDER=... or `blender` on PATH) they run inside it; else in the .venv's bpy.
+DEMO_COURSES ?= demo/demo.json demo/agility.json
+DEMO_OUT ?= out
 DEMO_ARGS ?=
 RUN_IN_BLENDER = import sys; sys.path.insert(0, '.'); from dog_gait.__main__ import main; sys.exit(main(sys.argv[sys.argv.index('--') + 1:]))
+ifneq ($(strip $(BLENDER)),)
+RENDER = $(BLENDER) -b --python-expr "$(RUN_IN_BLENDER)" -- render
+else
+RENDER = $(PY) -m dog_gait render
+endif
 
 demo: setup
-ifneq ($(strip $(BLENDER)),)
-	$(BLENDER) -b --python-expr "$(RUN_IN_BLENDER)" -- render $(DEMO_COURSE) --out $(DEMO_OUT) $(DEMO_ARGS)
-else
-	$(PY) -m dog_gait render $(DEMO_COURSE) --out $(DEMO_OUT) $(DEMO_ARGS)
-endif
+	@mkdir -p $(DEMO_OUT); \
+	for course in $(DEMO_COURSES); do \
+	  name=$$(basename $$course .json); rm -f $(DEMO_OUT)/$$name.status; \
+	  { $(RENDER) $$course --out $(DEMO_OUT)/$$name $(DEMO_ARGS) 2>&1; echo $$? > $(DEMO_OUT)/$$name.status; } \
+	    | sed -u "s|^|$$name: |" & \
+	done; wait; \
+	failed=0; for course in $(DEMO_COURSES); do \
+	  name=$$(basename $$course .json); \
+	  if [ "$$(cat $(DEMO_OUT)/$$name.status 2>/dev/null)" != 0 ]; then echo "demo: $$course failed"; failed=1; fi; \
+	  rm -f $(DEMO_OUT)/$$name.status; \
+	done; exit $$failed
 
 # Speed, measured: bench/results.json and a table (each figure the median of 5 runs).
 bench: setup

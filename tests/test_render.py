@@ -11,6 +11,7 @@ import numpy as np
 from support import REPO
 from dog_gait.core.course import parse_course
 from dog_gait.core.footfall import column_of, footfall_diagram, row_span
+from dog_gait.core.path import direction_of
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 
@@ -97,16 +98,51 @@ def test_the_gait_diagram_draws_the_motions_contacts(tmp_path):
     assert not np.allclose(image[row_span(0)[0] + 2, column_of(airborne, 3) + 1, :3], 1.0)
 
 
-def test_make_demo_renders_a_shortened_course(tmp_path):
-    course = write_course(tmp_path, {**SHORT, "duration": 4.5})
-    out = tmp_path / "demo"
-    result = run(["make", "--no-print-directory", "demo", f"DEMO_COURSE={course}", f"DEMO_OUT={out}",
-                  "DEMO_ARGS=--resolution 160x90"], tmp_path)
+def test_make_demo_renders_its_courses_side_by_side_each_into_its_folder(tmp_path):
+    courses = [write_course(tmp_path, {**SHORT, "duration": 4.5}),
+               write_course(tmp_path, {"fps": 24, "duration": 3.0, "gait": "trot", "path": [[0, 0], [0, -3], [2, -6]]},
+                            name="bend")]
+    out = tmp_path / "out"
+    result = run(["make", "--no-print-directory", "demo", f"DEMO_COURSES={' '.join(map(str, courses))}",
+                  f"DEMO_OUT={out}", "DEMO_ARGS=--resolution 160x90"], tmp_path)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     for name in ("demo.mp4", "demo.blend", "contact_sheet.png", "jump_strip.png", "gait_diagram.png"):
-        assert (out / name).stat().st_size > 1000, name
-    assert len(list((out / "frames").glob("*.png"))) == 109
-    assert (out / "demo.mp4").read_bytes()[4:8] == b"ftyp"
+        assert (out / "demo" / name).stat().st_size > 1000, name
+    assert len(list((out / "demo" / "frames").glob("*.png"))) == 109
+    assert (out / "demo" / "demo.mp4").read_bytes()[4:8] == b"ftyp"
+    assert len(list((out / "bend" / "frames").glob("*.png"))) == 73
+    assert "bend: render: frame 73 (73/73)" in result.stdout and "demo: render: frame 109 (109/109)" in result.stdout
+    # One course that cannot be run fails the demo, naming it, and the other still renders.
+    broken = write_course(tmp_path, {"duration": -1.0}, name="broken")
+    result = run(["make", "--no-print-directory", "demo", f"DEMO_COURSES={broken} {courses[1]}",
+                  f"DEMO_OUT={tmp_path / 'again'}", "DEMO_ARGS=--resolution 160x90"], tmp_path)
+    assert result.returncode != 0 and f"demo: {broken} failed" in result.stdout
+    assert "broken: error: " in result.stdout
+    assert len(list((tmp_path / "again" / "bend" / "frames").glob("*.png"))) == 73
+
+
+def test_the_camera_keeps_the_dog_in_frame_along_a_bending_path(blender):
+    """And side on: the camera was turned once for the whole course, with the course's overall
+    travel, so along a U-bend it saw the dog head on and from behind."""
+    from importlib import import_module
+
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    render = import_module("bl_ext.user_default.dog_gait.dog_gait.blender.render")
+    course = prepare(parse_course({"fps": 24, "duration": 12.0, "gait": "trot", "start": {"standing": True},
+                                   "path": [[0, 0], [0, -8], [6, -14], [14, -14], [20, -8], [20, 0]]}))
+    simulation = Simulation(course)
+    heading = np.radians(simulation.run()["heading"])
+    scene, _ = render.build_scene(simulation, progress=lambda line: None)
+    for frame in range(1, course.frame_count + 1, 6):
+        scene.frame_set(frame)
+        com = Vector(simulation.pose(frame - 1).com)
+        x, y, depth = world_to_camera_view(scene, scene.camera, com)
+        assert 0.2 < x < 0.8 and 0.2 < y < 0.8 and depth > 2.0, (frame, tuple(com), x, y, depth)
+        looking = scene.camera.matrix_world.to_3x3() @ Vector((0.0, 0.0, -1.0))
+        facing = direction_of(heading[frame - 1])
+        assert abs(looking.x * facing[0] + looking.y * facing[1]) < 0.5, (frame, tuple(looking), facing)
 
 
 def test_bad_render_arguments_are_refused_before_anything_is_made(tmp_path):

@@ -23,6 +23,9 @@ CAMERA_DISTANCE = 3.6      # m to the side of the dog's path
 CAMERA_HEIGHT = 0.7        # m
 CAMERA_LENS = 35.0         # mm
 CAMERA_SMOOTHING = 1.0     # s over which the camera averages the dog's travel
+CAMERA_TURNING = 2.0       # s over which it averages the travel it turns with
+CAMERA_MOVING = 0.2        # m/s: the smoothed travel slower than this gives the camera no direction
+WORKBENCH_AA = "5"         # Workbench's anti-aliasing samples (its default 8 takes 1.7 times as long)
 GROUND_COLOUR = (0.35, 0.45, 0.30, 1.0)
 SHEET_FRAMES = 12
 SHEET_COLUMNS = 4
@@ -75,26 +78,43 @@ def _ground(scene, com):
 
 
 def _camera(scene, com, fps):
-    """A camera beside the path at a fixed height, following the dog's smoothed travel."""
+    """A camera beside the path at a fixed height, following the dog's smoothed travel and
+    turning with it, so that along a path that bends the dog stays in frame, side on."""
     camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     camera.data.lens = CAMERA_LENS
     scene.collection.objects.link(camera)
     scene.camera = camera
-    window = max(1, int(round(CAMERA_SMOOTHING * fps)))
-    padded = np.pad(com[:, :2], ((window, window), (0, 0)), mode="edge")
-    kernel = np.ones(2 * window + 1) / (2 * window + 1)
-    smooth = np.stack([np.convolve(padded[:, axis], kernel, mode="valid") for axis in (0, 1)], axis=1)
-    travel = com[-1, :2] - com[0, :2]
-    heading = np.arctan2(travel[0], -travel[1]) if np.linalg.norm(travel) > 1e-6 else 0.0
-    side = np.array([np.cos(heading), np.sin(heading)])           # to the dog's left (+X at heading 0)
-    camera.rotation_euler = (np.pi / 2, 0.0, heading + np.pi / 2)
+    smooth = _smoothed(com[:, :2], CAMERA_SMOOTHING * fps)
+    heading = _travel_heading(_smoothed(com[:, :2], CAMERA_TURNING * fps), fps)
+    side = np.stack([np.cos(heading), np.sin(heading)], axis=1)     # to the dog's left (+X at heading 0)
     frames = np.arange(1, len(com) + 1, dtype=np.float32)
     animation = camera.animation_data_create()
     action = bpy.data.actions.new("Camera Follow")
     fcurves = assign_new_action(camera, animation, action)
     positions = np.column_stack([smooth + CAMERA_DISTANCE * side, np.full(len(com), CAMERA_HEIGHT)])
+    rotations = np.column_stack([np.full(len(com), np.pi / 2), np.zeros(len(com)), heading + np.pi / 2])
     for axis in range(3):
         write_keys(fcurves.new("location", index=axis), frames, positions[:, axis])
+        write_keys(fcurves.new("rotation_euler", index=axis), frames, rotations[:, axis])
+
+
+def _smoothed(track, window):
+    """``track`` (F, 2) averaged over ``window`` samples around each, held at its ends."""
+    half = max(1, int(round(window)))
+    padded = np.pad(track, ((half, half), (0, 0)), mode="edge")
+    kernel = np.ones(2 * half + 1) / (2 * half + 1)
+    return np.stack([np.convolve(padded[:, axis], kernel, mode="valid") for axis in (0, 1)], axis=1)
+
+
+def _travel_heading(track, fps):
+    """(F,) radians, unwrapped (0 faces -Y): the direction ``track`` (F, 2) travels in at each
+    frame; where it hardly moves (a dog standing) the nearest frame's that moves, or 0 if none."""
+    velocity = np.gradient(track, axis=0) * fps if len(track) > 1 else np.zeros_like(track)
+    moving = np.flatnonzero(np.linalg.norm(velocity, axis=1) > CAMERA_MOVING)
+    if not moving.size:
+        return np.zeros(len(track))
+    heading = np.unwrap(np.arctan2(velocity[moving, 0], -velocity[moving, 1]))
+    return np.interp(np.arange(len(track)), moving, heading)
 
 
 def _lights(scene):
@@ -118,6 +138,7 @@ def render(simulation, out_dir, stem, engine="workbench", frames=None, resolutio
     first, last = frames or (scene.frame_start, scene.frame_end)
     scene.frame_start, scene.frame_end = first, last
     scene.render.engine = engine_id(engine)
+    scene.display.render_aa = WORKBENCH_AA
     scene.render.resolution_x, scene.render.resolution_y = resolution
     scene.render.resolution_percentage = 100
     if engine == "cycles":
