@@ -132,6 +132,28 @@ def test_hurdles_at_competition_spacing_run_with_one_or_two_adjusted_strides(gai
     assert (motion["events"] >= 0).all() and len(motion["events"]) == 2
 
 
+@pytest.mark.parametrize("gait, speed, gap, height", [
+    ("gallop", 4.3, 5.0, 0.35), ("gallop", 4.3, 5.0, 0.45), ("trot", 2.0, 3.6, 0.35)])
+def test_competition_gaps_run_at_competition_speeds(gait, speed, gap, height):
+    """Issue 21, item 3, at 4.3 m/s (the median course speed of 745 competing dogs) and at a
+    brisk trot: a 5 m gap at the gallop leaves one stride or two to adjust in, and over 0.45 m
+    bars neither fitted at its free speed or its free period: the plan swung from one count to
+    the other and was refused ("no jump from this approach clears 0.45 m"). The stride may now
+    change speed too, and a short zone changes its count once at most while the count it has
+    still reaches. At the trot 3.6 m apart the take-off swung past the bar and back: a jump that
+    gathers, or not, moves it by more than the zone moves, so a pass that misses the other way
+    now steps back at most half as far as the step before."""
+    first = 8.0 if gait == "gallop" else 6.0
+    course = {"gait": gait, "duration": 9 if gait == "gallop" else 12, "target": {"speed": speed},
+              "hurdles": [{"distance": first + gap * n, "height": height} for n in range(4 if gait == "gallop" else 3)]}
+    motion = Simulation(prepare(parse_course(course))).run()
+    assert all(clear > 0.0 for clear in lowest_crossings(motion)), lowest_crossings(motion)
+    figures = metrics(motion)
+    assert max(figures["skate"][paw]["max_mm"] for paw in PAW_ORDER) <= 0.1
+    assert figures["planted_height_mm"] <= 0.5 and figures["penetration_mm"] <= 1.0
+    assert (motion["events"] >= 0).all() and len(motion["events"]) == len(course["hurdles"])
+
+
 def test_a_course_that_ends_at_a_hurdles_landing_is_refused():
     # It used to be refused as "no jump clears 0.35 m": the jump was measured without its landing.
     course = {"gait": "trot", "fps": 24, "duration": 3.5, "hurdles": [{"distance": 5.0, "height": 0.35}]}

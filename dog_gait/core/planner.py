@@ -31,6 +31,8 @@ LOWEST_AIM = 0.15           # m: even a low bar gets a jump with a clear span wi
 ZONE_STRIDES = 3            # the adjustment zone is this many strides where there is room,
 FEWEST_STRIDES = 1          # and at least this many between close hurdles
 PASSES = 8
+PERIOD_SEARCH = 25       # periods tried, across the gait's, for a stride its free period does not reach
+                         # (so the period nearest the free speed's is found to 1/24 of the gait's range)
 RUN_ON = 1.0                # s the course must go on after a hurdle's landing, to measure the jump by
 APPROACHES = JUMP_APPROACH
 HURDLE_SPEED = 3.0          # m/s: the least speed over the ground a hurdle jump flies at, so that the
@@ -188,6 +190,8 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: Stan
         keys = keys[:-1]
     distances = PROFILE_DISTANCES
     wanted = hurdle["height"] + MARGIN
+    missed, last_moved = None, 0.0      # how far the last pass's take-off missed, and the step that followed
+    switched = False                    # whether a short zone's count has changed once already
     for _ in range(PASSES):
         step = ideal + gather_distance
         if from_start:
@@ -195,7 +199,12 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: Stan
             stride = (step - along[0]) / (count - standing.deficit)
         else:
             if count < ZONE_STRIDES:      # a short zone: its take-off point moved, so may its count
-                count = _stride_count(strides, step - along[first], free, period)
+                nearest = _stride_count(strides, step - along[first], free, period)
+                # Once only while the count it has still reaches: a count changed back and forth
+                # swung the take-off from one count's reach to the other's, past the bar each time.
+                if nearest != count and not (switched and _reaches(strides, (step - along[first]) / count, free,
+                                                                    period)):
+                    count, switched, missed = nearest, True, None
             stride = (step - along[first]) / count
         alpha, adjusted = _controls_for(strides, stride, free / period, period, where)
         asked_at = time_at_phase(count - 0.25, adjusted) if from_start else t0 + (count - 0.25) * adjusted
@@ -226,9 +235,16 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: Stan
         middle = clear_middle(profile >= wanted, distances, bar, window)
         if middle is not None:  # move the take-off so that the bar falls mid-way over a clear span
             miss = (hurdle["distance"] - middle) - at
-            ideal += float(np.clip(miss, -0.3 * free, 0.3 * free))   # a step at a time, no skipped step
+            moved = float(np.clip(miss, -0.3 * free, 0.3 * free))          # a step at a time, no skipped step
+            if missed is not None and np.sign(missed) != np.sign(miss):
+                # The last pass missed the other way: a jump that gathers, or not, moves the
+                # take-off by more than the zone moved, so step back at most half as far.
+                moved = float(np.sign(miss)) * min(abs(miss), 0.5 * abs(last_moved))
+            ideal += moved
+            missed, last_moved = miss, moved
         else:                  # fly longer by what the clearance lacks (the table's slope)
             flight = float(np.clip(flight + (wanted - held) / jumps.slope(flight) + 0.01, FLIGHTS[0], FLIGHTS[-1]))
+            missed = None      # (another jump: its take-off is not the last one's)
     else:
         raise PlanError(f"{where}: no jump from this approach clears {hurdle['height']:g} m with "
                         f"{MARGIN:g} m to spare (best {held - MARGIN:.2f} m)")
@@ -240,19 +256,22 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: Stan
 def _stride_count(strides, zone, free, period) -> int:
     """How many strides a zone of ``zone`` m is run in: as many as fit it nearest the free
     stride, at least ``ZONE_STRIDES`` where there is room for them; in a short zone, the whole
-    number whose stride the gait's table reaches at the free speed or period (the nearer the
-    free stride first)."""
+    number nearer the free stride whose stride the gait's table reaches (:func:`_controls_for`),
+    else the other."""
     if zone >= ZONE_STRIDES * free - 1e-9:
         return max(ZONE_STRIDES, int(round(zone / free)))
     counts = sorted({max(FEWEST_STRIDES, int(np.floor(zone / free))), max(FEWEST_STRIDES, int(np.ceil(zone / free)))},
                     key=lambda n: abs(zone / n - free))
-    for n in counts:
-        try:
-            _controls_for(strides, zone / n, free / period, period, "")
-            return n
-        except PlanError:
-            continue
-    return counts[0]
+    return next((n for n in counts if _reaches(strides, zone / n, free, period)), counts[0])
+
+
+def _reaches(strides, stride, free, period) -> bool:
+    """Whether the gait's table reaches ``stride`` for an adjustment zone (:func:`_controls_for`)."""
+    try:
+        _controls_for(strides, stride, free / period, period, "")
+        return True
+    except PlanError:
+        return False
 
 
 def _start_count(strides, zone, free, period, deficit: float, where, hurdle) -> int:
@@ -264,11 +283,8 @@ def _start_count(strides, zone, free, period, deficit: float, where, hurdle) -> 
     nearest = max(fewest, int(round(zone / free + deficit)))
     counts = {fewest, nearest, nearest + 1, max(fewest, nearest - 1)}
     for n in sorted(counts, key=lambda n: abs(zone / (n - deficit) - free)):
-        try:
-            _controls_for(strides, zone / (n - deficit), free / period, period, "")
+        if _reaches(strides, zone / (n - deficit), free, period):
             return n
-        except PlanError:
-            continue
     # (A bound from this pass's zone: the hurdle itself, when it falls short by less than a centimetre.)
     least = max(math.ceil((hurdle["distance"] + (fewest - deficit) * float(strides.stride.min()) - zone) * 100) / 100,
                 hurdle["distance"] + 0.01)
@@ -290,15 +306,28 @@ def _trial(course, keys):
 
 def _controls_for(strides, stride, speed, period, where):
     """(alpha, period) for an adjusted stride: at the free running speed if the gait's periods
-    allow it (the jump that follows depends on the approach speed), else at the free period."""
+    allow it (the jump that follows depends on the approach speed), else at the free period,
+    else at the period nearest the free speed's at which the gait's alphas reach it (a longer
+    or shorter period changes the stride too: a gallop's suspension carries it further)."""
     try:
         return strides.solve(stride=stride, speed=speed)
     except TargetError:
         pass
     try:
         return strides.solve(stride=stride, period=period)
-    except TargetError as exc:
-        raise PlanError(f"{where}: the stride adjustment needs a {exc}") from None
+    except TargetError:
+        pass
+    nearest = float(np.clip(stride / speed, strides.period[0], strides.period[-1]))
+    periods = np.linspace(strides.period[0], strides.period[-1], PERIOD_SEARCH)
+    for candidate in sorted(np.r_[nearest, periods], key=lambda p: abs(p - nearest)):
+        try:
+            return strides.solve(stride=stride, period=float(candidate))
+        except TargetError:
+            continue
+    reach = [strides.stride_at(a, p) for a in (strides.alpha[0], strides.alpha[-1]) for p in periods]
+    raise PlanError(f"{where}: the stride adjustment needs a stride of {stride:.3f} m, out of reach for the "
+                    f"{strides.gait} at any of its periods ({strides.period[0]:g}-{strides.period[-1]:g} s): "
+                    f"reachable {min(reach):.3f}-{max(reach):.3f} m")
 
 
 def clear_middle(clear: np.ndarray, distances: np.ndarray, bar: float, fewest: int = 1) -> float | None:
