@@ -86,16 +86,20 @@ RENDER = $(PY) -m dog_gait render
 endif
 
 demo: setup
-	@mkdir -p $(DEMO_OUT); \
+ifdef DEMO_COURSE
+	$(error DEMO_COURSE is now DEMO_COURSES, a list of course files, each rendered into DEMO_OUT/<its name>/)
+endif
+	@mkdir -p "$(DEMO_OUT)"; \
+	trap 'trap - INT TERM; kill 0' INT TERM; \
 	for course in $(DEMO_COURSES); do \
-	  name=$$(basename $$course .json); rm -f $(DEMO_OUT)/$$name.status; \
-	  { $(RENDER) $$course --out $(DEMO_OUT)/$$name $(DEMO_ARGS) 2>&1; echo $$? > $(DEMO_OUT)/$$name.status; } \
-	    | sed -u "s|^|$$name: |" & \
+	  name=$$(basename "$$course" .json); rm -f "$(DEMO_OUT)/$$name.status"; \
+	  { $(RENDER) "$$course" --out "$(DEMO_OUT)/$$name" $(DEMO_ARGS) 2>&1; echo $$? > "$(DEMO_OUT)/$$name.status"; } \
+	    | awk -v lead="$$name: " '{ print lead $$0; fflush() }' & \
 	done; wait; \
 	failed=0; for course in $(DEMO_COURSES); do \
-	  name=$$(basename $$course .json); \
-	  if [ "$$(cat $(DEMO_OUT)/$$name.status 2>/dev/null)" != 0 ]; then echo "demo: $$course failed"; failed=1; fi; \
-	  rm -f $(DEMO_OUT)/$$name.status; \
+	  name=$$(basename "$$course" .json); \
+	  if [ "$$(cat "$(DEMO_OUT)/$$name.status" 2>/dev/null)" != 0 ]; then echo "demo: $$course failed"; failed=1; fi; \
+	  rm -f "$(DEMO_OUT)/$$name.status"; \
 	done; exit $$failed
 
 # Speed, measured: bench/results.json and a table (each figure the median of 5 runs).

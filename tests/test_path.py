@@ -221,10 +221,11 @@ def test_a_path_the_passes_cannot_steer_the_dog_along_is_refused_not_run_astray(
 @given(st.sampled_from(["walk", "trot", "pace", "gallop"]), st.integers(0, 2 ** 32 - 1), st.booleans())
 def test_the_steering_model_is_the_placements_heading_for_any_turn(gait, seed, standing):
     """What the steering corrects by: under a turn that changes as a path's does, the heading
-    the placement gives is the model's, from each leg's twist under a unit turn in proportion
-    to the turn, through a jump's push, flight and landing, a standing start and a stop. (The
-    model departs from it only where the joints' transient limiter clips a twist changing
-    faster than the gait's own.) The steering's old model, a jump not turning and a turn
+    the planted legs give the placement (its heading steps) is the model's, from each leg's
+    twist under a unit turn in proportion to the turn, through a jump's push, flight and
+    landing, a standing start and a stop. (The model departs from it only where the joints'
+    transient limiter clips a twist changing faster than the gait's own: 0.5-0.9 % of the
+    heading's swing here.) The steering's old model, a jump not turning and a turn
     reaching the heading 0.1 s later at the gait's rate, strayed 1.8-12 m along an 80 m
     serpentine with twelve bars."""
     data = {"gait": gait, "duration": 8.0, "fps": 30}

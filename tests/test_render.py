@@ -119,6 +119,48 @@ def test_make_demo_renders_its_courses_side_by_side_each_into_its_folder(tmp_pat
     assert result.returncode != 0 and f"demo: {broken} failed" in result.stdout
     assert "broken: error: " in result.stdout
     assert len(list((tmp_path / "again" / "bend" / "frames").glob("*.png"))) == 73
+    # The variable that named the one course before is refused, not quietly ignored.
+    result = run(["make", "--no-print-directory", "demo", f"DEMO_COURSE={courses[0]}"], tmp_path)
+    assert result.returncode != 0 and "DEMO_COURSE is now DEMO_COURSES" in result.stdout + result.stderr
+
+
+def test_ctrl_c_on_make_demo_stops_every_render(tmp_path):
+    """The renders run in the background, where a shell ignores the terminal's interrupt: they
+    went on rendering after make had gone (the review found it)."""
+    import signal
+    import time
+
+    # Long enough that neither could finish by itself within the wait below.
+    courses = [write_course(tmp_path, {**SHORT, "duration": 20.0}), write_course(tmp_path, {**SHORT, "duration": 20.0},
+                                                                                 name="other")]
+    out = tmp_path / "out dir"                       # (a folder with a space in its name, too)
+
+    def interruptible():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        os.setsid()
+
+    make = subprocess.Popen(["make", "--no-print-directory", "demo", f"DEMO_COURSES={' '.join(map(str, courses))}",
+                             f"DEMO_OUT={out}", "DEMO_ARGS=--resolution 160x90"], cwd=REPO,
+                            env=dict(os.environ, HOME=str(tmp_path)), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, preexec_fn=interruptible)
+    deadline = time.time() + 600
+    while not list(out.glob("*/frames/*.png")) and time.time() < deadline:
+        time.sleep(0.5)
+    assert list(out.glob("*/frames/*.png")), "no frame rendered"
+    os.killpg(make.pid, signal.SIGINT)               # what Ctrl-C sends the terminal's foreground group
+    make.wait(timeout=60)
+
+    def group_alive():
+        try:
+            os.killpg(make.pid, 0)
+            return True
+        except ProcessLookupError:
+            return False
+
+    deadline = time.time() + 10
+    while group_alive() and time.time() < deadline:
+        time.sleep(0.2)
+    assert not group_alive(), "a render went on after Ctrl-C"
 
 
 def test_the_camera_keeps_the_dog_in_frame_along_a_bending_path(blender):

@@ -22,8 +22,8 @@ from .rig_build import build_dog
 CAMERA_DISTANCE = 3.6      # m to the side of the dog's path
 CAMERA_HEIGHT = 0.7        # m
 CAMERA_LENS = 35.0         # mm
-CAMERA_SMOOTHING = 1.0     # s over which the camera averages the dog's travel
-CAMERA_TURNING = 2.0       # s over which it averages the travel it turns with
+CAMERA_SMOOTHING = 1.0     # s either side of a frame over which the camera averages the dog's travel
+CAMERA_TURNING = 2.0       # s either side over which it averages the travel it turns with
 CAMERA_MOVING = 0.2        # m/s: the smoothed travel slower than this gives the camera no direction
 WORKBENCH_AA = "5"         # Workbench's anti-aliasing samples (its default 8 takes 1.7 times as long)
 GROUND_COLOUR = (0.35, 0.45, 0.30, 1.0)
@@ -98,9 +98,9 @@ def _camera(scene, com, fps):
         write_keys(fcurves.new("rotation_euler", index=axis), frames, rotations[:, axis])
 
 
-def _smoothed(track, window):
-    """``track`` (F, 2) averaged over ``window`` samples around each, held at its ends."""
-    half = max(1, int(round(window)))
+def _smoothed(track, half_window):
+    """``track`` (F, 2) averaged over ``half_window`` samples either side of each, held at its ends."""
+    half = max(1, int(round(half_window)))
     padded = np.pad(track, ((half, half), (0, 0)), mode="edge")
     kernel = np.ones(2 * half + 1) / (2 * half + 1)
     return np.stack([np.convolve(padded[:, axis], kernel, mode="valid") for axis in (0, 1)], axis=1)

@@ -5,15 +5,20 @@ untwist and turn the body over the paws (:mod:`.placement`), so on a curve the p
 where they are and the root is never rotated. A course with a ``path`` is resolved into a turn
 track, one value per engine sample, that puts the centre of mass's ground track on the path.
 
-The steering model is the placement's own heading (:func:`~.placement.heading_steps`): each
-planted leg's untwist turns the body, and a leg's twist is in proportion to the turn at each
-sample (the gait's, a jump's push and landing blending out of it and back, a standing start's
-or a stop's engaged share), so one run with a unit turn everywhere gives, through the legs'
-twists and stances, the heading's exact response to any turn: in a jump's push less turning as
-its twist blends out, in a flight the turning rate it took off with. A heading off by an angle
-moves the centre of mass sideways at its speed times that angle; in a flight it flies on along
-the line it took off on, so the track to follow is the path with each flight's stretch
-replaced by the chord between its take-off and its touchdown.
+The steering model is the heading the planted legs give the placement
+(:func:`~.placement.heading_steps`): each planted leg's untwist turns the body, and a leg's
+twist is in proportion to the turn at each sample (the gait's, a jump's push and landing
+blending out of it and back, a standing start's or a stop's engaged share), so one run with a
+unit turn everywhere gives, through the legs' twists and stances, those steps' response to any
+turn: in a jump's push less turning as its twist blends out, in a flight the turning rate it
+took off with (the joints' transient limiter, which clips a twist changing faster than the
+gait's own, is its only departure from them). The placement adds a lead to the heading on a
+curve (the pelvis, behind the centre of mass, pointing along the path there), which the model
+leaves out: 3-29 % of the heading's swing, most at a walk, so the passes correct for it. A
+heading off by an angle moves the centre of mass sideways at its speed times that angle; in a
+flight it flies on along the line it took off on, so the track to follow is the path with each
+flight's stretch replaced by the chord between its take-off and its touchdown. (The landing,
+whose track eases from the flight's line back onto the heading, is not modelled either.)
 
 The first guess is the smooth least-squares turn that keeps the centre of mass on that track
 under the model linearised about the track itself (the dog on it, heading along it). Each pass
@@ -51,8 +56,8 @@ def steer(course: Course) -> Course:
     """``course`` (at the engine's rate, with a path) with its turn given at every sample so that
     it follows its path: its sample track ``turn``. A path that bends tighter than the gait in
     effect there can follow, or along which the best pass still strays more than ``STRAY`` (a
-    long course's small drifts add up: a 4-minute trot along a gentle path keeps within 15 mm,
-    a 10-minute one does not), is a :class:`~.course.CourseError` naming where."""
+    long course's small drifts add up: a trot along a gentle serpentine keeps within 22 mm for 4
+    minutes, 83 mm for 10), is a :class:`~.course.CourseError` naming where."""
     path = make_path(course.path)
     dt = 1.0 / course.fps
 
@@ -67,16 +72,18 @@ def steer(course: Course) -> Course:
     # this run's twists, per degree a stride, give the heading's response to any turn.
     _, motion, joints = run(np.ones(course.frame_count))
     unit_twist, stance = joints.yaw, joints.stance
-    along = _travelled(motion)
-    speed = np.gradient(along, dt)
+    travelled = _travelled(motion)
+    speed = np.gradient(travelled, dt)
     period = motion["period"]
-    _check_tightness(course, path, along, motion["gait"], speed * period)
+    _check_tightness(course, path, travelled, motion["gait"], speed * period)
     flying = in_flights(motion["time"], motion["jumps"])     # (a gait's own suspensions are steered through)
     # A jump's flight runs straight: the track to follow is the path with each flight's stretch
     # replaced by the straight line between its take-off and its touchdown.
-    track = path.with_chords([(along[first - 1], along[min(end, len(along) - 1)]) for first, end in runs(flying)])
+    track = path.with_chords([(travelled[max(first - 1, 0)], travelled[min(end, len(travelled) - 1)])
+                              for first, end in runs(flying)])
     weight = (~flying).astype(float)
-    turn = _first_turn(track, along, math.radians(course.start_heading), weight, flying, unit_twist, stance, speed, dt)
+    turn = _first_turn(track, travelled, math.radians(course.start_heading), weight, flying, unit_twist, stance,
+                       speed, dt)
     best, best_error, step = None, np.inf, 1.0
     for _ in range(PASSES):
         steered, motion, _ = run(turn)
@@ -91,9 +98,14 @@ def steer(course: Course) -> Course:
             if best_worst <= TOLERANCE:
                 break
             correction = _correction(offset, weight, flying, unit_twist, stance, np.gradient(along, dt), dt)
+        elif best is None:
+            break                   # (a first pass that is not even finite: nothing to step from)
         else:
             step *= 0.5             # the model overshot: a shorter step from the best track
         turn = best_turn + step * correction
+    if best is None:
+        raise CourseError(f"{course.source}: path: the dog could not be steered along it: its first pass does not "
+                          f"come out finite")
     if best_worst > STRAY:
         raise CourseError(f"{course.source}: path: the dog could not be steered along it: after {PASSES} "
                           f"pass{'es' if PASSES != 1 else ''} it "
@@ -173,7 +185,7 @@ def _solve(offset, weight, flying, unit_twist, stance, speed, dt, aim, first) ->
     moves = np.maximum(speed, _MIN_SPEED) * dt
     takeoff = np.arange(F)                  # each flight's samples: the last sample on the ground
     for start, last in runs(flying):
-        takeoff[start:last] = max(start - 1, 1)
+        takeoff[start:last] = max(start - 1, 0)
     u, h, d = np.arange(F), F + np.arange(F), 2 * F + np.arange(F)
     k = np.arange(1, F)
     j = source[1:]
