@@ -2,6 +2,8 @@
 
 import functools
 
+import re
+
 import numpy as np
 import pytest
 
@@ -110,6 +112,22 @@ def test_a_hurdle_too_close_to_the_previous_landing_is_refused_with_the_least_ga
     with pytest.raises(PlanError, match=r"^<course>: hurdles\[1\]: too close to the previous landing to adjust for: "
                                         r".*; hurdles less than 4\.\d\d m apart are too close for this gallop$"):
         Simulation(prepare(parse_course(course)))
+
+
+@pytest.mark.parametrize("gap", [4.3, 4.4])
+def test_a_gap_no_zone_fits_is_refused_with_a_least_gap_beyond_it(gap):
+    """Issue 21, item 3: a gap that no stride pattern fits is refused with the shortest gap the
+    gait can run. Where the first hind step after the landing came too late for a zone, the
+    refusal named no gap at all ("needs 1.94 m before the step it takes off from")."""
+    course = {"gait": "gallop", "duration": 8, "hurdles": [{"distance": 10, "height": 0.4},
+                                                           {"distance": 10 + gap, "height": 0.4}]}
+    with pytest.raises(PlanError) as refused:
+        prepare(parse_course(course))
+    found = re.search(r"needs (\d\.\d\d) m before the step it takes off from, (\d\.\d\d) m are left; hurdles "
+                      r"less than (\d\.\d\d) m apart are too close for this gallop$", str(refused.value))
+    assert found, str(refused.value)
+    needs, left, least = map(float, found.groups())
+    assert left < needs and least > gap
 
 
 @pytest.mark.parametrize("gait, heights, gap", [

@@ -103,18 +103,8 @@ def plan(course):
         step = ideal + jumps.at(flight, "gather_distance")
         # (From a standing start the zone's first strides are the start's own, shorter ones.)
         if step - FEWEST_STRIDES * free < landed and not (i == 0 and course.standing):
-            before = "the previous landing" if i else "the start"
-            short = FEWEST_STRIDES * free - (step - landed)
-            if i:
-                gap = hurdle["distance"] - course.hurdles[i - 1]["distance"] + short
-                shortest = f"; hurdles less than {gap:.2f} m apart are too close for this {course.gait}"
-            else:
-                room = hurdle["distance"] + short
-                shortest = f"; a first hurdle less than {room:.2f} m from the start is too close for this {course.gait}"
-            raise PlanError(f"{where}: too close to {before} to adjust for: the stride "
-                            f"adjustment needs {FEWEST_STRIDES * free:.2f} m before the step it takes "
-                            f"off from, {step - landed:.2f} m are left{shortest}")
-        keys, landed = _plan_hurdle(course, keys, hurdle, approach, where, standing if i == 0 else None,
+            raise _too_close(course, i, FEWEST_STRIDES * free, step - landed)
+        keys, landed = _plan_hurdle(course, keys, i, approach, standing if i == 0 else None,
                                     unplanned if i == 0 else None)
     return replace(asked, keys=tuple(keys))
 
@@ -141,7 +131,30 @@ def _standing_start(motion, approach: Approach) -> StandingStart:
     return StandingStart(engaged=engaged, deficit=strides - float(ground[1] - ground[0]) / approach.free)
 
 
-def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: StandingStart | None, run=None):
+def _too_close(course, i: int, needs: float, left: float) -> PlanError:
+    """The refusal of hurdle ``i``, too close to the previous landing (or the start) for the
+    stride adjustment, which ``needs`` m before the step the jump leaves from where ``left`` m
+    are left: with the least gap (or distance from the start) that the adjustment needs, a bound,
+    rounded up (and what is left rounded down, so that the two never read the same)."""
+    where, hurdle = f"{course.source}: hurdles[{i}]", course.hurdles[i]
+    before = "the previous landing" if i else "the start"
+    short = needs - left
+    if i:
+        gap = hurdle["distance"] - course.hurdles[i - 1]["distance"] + short
+        shortest = f"hurdles less than {_up(gap):.2f} m apart are too close for this {course.gait}"
+    else:
+        shortest = (f"a first hurdle less than {_up(hurdle['distance'] + short):.2f} m from the start is too close "
+                    f"for this {course.gait}")
+    return PlanError(f"{where}: too close to {before} to adjust for: the stride adjustment needs {_up(needs):.2f} m "
+                     f"before the step it takes off from, {math.floor(left * 100) / 100:.2f} m are left; {shortest}")
+
+
+def _up(metres: float) -> float:
+    """``metres`` rounded up to the centimetre."""
+    return math.ceil(metres * 100 - 1e-9) / 100
+
+
+def _plan_hurdle(course, keys, i: int, approach: Approach, standing: StandingStart | None, run=None):
     """Keys for one more hurdle: an alpha change at the first hind step of the adjustment zone
     that fits a whole number of strides to the take-off point, the jump, and the free alpha
     after it. Each pass runs the plan and measures its jump as it really comes out of the
@@ -152,6 +165,7 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: Stan
     adjusted ones from the first instant, and the jump is asked for once it is engaged. ``run``
     is the course with ``keys`` run already, if it has been."""
     fps, period = course.fps, course.period
+    where, hurdle = f"{course.source}: hurdles[{i}]", course.hurdles[i]
     strides, free, jumps, air = approach.strides, approach.free, approach.jumps, approach.air
     start, direction = approach.start, approach.direction
     # Aim higher than needed: the adjusted approach changes the jump a little.
@@ -173,9 +187,10 @@ def _plan_hurdle(course, keys, hurdle, approach: Approach, where, standing: Stan
     candidates = steps[(steps >= settled) & (along[steps] <= step - FEWEST_STRIDES * free + 1e-9)]
     from_start = standing is not None and not candidates.size
     if not candidates.size and not from_start:
-        before = "the previous landing" if keys else "the start"
-        raise PlanError(f"{where}: too close to {before} to adjust for: the stride adjustment needs "
-                        f"{FEWEST_STRIDES * free:.2f} m before the step it takes off from")
+        # (The first hind step after the landing comes later than the zone's start can be.)
+        later = steps[steps >= settled]
+        left = step - (along[later[0]] if later.size else along[-1])
+        raise _too_close(course, i, FEWEST_STRIDES * free, left)
     if from_start:
         first = 0                       # (its count is the pass's, below)
     else:
