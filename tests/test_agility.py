@@ -7,20 +7,23 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import strategies as st
 
-from dog_gait.core.course import load_course
+from dog_gait.core.course import CourseError, load_course, parse_course
 from dog_gait.core.metrics import metrics, path_deviation
-from dog_gait.core.path import make_path
+from dog_gait.core.path import direction_of, make_path
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
 from dog_gait.core.standing import SQUARING
-from support import assert_planted_paws_hold, lowest_crossings
+from support import assert_planted_paws_hold, examples, lowest_crossings
 from test_path import MAX_OFF, RMS_OFF, crossing_angles
 from test_smoothness import assert_above_the_ground, assert_paws_do_not_skid, assert_smooth_on_the_ground
 from test_standing import REST_ON_THE_END, assert_stands_square
 
 AGILITY = Path(__file__).resolve().parents[1] / "demo" / "agility.json"
 TAKEOFF_SPREAD = 0.1        # m: the issue's bound on the take-off distances' std for bars of one height
+GENTLE = 10.0               # m: the tightest bend within 1.5 m of a bar the random courses draw (see below)
 
 
 @pytest.fixture(scope="module")
@@ -75,3 +78,49 @@ def test_the_agility_courses_take_offs_spread_little_for_bars_of_one_height(agil
     heights = np.array([hurdle["height"] for hurdle in course.hurdles])
     for height in np.unique(heights):
         assert np.std(before[heights == height]) <= TAKEOFF_SPREAD, (height, before[heights == height])
+
+
+@settings(max_examples=examples(6), deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(st.sampled_from(["trot", "gallop", "auto"]), st.floats(0.0, 1.0), st.lists(st.floats(3.6, 10.0), max_size=11),
+       st.floats(3.0, 8.0), st.lists(st.floats(-0.5, 0.5), min_size=1, max_size=4), st.booleans(),
+       st.sampled_from([24, 30, 60]), st.lists(st.floats(0.2, 0.5), min_size=12, max_size=12))
+def test_random_agility_courses_are_refused_in_a_line_or_run_within_the_bounds(gait, pace, gaps, first, bends,
+                                                                              standing, fps, heights):
+    """Issue 21's randomised courses: paths with bends, 1-12 bars 3.6-10 m apart, a trot, a
+    gallop or "auto", a flying or a standing start. Each is refused in one line naming the field
+    (a gap shorter than the gait runs, a bar on too tight a bend) or runs with every bar cleared,
+    no paw skating, planted paws on the ground, flights on their parabola and the centre of mass
+    within the path's bounds. Bars stand where the path bends no tighter than ``GENTLE`` within
+    1.5 m of them: on tighter bends (5-10 m) a push-off strays up to about 10 cm (the README)."""
+    low, high = {"trot": (1.6, 2.4), "gallop": (3.5, 4.5), "auto": (2.0, 4.5)}[gait]
+    speed = round(low + pace * (high - low), 2)
+    distances = np.round(first + np.r_[0.0, np.cumsum(gaps)], 2)
+    length = float(distances[-1]) + 12.0
+    leg, heading, points = length / (len(bends) + 1), 0.0, [np.zeros(2)]
+    for bend in [0.0, *bends]:
+        heading += bend
+        points.append(points[-1] + leg * direction_of(heading))
+    path = make_path(np.round(points, 2))
+    near = np.abs(path.s[:, None] - distances[None, :]).min(axis=1) <= 1.5
+    assume(np.abs(path.curvature[near]).max() <= 1.0 / GENTLE)
+    data = {"gait": gait, "fps": fps, "duration": float(np.ceil(length / speed + 6.0)), "target": {"speed": speed},
+            "path": np.round(points, 2).tolist(),
+            "hurdles": [{"distance": float(d), "height": h} for d, h in zip(distances, heights)]}
+    if standing:
+        data["start"] = {"standing": True}
+    try:
+        course = prepare(parse_course(data))
+    except CourseError as refused:
+        message = str(refused)
+        assert "\n" not in message and message.startswith("<course>: "), message
+        event(f"refused: {message.split(': ')[1]}")
+        return
+    event("ran")
+    motion = Simulation(course).run()
+    assert min(lowest_crossings(motion)) > 0.0, lowest_crossings(motion)
+    off = path_deviation(motion)
+    assert off["max_mm"] <= MAX_OFF and off["rms_mm"] <= RMS_OFF, off
+    figures = metrics(motion)
+    assert figures["planted_height_mm"] <= 0.5 and figures["penetration_mm"] <= 1.0
+    assert figures["flight_com_error_mm"] <= 1.0
+    assert_planted_paws_hold(motion)
