@@ -3,11 +3,12 @@ the path and hurdle issues held. Along an 80 m serpentine with twelve bars it wa
 steering's passes drifted 1.8-12 m off the path and did not come back."""
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import HealthCheck, assume, event, example, given, settings
 from hypothesis import strategies as st
 
 from dog_gait.core.course import CourseError, load_course, parse_course
@@ -23,7 +24,12 @@ from test_standing import REST_ON_THE_END, assert_stands_square
 
 AGILITY = Path(__file__).resolve().parents[1] / "demo" / "agility.json"
 TAKEOFF_SPREAD = 0.1        # m: the issue's bound on the take-off distances' std for bars of one height
-GENTLE = 10.0               # m: the tightest bend within 1.5 m of a bar the random courses draw (see below)
+GENTLE = 10.0               # m: the tightest bend near a bar the random courses draw (see below)
+PUSH_OFF = 3.5              # m before a bar that a gallop's push-off and the stride before it run
+# What a random course may be refused for: a gap, or a first bar, too close for the gait's
+# adjustment, or a bar where the path bends tighter than 5 m.
+REFUSALS = (r"hurdles\[\d+\]: too close to (the previous landing|the start) to adjust for|"
+            r"hurdles\[\d+\]\.distance: .* stands where the path bends|is too close to the standing start")
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +86,10 @@ def test_the_agility_courses_take_offs_spread_little_for_bars_of_one_height(agil
         assert np.std(before[heights == height]) <= TAKEOFF_SPREAD, (height, before[heights == height])
 
 
-@settings(max_examples=examples(6), deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@pytest.mark.slow
+@settings(max_examples=examples(6), deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@example("gallop", 0.8, [6.0, 6.5, 6.0, 6.5, 6.0], 6.0, [0.2, -0.2], True, 24, [0.35, 0.45, 0.55, 0.4] * 3)
 @given(st.sampled_from(["trot", "gallop", "auto"]), st.floats(0.0, 1.0), st.lists(st.floats(3.6, 10.0), max_size=11),
        st.floats(3.0, 8.0), st.lists(st.floats(-0.5, 0.5), min_size=1, max_size=4), st.booleans(),
        st.sampled_from([24, 30, 60]), st.lists(st.floats(0.2, 0.5), min_size=12, max_size=12))
@@ -91,7 +100,9 @@ def test_random_agility_courses_are_refused_in_a_line_or_run_within_the_bounds(g
     (a gap shorter than the gait runs, a bar on too tight a bend) or runs with every bar cleared,
     no paw skating, planted paws on the ground, flights on their parabola and the centre of mass
     within the path's bounds. Bars stand where the path bends no tighter than ``GENTLE`` within
-    1.5 m of them: on tighter bends (5-10 m) a push-off strays up to about 10 cm (the README)."""
+    1.5 m after them and ``PUSH_OFF`` before: on tighter bends (5-10 m) a push-off strays up to
+    about 10 cm (the README). The first example is the issue's agility case, a gallop at 4.3 m/s
+    from a standing start over six bars 6-6.5 m apart along an S."""
     low, high = {"trot": (1.6, 2.4), "gallop": (3.5, 4.5), "auto": (2.0, 4.5)}[gait]
     speed = round(low + pace * (high - low), 2)
     distances = np.round(first + np.r_[0.0, np.cumsum(gaps)], 2)
@@ -101,7 +112,10 @@ def test_random_agility_courses_are_refused_in_a_line_or_run_within_the_bounds(g
         heading += bend
         points.append(points[-1] + leg * direction_of(heading))
     path = make_path(np.round(points, 2))
-    near = np.abs(path.s[:, None] - distances[None, :]).min(axis=1) <= 1.5
+    # Within 1.5 m of a bar, and over the push-off before it (a gallop's centre of mass takes
+    # off up to 1.5 m before the bar, its gather a stride before that).
+    ahead = path.s[:, None] - distances[None, :]
+    near = ((ahead >= -PUSH_OFF) & (ahead <= 1.5)).any(axis=1)
     assume(np.abs(path.curvature[near]).max() <= 1.0 / GENTLE)
     data = {"gait": gait, "fps": fps, "duration": float(np.ceil(length / speed + 6.0)), "target": {"speed": speed},
             "path": np.round(points, 2).tolist(),
@@ -113,6 +127,7 @@ def test_random_agility_courses_are_refused_in_a_line_or_run_within_the_bounds(g
     except CourseError as refused:
         message = str(refused)
         assert "\n" not in message and message.startswith("<course>: "), message
+        assert re.search(REFUSALS, message), message
         event(f"refused: {message.split(': ')[1]}")
         return
     event("ran")

@@ -114,20 +114,43 @@ def test_a_hurdle_too_close_to_the_previous_landing_is_refused_with_the_least_ga
         Simulation(prepare(parse_course(course)))
 
 
-@pytest.mark.parametrize("gap", [4.3, 4.4])
-def test_a_gap_no_zone_fits_is_refused_with_a_least_gap_beyond_it(gap):
+@pytest.mark.parametrize("gap", [3.6, 4.3, 4.4])
+def test_a_gap_no_zone_fits_is_refused_with_the_least_gap_that_runs(gap):
     """Issue 21, item 3: a gap that no stride pattern fits is refused with the shortest gap the
-    gait can run. Where the first hind step after the landing came too late for a zone, the
-    refusal named no gap at all ("needs 1.94 m before the step it takes off from")."""
-    course = {"gait": "gallop", "duration": 8, "hurdles": [{"distance": 10, "height": 0.4},
-                                                           {"distance": 10 + gap, "height": 0.4}]}
+    gait can run. Two checks gave two bounds: one before the dog's steps after the landing were
+    known (4.29 m for these bars) and one after (none at all: "needs 1.94 m before the step it
+    takes off from"), so a gap of the first bound was refused by the second. Now one check, once
+    the steps are known: a course at the bound it states is not refused as too close."""
+    def course(second):
+        return {"gait": "gallop", "duration": 8, "hurdles": [{"distance": 10, "height": 0.4},
+                                                             {"distance": 10 + second, "height": 0.4}]}
+
     with pytest.raises(PlanError) as refused:
-        prepare(parse_course(course))
+        prepare(parse_course(course(gap)))
     found = re.search(r"needs (\d\.\d\d) m before the step it takes off from, (\d\.\d\d) m are left; hurdles "
                       r"less than (\d\.\d\d) m apart are too close for this gallop$", str(refused.value))
     assert found, str(refused.value)
     needs, left, least = map(float, found.groups())
     assert left < needs and least > gap
+    try:
+        prepare(parse_course(course(least)))
+    except PlanError as exc:
+        assert "too close" not in str(exc), str(exc)
+
+
+def test_a_first_bar_too_close_to_a_flying_start_is_refused_with_the_least_distance_that_runs():
+    def course(distance):
+        return {"gait": "gallop", "duration": 6, "target": {"speed": 3.5},
+                "hurdles": [{"distance": distance, "height": 0.5}]}
+
+    with pytest.raises(PlanError) as refused:
+        prepare(parse_course(course(3.0)))
+    found = re.search(r"too close to the start to adjust for: .*; a first hurdle less than (\d\.\d\d) m from the "
+                      r"start is too close for this gallop$", str(refused.value))
+    assert found, str(refused.value)
+    least = float(found.group(1))
+    assert least > 3.0
+    prepare(parse_course(course(least)))
 
 
 @pytest.mark.parametrize("gait, heights, gap", [

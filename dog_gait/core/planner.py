@@ -87,7 +87,7 @@ def plan(course):
     jumps = jump_table(course, 1.0, air)
     approach = Approach(strides=strides, free=free, jumps=jumps, air=air,
                         start=np.asarray(course.start_position, dtype=float), direction=course.direction)
-    keys, landed = [], 0.0
+    keys = []
     # The course as it runs unplanned: a standing start's measure, and the first hurdle's run.
     unplanned = Simulation(_trial(course, keys), legs=False) if course.standing else None
     standing = _standing_start(unplanned, approach) if course.standing else None
@@ -96,16 +96,9 @@ def plan(course):
         if hurdle["height"] > highest(jumps):
             raise PlanError(f"{where}: height {hurdle['height']:g} m is more than this dog clears at a "
                             f"{course.gait} (up to {highest(jumps):.2f} m)")
-        flight = flight_for(jumps, max(hurdle["height"] + ALLOWANCE, LOWEST_AIM)) or float(FLIGHTS[-1])
-        ideal = hurdle["distance"] - jumps.at(flight, "takeoff")        # centre of mass at take-off
-        # The zone's strides end at the hind step the gait would have made, a little past where
-        # the gathered step the jump begins at lands.
-        step = ideal + jumps.at(flight, "gather_distance")
-        # (From a standing start the zone's first strides are the start's own, shorter ones.)
-        if step - FEWEST_STRIDES * free < landed and not (i == 0 and course.standing):
-            raise _too_close(course, i, FEWEST_STRIDES * free, step - landed)
-        keys, landed = _plan_hurdle(course, keys, i, approach, standing if i == 0 else None,
-                                    unplanned if i == 0 else None)
+        # (A hurdle too close to the previous landing is refused once the dog's steps after it
+        # are known, with the least gap the first of them sets.)
+        keys = _plan_hurdle(course, keys, i, approach, standing if i == 0 else None, unplanned if i == 0 else None)
     return replace(asked, keys=tuple(keys))
 
 
@@ -263,9 +256,8 @@ def _plan_hurdle(course, keys, i: int, approach: Approach, standing: StandingSta
     else:
         raise PlanError(f"{where}: no jump from this approach clears {hurdle['height']:g} m with "
                         f"{MARGIN:g} m to spare (best {held - MARGIN:.2f} m)")
-    landed = (motion["com"][jump_end - 1, :2] - start) @ direction
     after = jump_end / fps + 1.0 / fps
-    return trial + [{"time": after, "alpha": course.alpha, "period": course.period}], landed
+    return trial + [{"time": after, "alpha": course.alpha, "period": course.period}]
 
 
 def _stride_count(strides, zone, free, period) -> int:
