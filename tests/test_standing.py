@@ -20,6 +20,7 @@ from dog_gait.core.standing import (
 from dog_gait.core.tables import bar_clearances, measure_jumps
 from dog_gait.core.timeline import runs
 from support import assert_planted_paws_hold, examples
+from test_path import MAX_OFF, RMS_OFF
 from test_smoothness import assert_above_the_ground, assert_paws_do_not_skid, assert_smooth_on_the_ground
 
 GAITS = ("walk", "trot", "pace", "gallop")
@@ -28,7 +29,6 @@ SQUARE = 0.01               # m: how far a standing pair's paws may be apart alo
 STILL = (5e-4, 2e-3)        # m: how far the centre of mass may move, over the ground and up or down,
                             # while the dog stands (after the paws have stepped square the body settles
                             # by 0.1 mm over the ground and a millimetre in height)
-MAX_OFF, RMS_OFF = 50.0, 20.0     # mm: issue 21's bounds on the path's deviation
 REST_ON_THE_END = 1.0       # m: issue 21's bound on where a finish comes to rest from the path's end
 
 

@@ -14,6 +14,7 @@ import bpy
 import numpy as np
 
 from ..core.footfall import footfall_diagram
+from ..core.path import heading_of
 from .bake import assign_new_action, bake_simulation, write_keys
 from .hurdle_build import add_hurdle
 from .materials import plain_material
@@ -113,7 +114,7 @@ def _travel_heading(track, fps):
     moving = np.flatnonzero(np.linalg.norm(velocity, axis=1) > CAMERA_MOVING)
     if not moving.size:
         return np.zeros(len(track))
-    heading = np.unwrap(np.arctan2(velocity[moving, 0], -velocity[moving, 1]))
+    heading = np.unwrap(heading_of(velocity[moving]))
     return np.interp(np.arange(len(track)), moving, heading)
 
 

@@ -180,8 +180,7 @@ class JointTrack:
         if arrays.engaged is not None:
             held = short_swings(stance, arrays.engaged, dt)
             # A paw kept down holds its stance's progress (and its weight, eased out by then).
-            progress[held] = hold_last(np.where(held, np.nan, progress).ravel(order="F")).reshape(
-                progress.shape, order="F")[held]
+            progress[held] = hold_last(np.where(held, np.nan, progress))[held]
             stance[held] = True
             squaring = squaring_steps(np.arange(F) * dt, arrays.engaged)
             if squaring is not None:        # at rest after a stop, the paws step square one by one

@@ -87,10 +87,9 @@ def plan(course):
     jumps = jump_table(course, 1.0, air)
     approach = Approach(strides=strides, free=free, jumps=jumps, air=air,
                         start=np.asarray(course.start_position, dtype=float), direction=course.direction)
+    if course.standing:
+        _check_up_to_speed(course)
     keys = []
-    # The course as it runs unplanned: a standing start's measure, and the first hurdle's run.
-    unplanned = Simulation(_trial(course, keys), legs=False) if course.standing else None
-    standing = _standing_start(unplanned, approach) if course.standing else None
     for i, hurdle in enumerate(course.hurdles):
         where = f"{course.source}: hurdles[{i}]"
         if hurdle["height"] > highest(jumps):
@@ -98,7 +97,7 @@ def plan(course):
                             f"{course.gait} (up to {highest(jumps):.2f} m)")
         # (A hurdle too close to the previous landing is refused once the dog's steps after it
         # are known, with the least gap the first of them sets.)
-        keys = _plan_hurdle(course, keys, i, approach, standing if i == 0 else None, unplanned if i == 0 else None)
+        keys = _plan_hurdle(course, keys, i, approach)
     return replace(asked, keys=tuple(keys))
 
 
@@ -112,16 +111,22 @@ class StandingStart:
     deficit: float          # strides
 
 
-def _standing_start(motion, approach: Approach) -> StandingStart:
-    """The standing start of ``motion``, the course run unplanned."""
-    engine, course = motion.engine, motion.engine.course
+def _check_up_to_speed(course) -> None:
+    """Refuse a standing hurdle course that ends before its start is up to speed."""
+    time = np.arange(course.frame_count) / course.fps
+    ends = start_end(time, course.controls()[2])
+    if int(np.searchsorted(time, ends - 1e-9)) >= len(time):
+        raise PlanError(f"{course.source}: hurdles: the course ends at {time[-1]:.2f} s, before its standing "
+                        f"start is up to speed ({ends:.2f} s)")
+
+
+def _standing_start(motion, along, free: float) -> StandingStart:
+    """The standing start of ``motion``, the course run unplanned, its centre of mass ``along``
+    (F,) m the course's direction, in a gait of ``free`` m strides."""
+    engine = motion.engine
     engaged = int(np.searchsorted(engine.time, start_end(engine.time, engine.period) - 1e-9))
-    if engaged >= len(engine.time):
-        raise PlanError(f"{course.source}: hurdles: the course ends at {engine.time[-1]:.2f} s, before its standing "
-                        f"start is up to speed ({start_end(engine.time, engine.period):.2f} s)")
-    ground = ((_com_track(motion) - approach.start) @ approach.direction)[[0, engaged]]
     strides = float(engine.joints.phase[engaged])
-    return StandingStart(engaged=engaged, deficit=strides - float(ground[1] - ground[0]) / approach.free)
+    return StandingStart(engaged=engaged, deficit=strides - float(along[engaged] - along[0]) / free)
 
 
 def _too_close(course, i: int, needs: float, left: float) -> PlanError:
@@ -147,16 +152,16 @@ def _up(metres: float) -> float:
     return math.ceil(metres * 100 - 1e-9) / 100
 
 
-def _plan_hurdle(course, keys, i: int, approach: Approach, standing: StandingStart | None, run=None):
+def _plan_hurdle(course, keys, i: int, approach: Approach):
     """Keys for one more hurdle: an alpha change at the first hind step of the adjustment zone
     that fits a whole number of strides to the take-off point, the jump, and the free alpha
     after it. Each pass runs the plan and measures its jump as it really comes out of the
     adjusted approach: how high the body clears a bar at each distance, and where it takes off;
     the flight and the stride are corrected until the bar sits at the jump's best distance with
-    the margin over it. After a ``standing`` start, the zone's steady strides begin once the
-    gait is engaged; where none fit, the start is the zone: its alpha and period are the
-    adjusted ones from the first instant, and the jump is asked for once it is engaged. ``run``
-    is the course with ``keys`` run already, if it has been."""
+    the margin over it. After a standing start (the first hurdle's, on a course with one), the
+    zone's steady strides begin once the gait is engaged; where none fit, the start is the zone:
+    its alpha and period are the adjusted ones from the first instant, and the jump is asked for
+    once it is engaged."""
     fps, period = course.fps, course.period
     where, hurdle = f"{course.source}: hurdles[{i}]", course.hurdles[i]
     strides, free, jumps, air = approach.strides, approach.free, approach.jumps, approach.air
@@ -164,11 +169,12 @@ def _plan_hurdle(course, keys, i: int, approach: Approach, standing: StandingSta
     # Aim higher than needed: the adjusted approach changes the jump a little.
     flight = flight_for(jumps, max(hurdle["height"] + ALLOWANCE, LOWEST_AIM)) or float(FLIGHTS[-1])
     ideal = hurdle["distance"] - jumps.at(flight, "takeoff")
-    motion = run or Simulation(_trial(course, keys), legs=False)
+    motion = Simulation(_trial(course, keys), legs=False)       # the course as it runs unplanned
     hind = list(paws_of(HIND))
     stance = motion.engine.joints.stance[:, hind]
     steps = np.flatnonzero((stance[1:] & ~stance[:-1]).any(axis=1)) + 1
     along = (_com_track(motion) - start) @ direction
+    standing = _standing_start(motion, along, free) if i == 0 and course.standing else None
     # The zone starts at the last hind step that leaves at least three strides to go, after the
     # previous jump has landed; between close hurdles, at the first that leaves one.
     settled = motion.engine.joints.jump_spans[-1][1] if len(motion.engine.joints.jump_spans) else 0
@@ -274,11 +280,7 @@ def _stride_count(strides, zone, free, period) -> int:
 
 def _reaches(strides, stride, free, period) -> bool:
     """Whether the gait's table reaches ``stride`` for an adjustment zone (:func:`_controls_for`)."""
-    try:
-        _controls_for(strides, stride, free / period, period, "")
-        return True
-    except PlanError:
-        return False
+    return _adjusted(strides, stride, free / period, period) is not None
 
 
 def _start_count(strides, zone, free, period, deficit: float, where, hurdle) -> int:
@@ -312,29 +314,36 @@ def _trial(course, keys):
 
 
 def _controls_for(strides, stride, speed, period, where):
-    """(alpha, period) for an adjusted stride: at the free running speed if the gait's periods
-    allow it (the jump that follows depends on the approach speed), else at the free period,
-    else at the period nearest the free speed's at which the gait's alphas reach it (a longer
-    or shorter period changes the stride too: a gallop's suspension carries it further)."""
-    try:
-        return strides.solve(stride=stride, speed=speed)
-    except TargetError:
-        pass
-    try:
-        return strides.solve(stride=stride, period=period)
-    except TargetError:
-        pass
-    nearest = float(np.clip(stride / speed, strides.period[0], strides.period[-1]))
+    """(alpha, period) for an adjusted stride (:func:`_adjusted`); one out of the gait's reach is
+    a :class:`PlanError` naming the strides it reaches."""
+    found = _adjusted(strides, stride, speed, period)
+    if found is not None:
+        return found
     periods = np.linspace(strides.period[0], strides.period[-1], PERIOD_SEARCH)
-    for candidate in sorted(np.r_[nearest, periods], key=lambda p: abs(p - nearest)):
-        try:
-            return strides.solve(stride=stride, period=float(candidate))
-        except TargetError:
-            continue
     reach = [strides.stride_at(a, p) for a in (strides.alpha[0], strides.alpha[-1]) for p in periods]
     raise PlanError(f"{where}: the stride adjustment needs a stride of {stride:.3f} m, out of reach for the "
                     f"{strides.gait} at any of its periods ({strides.period[0]:g}-{strides.period[-1]:g} s): "
                     f"reachable {min(reach):.3f}-{max(reach):.3f} m")
+
+
+def _adjusted(strides, stride, speed, period):
+    """(alpha, period) for an adjusted stride, or None if the gait's table does not reach it: at
+    the free running speed if the gait's periods allow it (the jump that follows depends on the
+    approach speed), else at the free period, else at the period nearest the free speed's at
+    which the gait's alphas reach it (a longer or shorter period changes the stride too: a
+    gallop's suspension carries it further)."""
+    try:
+        return strides.solve(stride=stride, speed=speed)
+    except TargetError:
+        pass
+    nearest = float(np.clip(stride / speed, strides.period[0], strides.period[-1]))
+    periods = np.linspace(strides.period[0], strides.period[-1], PERIOD_SEARCH)
+    for candidate in [period, *sorted(np.r_[nearest, periods], key=lambda p: abs(p - nearest))]:
+        try:
+            return strides.solve(stride=stride, period=float(candidate))
+        except TargetError:
+            continue
+    return None
 
 
 def clear_middle(clear: np.ndarray, distances: np.ndarray, bar: float, fewest: int = 1) -> float | None:

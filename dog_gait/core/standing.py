@@ -40,14 +40,17 @@ STAND = "stand"         # the motion file's gait track while the dog stands
 def start_end(time: np.ndarray, period: np.ndarray) -> float:
     """The instant (s) a standing start has the gait engaged fully: ``START_STRIDES`` strides at
     the period in effect (``period`` (F,) at ``time`` (F,)) when it starts to move."""
-    moving = min(int(np.searchsorted(time, STAND_TIME - 1e-9)), len(time) - 1)
-    return STAND_TIME + START_STRIDES * float(period[moving])
+    return STAND_TIME + START_STRIDES * _at(time, period, STAND_TIME)
 
 
 def stop_begins(time: np.ndarray, period: np.ndarray, stop: float) -> float:
     """The instant (s) a stop that brings the dog to rest at ``stop`` starts letting the gait go."""
-    at = min(int(np.searchsorted(time, stop - 1e-9)), len(time) - 1)
-    return stop - STOP_STRIDES * float(period[at])
+    return stop - STOP_STRIDES * _at(time, period, stop)
+
+
+def _at(time: np.ndarray, values: np.ndarray, instant: float) -> float:
+    """``values`` (F,) at the first of ``time`` (F,) at or after ``instant`` (the last after the end)."""
+    return float(values[min(int(np.searchsorted(time, instant - 1e-9)), len(time) - 1)])
 
 
 def engagement(time: np.ndarray, period: np.ndarray, standing: bool, stop: float | None) -> np.ndarray | None:
@@ -88,7 +91,8 @@ def _start_phases(count: int = 2001):
     return u, np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(u))]
 
 
-START_PHASE = float(_start_phases()[1][-1])     # strides of phase a standing start has run when engaged
+_EASE, _EASED_PHASE = _start_phases()
+START_PHASE = float(_EASED_PHASE[-1])     # strides of phase a standing start has run when engaged
 
 
 def time_at_phase(phase: float, period: float) -> float:
@@ -97,8 +101,7 @@ def time_at_phase(phase: float, period: float) -> float:
     fully engaged)."""
     if phase >= START_PHASE:
         return STAND_TIME + START_STRIDES * period + (phase - START_PHASE) * period
-    u, phases = _start_phases()
-    return STAND_TIME + START_STRIDES * period * float(np.interp(phase, phases, u))
+    return STAND_TIME + START_STRIDES * period * float(np.interp(phase, _EASED_PHASE, _EASE))
 
 
 def short_swings(stance: np.ndarray, engaged: np.ndarray, dt: float) -> np.ndarray:

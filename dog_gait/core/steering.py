@@ -32,7 +32,7 @@ worse than the best is tried again at half the step.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.sparse import bmat, block_diag, coo_matrix, diags, eye
@@ -81,9 +81,9 @@ def steer(course: Course) -> Course:
     # replaced by the straight line between its take-off and its touchdown.
     track = path.with_chords([(travelled[max(first - 1, 0)], travelled[min(end, len(travelled) - 1)])
                               for first, end in runs(flying)])
-    weight = (~flying).astype(float)
-    turn = _first_turn(track, travelled, math.radians(course.start_heading), weight, flying, unit_twist, stance,
-                       speed, dt)
+    model = _Model.of(unit_twist, stance, flying, dt)
+    weight = model.weight
+    turn = _first_turn(model, track, travelled, math.radians(course.start_heading), speed)
     best, best_error, step = None, np.inf, 1.0
     for _ in range(PASSES):
         steered, motion, _ = run(turn)
@@ -97,7 +97,7 @@ def steer(course: Course) -> Course:
             best_worst, best_at = float(abs(offset[worst])), float(along[worst])
             if best_worst <= TOLERANCE:
                 break
-            correction = _correction(offset, weight, flying, unit_twist, stance, np.gradient(along, dt), dt)
+            correction = _correction(model, offset, np.gradient(along, dt))
         elif best is None:
             break                   # (a first pass that is not even finite: nothing to step from)
         else:
@@ -153,61 +153,83 @@ def _tightest_between(path: Path, along) -> np.ndarray:
     return np.where((along < 0.0) | (along > path.length), 0.0, out)
 
 
-def _first_turn(track: Path, along, start_heading, weight, flying, unit_twist, stance, speed, dt) -> np.ndarray:
+def _first_turn(model: _Model, track: Path, along, start_heading, speed) -> np.ndarray:
     """(F,) degrees a stride: the turn that keeps the centre of mass on ``track`` under the
     steering model linearised about the track itself (the dog on it, heading along it, at the
-    distances ``along`` it has run at each sample), from ``start_heading`` (radians)."""
+    distances ``along`` it has run at each sample, at ``speed``), from ``start_heading`` (radians)."""
     _, aim = track.at(along)
     first = math.remainder(start_heading - aim[0], 2.0 * math.pi)
-    return _solve(np.zeros(len(along)), weight, flying, unit_twist, stance, speed, dt, aim, first)
+    return model.solve(np.zeros(len(along)), speed, aim, first)
 
 
-def _correction(offset, weight, flying, unit_twist, stance, speed, dt) -> np.ndarray:
+def _correction(model: _Model, offset, speed) -> np.ndarray:
     """(F,) degrees a stride to add to this pass's turn so that the centre of mass's ``offset``
     from the track (m, left positive) goes, under the steering model linearised about this pass."""
-    return _solve(offset, weight, flying, unit_twist, stance, speed, dt, np.zeros(len(offset)), 0.0)
+    return model.solve(offset, speed, np.zeros(len(offset)), 0.0)
 
 
-def _solve(offset, weight, flying, unit_twist, stance, speed, dt, aim, first) -> np.ndarray:
-    """(F,) degrees a stride of turn u (or of change to it) that minimises the sum of ``weight``
-    times the squared offset, ``offset`` + d (m, left positive), plus ``SMOOTHING`` times the
-    turn's rate squared, under the steering model. In it the heading's departure h (radians)
-    from ``aim`` (F,) is ``first`` at the start and takes the placement's heading steps
-    (:func:`~.placement.heading_steps`: each planted leg's untwist, ``unit_twist`` (F, 4)
-    radians per degree a stride with the legs' ``stance``; without a paw down, the step the
-    body left the ground with) less the aim's own; d starts at zero and moves by the ground
-    covered times h, except that in a jump's flight (``flying``) the centre of mass flies on
-    along the line it took off on. About a pass, ``aim`` is zero, ``offset`` that pass's and u
-    a change; about the track, ``aim`` its heading, ``offset`` zero and u the turn itself. One
-    sparse linear (KKT) system."""
-    F = len(offset)
-    now, then, source = _heading_response(unit_twist, stance)
-    moves = np.maximum(speed, _MIN_SPEED) * dt
-    takeoff = np.arange(F)                  # each flight's samples: the last sample on the ground
-    for start, last in runs(flying):
-        takeoff[start:last] = max(start - 1, 0)
-    u, h, d = np.arange(F), F + np.arange(F), 2 * F + np.arange(F)
-    k = np.arange(1, F)
-    j = source[1:]
-    moving = j >= 1                          # a step from a supported sample; none before any
-    # The heading: h[k] - h[k - 1] = now[j] u[j] + then[j] u[j - 1] less the aim's step, j the
-    # latest supported sample at or before k (unsupported, the body keeps the step it left the
-    # ground with).
-    rows = [np.array([0]), k, k, k[moving], k[moving]]
-    cols = [np.array([h[0]]), h[k], h[k - 1], u[j[moving]], u[j[moving] - 1]]
-    vals = [np.array([1.0]), np.ones(F - 1), -np.ones(F - 1), -now[j[moving]], -then[j[moving]]]
-    # The centre of mass sideways: d[k] - d[k - 1] = moves[k - 1] (h + aim)[takeoff[k - 1]] - aim[k - 1].
-    rows += [np.array([F]), F + k, F + k, F + k]
-    cols += [np.array([d[0]]), d[k], d[k - 1], h[takeoff[k - 1]]]
-    vals += [np.array([1.0]), np.ones(F - 1), -np.ones(F - 1), -moves[k - 1]]
-    constraints = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(2 * F, 3 * F)).tocsr()
-    given = np.r_[first, -np.diff(aim), 0.0, moves[:-1] * (aim[takeoff[:-1]] - aim[:-1])]
-    rate = diags([-1.0, 1.0], [0, 1], shape=(F - 1, F)) / dt
-    objective = block_diag([SMOOTHING * (rate.T @ rate) + 1e-9 * eye(F), 1e-9 * eye(F), diags(weight)])
-    system = bmat([[objective, constraints.T], [constraints, None]]).tocsc()
-    right = np.r_[np.zeros(2 * F), -weight * offset, given]
-    return spsolve(system, right)[:F]
+@dataclass(frozen=True)
+class _Model:
+    """The steering model's parts that one unit-turn run fixes: the heading's response to the
+    turn (:func:`_heading_response`), each sample's take-off sample (its own, or in a jump's
+    flight the last on the ground), the offsets' weights (none in flights) and the fixed part
+    of the least-squares objective."""
+
+    now: np.ndarray
+    then: np.ndarray
+    source: np.ndarray
+    takeoff: np.ndarray
+    weight: np.ndarray
+    objective: object       # sparse (3F, 3F)
+    dt: float
+
+    @classmethod
+    def of(cls, unit_twist, stance, flying, dt) -> _Model:
+        """The model from the unit-turn run's legs' twists (F, 4), radians per degree a stride,
+        their ``stance`` and the samples ``flying`` in a jump's flight."""
+        F = len(flying)
+        takeoff = np.arange(F)
+        for start, last in runs(flying):
+            takeoff[start:last] = max(start - 1, 0)
+        weight = (~flying).astype(float)
+        rate = diags([-1.0, 1.0], [0, 1], shape=(F - 1, F)) / dt
+        objective = block_diag([SMOOTHING * (rate.T @ rate) + 1e-9 * eye(F), 1e-9 * eye(F), diags(weight)])
+        return cls(*_heading_response(unit_twist, stance), takeoff=takeoff, weight=weight, objective=objective,
+                   dt=dt)
+
+    def solve(self, offset, speed, aim, first) -> np.ndarray:
+        """(F,) degrees a stride of turn u (or of change to it) that minimises the sum of the
+        weights times the squared offset, ``offset`` + d (m, left positive), plus ``SMOOTHING``
+        times the turn's rate squared, under the steering model. In it the heading's departure h
+        (radians) from ``aim`` (F,) is ``first`` at the start and takes the placement's heading
+        steps (:func:`~.placement.heading_steps`: each planted leg's untwist; without a paw down,
+        the step the body left the ground with) less the aim's own; d starts at zero and moves by
+        the ground covered at ``speed`` (F,) times h, except that in a jump's flight the centre
+        of mass flies on along the line it took off on. About a pass, ``aim`` is zero,
+        ``offset`` that pass's and u a change; about the track, ``aim`` its heading, ``offset``
+        zero and u the turn itself. One sparse linear (KKT) system."""
+        F, takeoff = len(offset), self.takeoff
+        moves = np.maximum(speed, _MIN_SPEED) * self.dt
+        u, h, d = np.arange(F), F + np.arange(F), 2 * F + np.arange(F)
+        k = np.arange(1, F)
+        j = self.source[1:]
+        moving = j >= 1                          # a step from a supported sample; none before any
+        # The heading: h[k] - h[k - 1] = now[j] u[j] + then[j] u[j - 1] less the aim's step, j the
+        # latest supported sample at or before k (unsupported, the body keeps the step it left
+        # the ground with).
+        rows = [np.array([0]), k, k, k[moving], k[moving]]
+        cols = [np.array([h[0]]), h[k], h[k - 1], u[j[moving]], u[j[moving] - 1]]
+        vals = [np.array([1.0]), np.ones(F - 1), -np.ones(F - 1), -self.now[j[moving]], -self.then[j[moving]]]
+        # The centre of mass sideways: d[k] - d[k - 1] = moves[k - 1] (h + aim)[takeoff[k - 1]] - aim[k - 1].
+        rows += [np.array([F]), F + k, F + k, F + k]
+        cols += [np.array([d[0]]), d[k], d[k - 1], h[takeoff[k - 1]]]
+        vals += [np.array([1.0]), np.ones(F - 1), -np.ones(F - 1), -moves[k - 1]]
+        constraints = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                 shape=(2 * F, 3 * F)).tocsr()
+        given = np.r_[first, -np.diff(aim), 0.0, moves[:-1] * (aim[takeoff[:-1]] - aim[:-1])]
+        system = bmat([[self.objective, constraints.T], [constraints, None]]).tocsc()
+        right = np.r_[np.zeros(2 * F), -self.weight * offset, given]
+        return spsolve(system, right)[:F]
 
 
 def _heading_response(unit_twist, stance):

@@ -82,9 +82,10 @@ def laid_out(count):
 
 
 def hold_last(values):
-    """``values`` (F,) with each NaN replaced by the latest value before it (0 before any)."""
+    """``values`` (F, ...) with each NaN replaced by the latest value before it along the first
+    axis (0 before any)."""
     known = last_index(~np.isnan(values))
-    return np.where(known >= 0, values[np.maximum(known, 0)], 0.0)
+    return np.where(known >= 0, np.take_along_axis(values, np.maximum(known, 0), axis=0), 0.0)
 
 
 def stride_average(values, period, dt):
