@@ -58,7 +58,11 @@ def long_course(minutes: float) -> dict:
     return {"fps": 30, "duration": minutes * 60.0, "gait": "trot", "keys": keys}
 
 
+TINY_HURDLES = {"gait": "gallop", "duration": 5.0, "hurdles": [{"distance": 9.0, "height": 0.3}]}
+
+
 def write_course(course: dict, folder: Path) -> Path:
+    folder.mkdir(exist_ok=True)
     path = folder / "course.json"
     path.write_text(json.dumps(course))
     return path
@@ -71,6 +75,24 @@ def bench_core(path: Path, runs: int) -> dict:
     result["frames_per_second"] = course.frame_count / result["median"]
     result["times_real_time"] = course.duration / result["median"]
     return result
+
+
+def bench_hurdle_course(path: Path, runs: int) -> dict:
+    """A hurdle course from its file to all its poses: resolving it (its plan, steering and stop)
+    and simulating it, each timed on its own, its lookup tables built before."""
+    prepare(load_course(path))
+    times = {"prepare_s": [], "simulate_s": []}
+    for _ in range(runs):
+        start = time.perf_counter()
+        course = prepare(load_course(path))
+        middle = time.perf_counter()
+        Simulation(course).run()
+        times["prepare_s"].append(middle - start)
+        times["simulate_s"].append(time.perf_counter() - middle)
+    total = [a + b for a, b in zip(times["prepare_s"], times["simulate_s"])]
+    course = load_course(path)
+    return {"course": path.name, "hurdles": len(course.hurdles), "total_s": spread(total),
+            **{name: spread(values) for name, values in times.items()}}
 
 
 def bench_rates(folder: Path, minutes: float, runs: int, rates=(24, 120)) -> dict:
@@ -261,6 +283,9 @@ def table(results: dict) -> str:
               "" if fps == low else f"{rates['cost_growth']:.2f}x the cost at {low} fps for "
                                     f"{rates['frame_growth']:g}x the frames")
              for fps in (low, high)]
+    hurdles = results["hurdles"]
+    rows += [(f"hurdles: {hurdles['course']} ({hurdles['hurdles']}), resolved and simulated", hurdles["total_s"], "s",
+              f"resolved {hurdles['prepare_s']['median']:.2f} s, simulated {hurdles['simulate_s']['median']:.2f} s")]
     rows += [
         ("seek: an uncached frame", seek["uncached_s"], "ms", "30 fps, every frame a sample"),
         ("seek: a cached frame", seek["cached_s"], "us", ""),
@@ -304,6 +329,9 @@ def main(argv=None) -> int:
         os.sched_setaffinity(0, {min(cpus)})
         print("bench: core simulation (one core)", flush=True)
         results["core"] = bench_core(path, args.runs)
+        print("bench: a hurdle course, resolved and simulated (one core)", flush=True)
+        hurdles = write_course(TINY_HURDLES, Path(folder) / "hurdles") if args.tiny else REPO / "demo" / "agility.json"
+        results["hurdles"] = bench_hurdle_course(hurdles, args.runs)
         print("bench: the core at 24 and 120 fps (one core)", flush=True)
         results["rates"] = bench_rates(Path(folder), 0.1 if args.tiny else 2.0, args.runs)
         print("bench: seek (one core)", flush=True)

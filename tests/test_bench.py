@@ -23,6 +23,9 @@ def test_the_benchmarks_run_and_report_every_figure(tmp_path):
     assert rates["rates"] == [24, 120] and rates["frame_growth"] == 5 and rates["cost_growth"] > 0
     assert set(rates["per_second_of_motion_s"]) == {"24", "120"}
     assert "a second of motion at 120 fps" in result.stdout
+    hurdles = results["hurdles"]
+    assert hurdles["hurdles"] == 1 and hurdles["total_s"]["median"] >= hurdles["prepare_s"]["median"] > 0
+    assert "resolved and simulated" in result.stdout
     blender = results["blender"]
     for key in ("live_over_baked", "ours_over_nla", "ours_over_keyframe_insert"):
         assert blender[key] > 0

@@ -9,6 +9,7 @@ import pytest
 
 from dog_gait.core.course import parse_course
 from dog_gait.core.metrics import metrics
+from dog_gait.core import planner
 from dog_gait.core.planner import HURDLE_SPEED, PlanError, clear_middle, highest
 from dog_gait.core.names import PAW_ORDER
 from dog_gait.core.prepare import prepare
@@ -268,3 +269,53 @@ def test_a_zone_that_starts_on_the_previous_landing_has_its_keys_in_time_order()
         frames = np.arange(int(round(zone["time"] * course.fps)), int(round(jump["time"] * course.fps)) + 1)
         np.testing.assert_allclose(alpha[frames], zone["alpha"])
         np.testing.assert_allclose(period[frames], zone["period"])
+
+
+# Hurdle courses whose runs the planner cuts short: flying and standing, short and roomy zones.
+CUT_COURSES = [
+    {"gait": "trot", "duration": 14.0, "hurdles": [{"distance": 6.0, "height": 0.3}, {"distance": 11.0, "height": 0.4}]},
+    {"gait": "gallop", "duration": 10.0, "target": {"speed": 4.3}, "start": {"standing": True},
+     "hurdles": [{"distance": 3.0, "height": 0.35}, {"distance": 9.0, "height": 0.5}, {"distance": 15.0, "height": 0.45},
+                 {"distance": 20.5, "height": 0.6}]},
+]
+
+
+@pytest.mark.parametrize("course", CUT_COURSES, ids=["trot", "gallop-standing"])
+def test_a_hurdles_runs_cut_short_plan_what_whole_runs_plan(course, monkeypatch):
+    # The planner cuts each hurdle's runs short of the course's end, reading them only up to
+    # SETTLING before their own end: the plan must be the one whole runs give, key for key.
+    cut = prepare(parse_course(course)).keys
+    monkeypatch.setattr(planner, "_cut", lambda course, until: course)
+    assert prepare(parse_course(course)).keys == cut
+
+
+def test_a_run_cut_short_is_the_whole_courses_up_to_its_settling():
+    # What the planner's cut runs rest on: a course ended early runs as the whole course does up
+    # to SETTLING before its new end (a gallop with a standing start and two jumps in it).
+    course = prepare(parse_course(CUT_COURSES[1])).at_engine_rate()
+    whole = Simulation(planner._trial(course, course.keys)).run()["com"]
+    for until in (4.0, 6.5):
+        cut = Simulation(planner._cut(planner._trial(course, course.keys), until)).run()["com"]
+        read = int(round((until - planner.SETTLING) * course.fps))
+        assert len(cut) < len(whole) and np.abs(cut[:read] - whole[:read]).max() < 1e-9
+
+
+def test_close_hurdles_are_planned_in_about_one_pass_each(monkeypatch):
+    # A zone of as many strides as the last hurdle's is aimed by the take-off it fell short of
+    # there: after the first two, each hurdle of a course of close bars is planned in one pass.
+    course = {"gait": "gallop", "duration": 12.0, "target": {"speed": 4.3}, "start": {"standing": True},
+              "hurdles": [{"distance": 3.0 + 6.0 * n + 0.5 * (n > 2), "height": height}
+                          for n, height in enumerate((0.35, 0.5, 0.45, 0.6, 0.4, 0.55))]}
+    runs = []
+
+    class Counted(Simulation):
+        def __init__(self, course, legs=True):
+            runs.append(legs)
+            super().__init__(course, legs)
+
+    monkeypatch.setattr(planner, "Simulation", Counted)
+    motion = Simulation(prepare(parse_course(course))).run()
+    hurdles = len(course["hurdles"])
+    assert runs.count(False) == hurdles                      # one unplanned run per hurdle
+    assert runs.count(True) <= hurdles + 1, runs             # and a pass each, but one more
+    assert all(clear > 0.0 for clear in lowest_crossings(motion))

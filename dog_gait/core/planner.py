@@ -7,7 +7,10 @@ engine (clearance of the whole body, skin radii included, over a bar at each dis
 adjusted stride from the gait's stride table, both inverted by interpolation. Because the
 adjusted approach changes the jump a little, each hurdle's plan is run and measured, and its
 take-off point and flight corrected until the bar sits in the span the body clears with
-``MARGIN`` to spare (at most ``PASSES`` runs).
+``MARGIN`` to spare (at most ``PASSES`` runs). A zone is aimed past its take-off point by what
+the course's last zone of as many strides fell short by, so that between close hurdles most
+plans need one run; and a hurdle's runs stop ``SETTLING`` past the last instant they are read
+at, not at the course's end.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .course import JUMP_APPROACH, CourseError
+from .course import JUMP_APPROACH, CourseError, jump_end as latest_jump_end
 from .names import HIND, paws_of
 from .simulation import Simulation
 from .standing import START_PHASE, start_end, time_at_phase
@@ -35,6 +38,12 @@ PERIOD_SEARCH = 25       # periods tried, across the gait's, for a stride its fr
                          # (so the period nearest the free speed's is found to 1/24 of the gait's range)
 RUN_ON = 1.0                # s the course must go on after a hurdle's landing, to measure the jump by
 APPROACHES = JUMP_APPROACH
+SETTLING = 3.0              # s: a run cut short of the course's end is the whole course's up to this much
+                            # before its own end (to 1e-12 m: the body's height, one least-squares
+                            # curve over the run, feels its end about 2.4 s back), so a hurdle's runs end
+                            # this much after the last instant they are read at
+APPROACH_SHARE = 0.5        # of the free speed: the least a hurdle's unplanned run is assumed to reach
+                            # it at when cut short (one that falls short is run on to the end)
 HURDLE_SPEED = 3.0          # m/s: the least speed over the ground a hurdle jump flies at, so that the
                             # whole body passes over the bar while the dog is in the air [EST]
 
@@ -89,7 +98,7 @@ def plan(course):
                         start=np.asarray(course.start_position, dtype=float), direction=course.direction)
     if course.standing:
         _check_up_to_speed(course)
-    keys = []
+    keys, shortfalls = [], {}
     for i, hurdle in enumerate(course.hurdles):
         where = f"{course.source}: hurdles[{i}]"
         if hurdle["height"] > highest(jumps):
@@ -97,7 +106,7 @@ def plan(course):
                             f"{course.gait} (up to {highest(jumps):.2f} m)")
         # (A hurdle too close to the previous landing is refused once the dog's steps after it
         # are known, with the least gap the first of them sets.)
-        keys = _plan_hurdle(course, keys, i, approach)
+        keys, shortfalls = _plan_hurdle(course, keys, i, approach, shortfalls)
     return replace(asked, keys=tuple(keys))
 
 
@@ -152,7 +161,7 @@ def _up(metres: float) -> float:
     return math.ceil(metres * 100 - 1e-9) / 100
 
 
-def _plan_hurdle(course, keys, i: int, approach: Approach):
+def _plan_hurdle(course, keys, i: int, approach: Approach, shortfalls: dict):
     """Keys for one more hurdle: an alpha change at the first hind step of the adjustment zone
     that fits a whole number of strides to the take-off point, the jump, and the free alpha
     after it. Each pass runs the plan and measures its jump as it really comes out of the
@@ -161,7 +170,15 @@ def _plan_hurdle(course, keys, i: int, approach: Approach):
     the margin over it. After a standing start (the first hurdle's, on a course with one), the
     zone's steady strides begin once the gait is engaged; where none fit, the start is the zone:
     its alpha and period are the adjusted ones from the first instant, and the jump is asked for
-    once it is engaged."""
+    once it is engaged.
+
+    A zone's strides, measured on the dog running unplanned, do not say exactly where a jump at
+    their end takes off: the stride changes over the zone's first steps, and the take-off falls
+    on a hind touchdown of the adjusted strides. So each zone is aimed past its take-off point by
+    ``shortfalls[count]``, m: how far the take-off fell short of the zone's end on the course's
+    last hurdle with a zone of ``count`` strides (none for the first, which its passes correct),
+    and the shortfalls with this hurdle's are returned beside the keys. Among close hurdles,
+    whose zones are alike, most are then planned in one pass."""
     fps, period = course.fps, course.period
     where, hurdle = f"{course.source}: hurdles[{i}]", course.hurdles[i]
     strides, free, jumps, air = approach.strides, approach.free, approach.jumps, approach.air
@@ -169,11 +186,22 @@ def _plan_hurdle(course, keys, i: int, approach: Approach):
     # Aim higher than needed: the adjusted approach changes the jump a little.
     flight = flight_for(jumps, max(hurdle["height"] + ALLOWANCE, LOWEST_AIM)) or float(FLIGHTS[-1])
     ideal = hurdle["distance"] - jumps.at(flight, "takeoff")
-    motion = Simulation(_trial(course, keys), legs=False)       # the course as it runs unplanned
+    # The course as it runs unplanned, far enough to pass the hurdle by a stride: cut short where
+    # that is sure to be, else run to its end (where the hurdle is out of reach, the end tells).
+    if keys:
+        since = keys[-1]["time"]                    # the free stride is back after the previous jump
+    else:
+        time = np.arange(course.frame_count) / fps
+        since = start_end(time, np.full(len(time), period)) if course.standing else 0.0
+    ahead = hurdle["distance"] - (course.hurdles[i - 1]["distance"] if i else 0.0) + 2.0 * free
+    motion, along, read = _unplanned(course, keys, since + ahead / (APPROACH_SHARE * free / period), start,
+                                     direction)
+    if read < len(along) and along[read - 1] < hurdle["distance"] + free:
+        motion, along, read = _unplanned(course, keys, course.duration, start, direction)
+    along = along[:read]
     hind = list(paws_of(HIND))
-    stance = motion.engine.joints.stance[:, hind]
+    stance = motion.engine.joints.stance[:read, hind]
     steps = np.flatnonzero((stance[1:] & ~stance[:-1]).any(axis=1)) + 1
-    along = (_com_track(motion) - start) @ direction
     standing = _standing_start(motion, along, free) if i == 0 and course.standing else None
     # The zone starts at the last hind step that leaves at least three strides to go, after the
     # previous jump has landed; between close hurdles, at the first that leaves one.
@@ -196,6 +224,8 @@ def _plan_hurdle(course, keys, i: int, approach: Approach):
         roomy = candidates[along[candidates] <= step - ZONE_STRIDES * free + 1e-9]
         first = int(roomy[-1] if roomy.size else candidates[0])
         count = _stride_count(strides, step - along[first], free, period)
+    shortfall = 0.0 if from_start else shortfalls.get(count, 0.0)
+    planned = ideal             # the take-off point as planned, before the passes move it
 
     t0 = first / fps
     if keys and t0 <= keys[-1]["time"] + 1e-9:
@@ -207,7 +237,7 @@ def _plan_hurdle(course, keys, i: int, approach: Approach):
     missed, last_moved = None, 0.0      # how far the last pass's take-off missed, and the step that followed
     switched = False                    # whether a short zone's count has changed once already
     for _ in range(PASSES):
-        step = ideal + gather_distance
+        step = ideal + gather_distance + shortfall
         if from_start:
             count = _start_count(strides, step - along[0], free, period, standing.deficit, where, hurdle)
             stride = (step - along[0]) / (count - standing.deficit)
@@ -219,15 +249,20 @@ def _plan_hurdle(course, keys, i: int, approach: Approach):
                 if nearest != count and not (switched and _reaches(strides, (step - along[first]) / count, free,
                                                                     period)):
                     count, switched, missed = nearest, True, None
+                    if count in shortfalls:     # its own shortfall stands for what the other's passes moved
+                        ideal, shortfall = planned, shortfalls[count]
+                        step = ideal + gather_distance + shortfall
             stride = (step - along[first]) / count
         alpha, adjusted = _controls_for(strides, stride, free / period, period, where)
         asked_at = time_at_phase(count - 0.25, adjusted) if from_start else t0 + (count - 0.25) * adjusted
         trial = keys + [{"time": t0, "alpha": alpha, "period": adjusted},
                         {"time": asked_at, "jump": jump_key(flight, 1.0, air)}]
-        simulation = Simulation(_trial(course, trial))
+        # Cut short: read up to the latest the jump may end.
+        simulation = Simulation(_cut(_trial(course, trial), latest_jump_end(course, trial[-1]) + SETTLING))
         spans = simulation.engine.joints.jump_spans
         if len(spans) < sum("jump" in key for key in keys) + 1:
-            raise _beyond_reach(where, hurdle, along[-1], course)
+            reach = _unplanned(course, keys, course.duration, start, direction)[1][-1]
+            raise _beyond_reach(where, hurdle, reach, course)
         jump_start, jump_end = spans[-1]
         motion = simulation.run()
         at = (motion["com"][jump_start, :2] - start) @ direction
@@ -263,7 +298,9 @@ def _plan_hurdle(course, keys, i: int, approach: Approach):
         raise PlanError(f"{where}: no jump from this approach clears {hurdle['height']:g} m with "
                         f"{MARGIN:g} m to spare (best {held - MARGIN:.2f} m)")
     after = jump_end / fps + 1.0 / fps
-    return trial + [{"time": after, "alpha": course.alpha, "period": course.period}]
+    if not from_start:
+        shortfalls = {**shortfalls, count: shortfall + ideal - planned}
+    return trial + [{"time": after, "alpha": course.alpha, "period": course.period}], shortfalls
 
 
 def _stride_count(strides, zone, free, period) -> int:
@@ -311,6 +348,27 @@ def _beyond_reach(where, hurdle, reach, course):
 def _trial(course, keys):
     """The course with these keys and no hurdles, so that it runs as it is, unplanned."""
     return replace(course, keys=tuple(keys), hurdles=())
+
+
+def _cut(course, until: float):
+    """The course (at the engine's rate) ending at ``until`` s, if that is before its end."""
+    if until >= course.duration:
+        return course
+    count = int(math.floor(until * course.fps + 1e-9)) + 1
+    return replace(course, duration=(count - 1) / course.fps,
+                   tracks={name: values[:count] for name, values in course.tracks.items()})
+
+
+def _unplanned(course, keys, until: float, start, direction):
+    """The course with these keys run unplanned (its body placed, its legs not solved) to
+    ``until`` s and on for ``SETTLING`` (or to its end): (the run, its centre of mass ``along`` the
+    course's direction from its ``start``, m, at each sample, how many of them are the whole
+    course's)."""
+    trial = _cut(_trial(course, keys), until + SETTLING)
+    motion = Simulation(trial, legs=False)
+    along = (_com_track(motion) - start) @ direction
+    cut_short = trial.duration < course.duration
+    return motion, along, len(along) - int(round(SETTLING * course.fps)) if cut_short else len(along)
 
 
 def _controls_for(strides, stride, speed, period, where):
