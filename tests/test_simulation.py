@@ -386,3 +386,19 @@ def test_a_hurdle_course_refuses_changing_controls():
     with pytest.raises(CourseError, match="^<course>: hurdles: a hurdle course runs with steady controls; "
                                           "alpha may not change over it$"):
         with_tracks(course, alpha=np.full(course.frame_count, 1.1))
+
+
+def test_a_run_is_the_same_whatever_ran_before_it():
+    # The runs of one rig share its skeleton and its joint track (what they measure on first
+    # use is measured once): nothing one run does may reach the next. A jump course, then
+    # others at other jump alphas, gaits and rates, then the first again, bit for bit.
+    first = {"gait": "gallop", "duration": 4.0, "keys": [{"time": 1.0, "jump": {"flight": 0.4}}]}
+    others = [{"gait": "trot", "duration": 4.0, "fps": 24, "keys": [{"time": 1.0, "jump": {"flight": 0.3, "alpha": 1.2}}]},
+              {"gait": "walk", "duration": 3.0, "alpha": 0.8, "turn": 10.0}]
+    before = Simulation(prepare(parse_course(first))).run()
+    for course in others:
+        Simulation(prepare(parse_course(course))).run()
+    after = Simulation(prepare(parse_course(first))).run()
+    for field in ("com", "points", "root", "rotations"):
+        if field in before:
+            assert np.array_equal(before[field], after[field]), field

@@ -9,6 +9,7 @@ mid-cycle. Placing the body in the world from these angles is :mod:`.placement`'
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -20,7 +21,8 @@ from .jump import (
     landing_stride)
 from .names import PAW_ORDER, TWIST_BONES, leg_bone_names
 from .rigspec import Rig
-from .skeleton import Skeleton, axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product
+from .skeleton import (
+    axis_angle_matrix, euler_xyz_matrix, euler_xyz_quaternion, quaternion_product, skeleton_of)
 from .standing import STAND, short_swings, squaring_steps, stance_shifts
 from .timeline import hold_last, smoothstep
 
@@ -66,6 +68,18 @@ class JointMotion:
 _JUMP = object()      # in evaluate: what came before was a jump
 
 
+def joint_track(rig: Rig, gaits: dict[str, Gait]) -> JointTrack:
+    """The :class:`JointTrack` of a rig and its gaits, made once for the runs of a course and
+    its plans (the rig and the gaits hashed by identity; the few last kept), so that what it
+    measures on first use (the gaits' rate bounds, the jump's postures) is measured once."""
+    return _joint_track(rig, tuple(gaits.items()))
+
+
+@lru_cache(maxsize=8)
+def _joint_track(rig: Rig, gaits: tuple) -> JointTrack:
+    return JointTrack(rig, dict(gaits))
+
+
 class JointTrack:
     """Evaluates joint motion for one rig and its gaits."""
 
@@ -76,7 +90,7 @@ class JointTrack:
         self.twist_bones = np.array([rig.index(b) for b in TWIST_BONES])
         self.leg_bones = [np.array([rig.index(b) for b in leg_bone_names(paw) if b in rig.names], dtype=np.int64)
                           for paw in PAW_ORDER]
-        skeleton = Skeleton(rig)
+        skeleton = skeleton_of(rig)
         # The rig's jump gait (the first, if it has several).
         jump = next((g for g in gaits.values() if g.kind == "jump"), None)
         self.jump = None if jump is None else JumpPostures(

@@ -50,6 +50,7 @@ STRIDE_SHARE = 0.35
 _PAST_TOUCHDOWN = 1e-9  # strides a gathered paw is put past its touchdown, so that rounding keeps it down
 INSTANT = 1e-9          # s: instants nearer than this are one
 _CLOCK_SAMPLES = 401  # normalised times at which a jump's paw sweep is measured
+_KEPT_MEASURES = 32   # alphas whose posture measures a jump's postures keep (about 100 kB each)
 _STRIDE_SAMPLES = 4001  # phases at which the stride after a landing is searched for its suspension
 
 
@@ -222,6 +223,8 @@ class JumpPostures:
         ``alpha``, unpitched, as :class:`PostureMeasures` gives them."""
         key = round(float(alpha), 9)
         if key not in self._measures:
+            if len(self._measures) >= _KEPT_MEASURES:       # (a slider dragged over many alphas)
+                del self._measures[next(iter(self._measures))]
             gait, function = self.gait, self.function
             grid = np.linspace(0.0, 1.0, _CLOCK_SAMPLES)
             skeleton = self.skeleton

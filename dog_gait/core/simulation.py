@@ -24,14 +24,14 @@ from .body_frame import BodyFrame
 from .corrections import flight_frames, keep_flights_ballistic, keep_on_curve, keep_planted_paws_in_reach
 from .course import Course
 from .flight import Fall, ballistic_fit
-from .joints import JointTrack
+from .joints import joint_track
 from .leg_ik import LegIK
 from .legs import LegSolve, LegSolveEach
 from .path import make_path
 from .placement import (BodyShape, PawSchedule, Placement, curvature, jumping_samples, on_footprint, paw_holds,
                         paw_speed, place_body)
 from .sampling import sampling, spline_tangents
-from .skeleton import Skeleton
+from .skeleton import skeleton_of
 from .standing import engagement, still_frames
 from .timeline import runs, stances
 
@@ -344,8 +344,8 @@ class EngineRun:
     def __init__(self, course: Course, legs: bool = True):
         self.course = course
         self.rig = course.rig
-        self.skeleton = Skeleton(self.rig)
-        self.track = JointTrack(self.rig, course.gaits)
+        self.skeleton = skeleton_of(self.rig)
+        self.track = joint_track(self.rig, course.gaits)
         self.fps = course.fps
         self.frame_count = course.frame_count
         gait, alpha, self.period, self.turn, jumps = course.controls()
@@ -492,7 +492,7 @@ class EngineRun:
         return dict(
             frames, start_stop=start_stop, **path, point_names=np.array(self.skeleton.point_names),
             points=posed["points"].copy(),
-            radii=self.skeleton.point_radii, paws=posed["paws"].copy(), com=posed["com"].copy(),
+            radii=self.skeleton.point_radii.copy(), paws=posed["paws"].copy(), com=posed["com"].copy(),
             hurdles=self.hurdles(),
             jumps=np.array([[j.takeoff, j.touchdown] for j in self.joints.timings]).reshape(-1, 2),
             bone_names=np.array(self.rig.names), rotations=posed["rotations"].copy(), rig=np.array(self.rig.name))

@@ -11,7 +11,7 @@ with the root's matrix given directly (the pelvis carries the dog through the wo
 
 from __future__ import annotations
 
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -198,6 +198,18 @@ def _place(world, local, levels):
         placed[..., 3] += parent[..., :3, 3]
         world[:, entries, :3] = placed
     return world
+
+
+@lru_cache(maxsize=8)
+def skeleton_of(rig: Rig) -> Skeleton:
+    """The rig's :class:`Skeleton`, made once for the runs of a course and its plans (a rig is
+    hashed by identity; the few last rigs' are kept). Its arrays are read-only, as they are
+    shared."""
+    skeleton = Skeleton(rig)
+    for value in vars(skeleton).values():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    return skeleton
 
 
 class Skeleton:

@@ -262,8 +262,11 @@ def clearance_profile(motion: dict, start: int, direction: np.ndarray, distances
     crosses its vertical plane, the crossing interpolated between frames."""
     ahead = (motion["points"][..., :2] - motion["com"][start, :2]) @ direction          # (F, P)
     height = motion["points"][..., 2] - motion["radii"][None, :]
-    d0, d1, h0, h1 = ahead[:-1].ravel(), ahead[1:].ravel(), height[:-1].ravel(), height[1:].ravel()
-    low, high = np.minimum(d0, d1), np.maximum(d0, d1)
+    low, high = np.minimum(ahead[:-1], ahead[1:]), np.maximum(ahead[:-1], ahead[1:])
+    # Only the frame steps in which a point crosses a plane among the distances' (a few of them).
+    near = np.flatnonzero(((low <= distances.max()) & (high > distances.min())).any(axis=1))
+    d0, d1, h0, h1 = ahead[near].ravel(), ahead[near + 1].ravel(), height[near].ravel(), height[near + 1].ravel()
+    low, high = low[near].ravel(), high[near].ravel()
     out = np.full(len(distances), np.inf)
     for i, x in enumerate(distances):
         crossing = (low <= x) & (high > x)
