@@ -319,3 +319,15 @@ def test_close_hurdles_are_planned_in_about_one_pass_each(monkeypatch):
     assert runs.count(False) == hurdles                      # one unplanned run per hurdle
     assert runs.count(True) <= hurdles + 1, runs             # and a pass each, but one more
     assert all(clear > 0.0 for clear in lowest_crossings(motion))
+
+
+def test_a_course_that_carried_shortfalls_leave_too_close_is_planned_without_them():
+    # Found in review: the 0.65 m bar's two-stride shortfall, carried to the bars after it, landed
+    # the fourth a little later, and the fifth, 4.75 m on, was refused as too close (it plans,
+    # as it did before shortfalls were carried, with its own passes alone).
+    course = {"gait": "gallop", "duration": 12, "target": {"speed": 4.3},
+              "hurdles": [{"distance": d, "height": h} for d, h in
+                          ((8, 0.35), (13, 0.65), (18.5, 0.35), (23.5, 0.6), (28.25, 0.3), (33.5, 0.55))]}
+    motion = Simulation(prepare(parse_course(course))).run()
+    assert all(clear > 0.0 for clear in lowest_crossings(motion)), lowest_crossings(motion)
+    assert len(motion["events"]) == len(course["hurdles"])

@@ -13,6 +13,7 @@ from dog_gait.core.course import CourseError, jump_end, parse_course
 from dog_gait.core.metrics import MOTION_FIELDS, airborne, flight_error, load_motion, metrics
 from dog_gait.core.prepare import prepare
 from dog_gait.core.simulation import Simulation
+from dog_gait.core.skeleton import skeleton_of
 from support import assert_planted_paws_hold, examples
 
 
@@ -395,10 +396,12 @@ def test_a_run_is_the_same_whatever_ran_before_it():
     first = {"gait": "gallop", "duration": 4.0, "keys": [{"time": 1.0, "jump": {"flight": 0.4}}]}
     others = [{"gait": "trot", "duration": 4.0, "fps": 24, "keys": [{"time": 1.0, "jump": {"flight": 0.3, "alpha": 1.2}}]},
               {"gait": "walk", "duration": 3.0, "alpha": 0.8, "turn": 10.0}]
-    before = Simulation(prepare(parse_course(first))).run()
+    rig = parse_course(first).rig                # (each course parsed alone loads a rig of its own)
+    before = Simulation(prepare(parse_course(first, rig=rig))).run()
     for course in others:
-        Simulation(prepare(parse_course(course))).run()
-    after = Simulation(prepare(parse_course(first))).run()
+        Simulation(prepare(parse_course(course, rig=rig))).run()
+    after = Simulation(prepare(parse_course(first, rig=rig))).run()
+    assert skeleton_of.cache_info().hits >= 3            # the runs did share the rig's skeleton
     for field in ("com", "points", "root", "rotations"):
         if field in before:
             assert np.array_equal(before[field], after[field]), field

@@ -50,7 +50,8 @@ STRIDE_SHARE = 0.35
 _PAST_TOUCHDOWN = 1e-9  # strides a gathered paw is put past its touchdown, so that rounding keeps it down
 INSTANT = 1e-9          # s: instants nearer than this are one
 _CLOCK_SAMPLES = 401  # normalised times at which a jump's paw sweep is measured
-_KEPT_MEASURES = 32   # alphas whose posture measures a jump's postures keep (about 100 kB each)
+_KEPT_MEASURES = 32   # alphas whose posture measures a jump's postures keep (about 100 kB each), the
+                      # first measured going first
 _STRIDE_SAMPLES = 4001  # phases at which the stride after a landing is searched for its suspension
 
 

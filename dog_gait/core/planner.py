@@ -9,8 +9,8 @@ adjusted approach changes the jump a little, each hurdle's plan is run and measu
 take-off point and flight corrected until the bar sits in the span the body clears with
 ``MARGIN`` to spare (at most ``PASSES`` runs). A zone is aimed past its take-off point by what
 the course's last zone of as many strides fell short by, so that between close hurdles most
-plans need one run; and a hurdle's runs stop ``SETTLING`` past the last instant they are read
-at, not at the course's end.
+are planned in one pass (beside the run that finds the zone); and a hurdle's runs stop
+``SETTLING`` past the last instant they are read at, not at the course's end.
 """
 
 from __future__ import annotations
@@ -50,6 +50,10 @@ HURDLE_SPEED = 3.0          # m/s: the least speed over the ground a hurdle jump
 
 class PlanError(CourseError):
     """A hurdle course that cannot be run; the message names the hurdle and the limit."""
+
+
+class TooClose(PlanError):
+    """A hurdle too close to the previous landing, or to the start, for the stride adjustment."""
 
 
 @dataclass(frozen=True)
@@ -98,16 +102,35 @@ def plan(course):
                         start=np.asarray(course.start_position, dtype=float), direction=course.direction)
     if course.standing:
         _check_up_to_speed(course)
-    keys, shortfalls = [], {}
     for i, hurdle in enumerate(course.hurdles):
-        where = f"{course.source}: hurdles[{i}]"
         if hurdle["height"] > highest(jumps):
-            raise PlanError(f"{where}: height {hurdle['height']:g} m is more than this dog clears at a "
-                            f"{course.gait} (up to {highest(jumps):.2f} m)")
+            raise PlanError(f"{course.source}: hurdles[{i}]: height {hurdle['height']:g} m is more than this dog "
+                            f"clears at a {course.gait} (up to {highest(jumps):.2f} m)")
+    # A zone aimed by a carried shortfall takes off a little elsewhere in the bar's clear span
+    # than its own passes would put it, and so lands a little earlier or later: where that
+    # leaves a later hurdle too close, the course is planned again without carrying them.
+    keys = _plan_hurdles(course, approach, carry=True)
+    if keys is None:
+        keys = _plan_hurdles(course, approach, carry=False)
+    return replace(asked, keys=tuple(keys))
+
+
+def _plan_hurdles(course, approach: Approach, carry: bool) -> list | None:
+    """The keys that run the course's hurdles, one after another, each zone aimed by the
+    shortfall of the last zone of as many strides (without ``carry``, by its own passes alone);
+    None where, carrying them, a hurdle planned after one came too close."""
+    keys, shortfalls = [], {}
+    for i in range(len(course.hurdles)):
         # (A hurdle too close to the previous landing is refused once the dog's steps after it
         # are known, with the least gap the first of them sets.)
-        keys, shortfalls = _plan_hurdle(course, keys, i, approach, shortfalls)
-    return replace(asked, keys=tuple(keys))
+        try:
+            keys, shortfalls = _plan_hurdle(course, keys, i, approach, shortfalls)
+        except TooClose:
+            if shortfalls:
+                return None
+            raise
+        shortfalls = shortfalls if carry else {}
+    return keys
 
 
 @dataclass(frozen=True)
@@ -138,7 +161,7 @@ def _standing_start(motion, along, free: float) -> StandingStart:
     return StandingStart(engaged=engaged, deficit=strides - float(along[engaged] - along[0]) / free)
 
 
-def _too_close(course, i: int, needs: float, left: float) -> PlanError:
+def _too_close(course, i: int, needs: float, left: float) -> TooClose:
     """The refusal of hurdle ``i``, too close to the previous landing (or the start) for the
     stride adjustment, which ``needs`` m before the step the jump leaves from where ``left`` m
     are left: with the least gap (or distance from the start) that the adjustment needs, a bound,
@@ -152,7 +175,7 @@ def _too_close(course, i: int, needs: float, left: float) -> PlanError:
     else:
         shortest = (f"a first hurdle less than {_up(hurdle['distance'] + short):.2f} m from the start is too close "
                     f"for this {course.gait}")
-    return PlanError(f"{where}: too close to {before} to adjust for: the stride adjustment needs {_up(needs):.2f} m "
+    return TooClose(f"{where}: too close to {before} to adjust for: the stride adjustment needs {_up(needs):.2f} m "
                      f"before the step it takes off from, {math.floor(left * 100) / 100:.2f} m are left; {shortest}")
 
 

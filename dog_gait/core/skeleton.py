@@ -203,8 +203,8 @@ def _place(world, local, levels):
 @lru_cache(maxsize=8)
 def skeleton_of(rig: Rig) -> Skeleton:
     """The rig's :class:`Skeleton`, made once for the runs of a course and its plans (a rig is
-    hashed by identity; the few last rigs' are kept). Its arrays are read-only, as they are
-    shared."""
+    hashed by identity; the few last rigs' are kept). The arrays it makes on construction are
+    read-only, as they are shared (what it works out later, it keeps and never changes)."""
     skeleton = Skeleton(rig)
     for value in vars(skeleton).values():
         if isinstance(value, np.ndarray):
