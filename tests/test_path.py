@@ -328,3 +328,29 @@ def test_a_path_of_any_points_is_sampled_within_a_bounded_budget():
     10,000 km apart in all took 24 GB before the samples were budgeted (found by a review)."""
     path = make_path(np.random.default_rng(0).uniform(-1e4, 1e4, (1000, 2)))
     assert len(path.s) <= 2_000_001 and path.length > 1e7
+
+
+def test_the_panels_read_outs_measure_along_the_path():
+    # The next hurdle and the take-off distance were read off the straight line from the start
+    # (along -Y): with a Path, 7.8 m to a hurdle 3.1 m ahead, and a hurdle named next after the
+    # dog had passed both (found in a user trial).
+    from dog_gait.core.readouts import readouts
+
+    hurdles = [{"distance": 11.0, "height": 0.35}, {"distance": 19.0, "height": 0.45}]
+    course, motion = run({"gait": "trot", "duration": 14.0, "fps": 24, "path": U_BEND, "hurdles": hurdles})
+    simulation = Simulation(course)
+    along, _ = make_path(course.path).project(motion["com"][:, :2])
+    named = [("A", 11.0), ("B", 19.0)]
+    # The take-off as the engine has it, at its own sample (the same at any frame rate).
+    engine = simulation.engine
+    engine_along, _ = make_path(course.path).project(engine.run()["com"][:, :2])
+    takeoffs = engine.events()[:, 0]
+    for frame in (48, 96, 144, 200, 260):
+        figures = readouts(simulation, frame, named)
+        ahead = [(name, distance - along[frame]) for name, distance in named if distance > along[frame]]
+        if not ahead:
+            assert "next" not in figures, (frame, figures)
+            continue
+        (name, distance), n = ahead[0], [h[0] for h in named].index(ahead[0][0])
+        assert figures["next"][0] == name and figures["next"][1] == pytest.approx(distance, abs=0.02), (frame, figures)
+        assert figures["takeoff"] == pytest.approx(named[n][1] - engine_along[takeoffs[n]], abs=1e-6)
