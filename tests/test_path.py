@@ -122,6 +122,36 @@ def test_a_dog_follows_a_bending_path_by_the_turn_control_with_its_paws_still(ga
     assert "off the path:" in format_metrics(metrics(motion))
 
 
+def u_bend(radius, straight=8.0):
+    """Points of a path: ``straight`` m, a half circle of ``radius`` to the left, and back."""
+    turn = [[radius - radius * math.cos(a), -straight - radius * math.sin(a)]
+            for a in np.linspace(0.0, math.pi, max(5, int(math.pi * radius / 0.8)) + 1)]
+    return ([[0.0, -y] for y in np.arange(0.0, straight, 2.0)] + turn
+            + [[2.0 * radius, -straight + y] for y in np.arange(2.0, straight + 0.1, 2.0)])
+
+
+def test_a_gallop_round_a_u_bend_keeps_near_it():
+    # The centre of mass's lead on a curve, before the steering modelled it, put a gallop 214 mm
+    # off a U-bend of 8 m radius at 4.3 m/s (89 mm RMS); 74 mm now (32 RMS): short of the issue's
+    # 50 mm still (README).
+    _, motion = run({"gait": "gallop", "duration": 12.0, "target": {"speed": 4.3}, "path": u_bend(8.0)})
+    off = path_deviation(motion)
+    assert off["max_mm"] <= 80.0 and off["rms_mm"] <= 35.0, off
+    assert skate(motion) <= SKATE
+
+
+def test_a_gallop_that_trots_round_a_tight_bend_keeps_to_it():
+    # Keys slow a gallop into a trot for a 2.5 m U-bend and back: 127 mm off the path (53 RMS)
+    # before the lead was modelled, as the turn's passes all came out worse than the first.
+    data = {"gait": "gallop", "duration": 14.0, "period": 0.4518, "path": u_bend(2.5, straight=12.0),
+            "keys": [{"time": 2.0, "gait": "trot", "period": 0.4019}, {"time": 6.2, "gait": "gallop", "period": 0.4518}]}
+    _, motion = run(data)
+    off = path_deviation(motion)
+    assert off["max_mm"] <= MAX_OFF and off["rms_mm"] <= RMS_OFF, off
+    assert skate(motion) <= SKATE
+    assert set(motion["gait"][(motion["time"] > 3.3) & (motion["time"] < 5.5)]) == {"trot"}
+
+
 def test_a_dog_that_reaches_the_paths_end_runs_on_along_its_last_direction():
     course, motion = run({"gait": "trot", "duration": 10.0, "fps": 24, "path": [[0, 0], [0, -5], [4, -9]]})
     path = make_path(course.path)

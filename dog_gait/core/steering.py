@@ -12,10 +12,12 @@ blending out of it and back, a standing start's or a stop's engaged share), so o
 unit turn everywhere gives, through the legs' twists and stances, those steps' response to any
 turn: in a jump's push less turning as its twist blends out, in a flight the turning rate it
 took off with (the joints' transient limiter, which clips a twist changing faster than the
-gait's own, is its only departure from them). The placement adds a lead to the heading on a
-curve (the pelvis, behind the centre of mass, pointing along the path there), which the model
-leaves out: 3-29 % of the heading's swing, most at a walk, so the passes correct for it. A
-heading off by an angle moves the centre of mass sideways at its speed times that angle; in a
+gait's own, is its only departure from them). On a curve the centre of mass moves a little
+off that heading: the placement turns the body about its planted paws, points the pelvis
+along the path and bends the paws' paths onto it. How far its direction leads the heading per
+degree of turn comes from the unit-turn run against one with no turn (the gait's own sway held
+out), following the turn averaged over a stride as the placement's curve does. A direction
+off by an angle moves the centre of mass sideways at its speed times that angle; in a
 flight it flies on along the line it took off on, so the track to follow is the path with each
 flight's stretch replaced by the chord between its take-off and its touchdown. (The landing,
 whose track eases from the flight's line back onto the heading, is not modelled either.)
@@ -35,11 +37,12 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.sparse import bmat, block_diag, coo_matrix, diags, eye
+from scipy.sparse import bmat, block_diag, coo_matrix, csr_matrix, diags, eye
 from scipy.sparse.linalg import spsolve
 
 from .course import TURN_RANGE, Course, CourseError
-from .path import Path, make_path
+from .path import Path, heading_of, make_path
+from .placement import heading_steps
 from .simulation import Simulation
 from .standing import STAND
 from .timeline import before, in_flights, last_index, runs
@@ -69,9 +72,12 @@ def steer(course: Course) -> Course:
         return steered, simulation.run(), simulation.engine.joints
 
     # A unit turn everywhere: the legs' twists are in proportion to the turn at each sample, so
-    # this run's twists, per degree a stride, give the heading's response to any turn.
+    # this run's twists, per degree a stride, give the heading's response to any turn; against
+    # a run with none, how far the centre of mass's own direction leads the heading they give.
     _, motion, joints = run(np.ones(course.frame_count))
     unit_twist, stance = joints.yaw, joints.stance
+    _, straight, _ = run(np.zeros(course.frame_count))
+    lead = _lead(motion, straight, heading_steps(stance, unit_twist), dt)
     travelled = _travelled(motion)
     speed = np.gradient(travelled, dt)
     period = motion["period"]
@@ -81,7 +87,7 @@ def steer(course: Course) -> Course:
     # replaced by the straight line between its take-off and its touchdown.
     track = path.with_chords([(travelled[max(first - 1, 0)], travelled[min(end, len(travelled) - 1)])
                               for first, end in runs(flying)])
-    model = _Model.of(unit_twist, stance, flying, dt)
+    model = _Model.of(unit_twist, stance, flying, lead, period, dt)
     weight = model.weight
     turn = _first_turn(model, track, travelled, math.radians(course.start_heading), speed)
     best, best_error, step = None, np.inf, 1.0
@@ -118,6 +124,26 @@ def _travelled(motion) -> np.ndarray:
     """(F,) m the centre of mass has travelled over the ground at each frame."""
     step = np.linalg.norm(np.diff(motion["com"][:, :2], axis=0), axis=1)
     return np.r_[0.0, np.cumsum(step)]
+
+
+def _lead(unit, straight, steps, dt) -> np.ndarray:
+    """(F,) radians per degree a stride: how far the direction the centre of mass moves in (from
+    each sample to the next) leads the heading the planted legs give (``steps`` (F,), their
+    heading steps at a unit turn) in the run ``unit`` at a unit turn, against the run
+    ``straight`` at none (whose own sway is the gait's, not the turn's). The placement turns the
+    body about its planted paws, points the pelvis along the curve and bends the paws' paths
+    onto it (:mod:`.placement`): each moves the centre of mass off the line the heading gives.
+    None where the dog stands or barely moves."""
+    def direction(motion):
+        step = np.diff(motion["com"][:, :2], axis=0)
+        return heading_of(step), np.linalg.norm(step, axis=1) / dt
+
+    turned, speed = direction(unit)
+    ahead, slow = direction(straight)
+    # (Each sample's own: a direction is nothing while the dog stands, so none is unwrapped.)
+    lead = np.remainder(turned - ahead - np.cumsum(steps)[:-1] + np.pi, 2.0 * np.pi) - np.pi
+    lead = np.where((speed > _MIN_SPEED) & (slow > _MIN_SPEED), lead, 0.0)
+    return np.r_[lead, lead[-1:]]
 
 
 def _check_tightness(course: Course, path: Path, along, gait_names, stride) -> None:
@@ -170,23 +196,28 @@ def _correction(model: _Model, offset, speed) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Model:
-    """The steering model's parts that one unit-turn run fixes: the heading's response to the
-    turn (:func:`_heading_response`), each sample's take-off sample (its own, or in a jump's
-    flight the last on the ground), the offsets' weights (none in flights) and the fixed part
-    of the least-squares objective."""
+    """The steering model's parts that a unit-turn run (and one with no turn) fix: the
+    heading's response to the turn (:func:`_heading_response`), the centre of mass's lead on it
+    (:func:`_lead`), each sample's take-off sample (its own, or in a jump's flight the last on
+    the ground), the offsets' weights (none in flights) and the fixed part of the least-squares
+    objective."""
 
     now: np.ndarray
     then: np.ndarray
     source: np.ndarray
     takeoff: np.ndarray
     weight: np.ndarray
+    leading: object         # sparse (F, F): the centre of mass's lead at each sample (radians) from the turn
     objective: object       # sparse (3F, 3F)
     dt: float
 
     @classmethod
-    def of(cls, unit_twist, stance, flying, dt) -> _Model:
+    def of(cls, unit_twist, stance, flying, lead, period, dt) -> _Model:
         """The model from the unit-turn run's legs' twists (F, 4), radians per degree a stride,
-        their ``stance`` and the samples ``flying`` in a jump's flight."""
+        their ``stance``, the samples ``flying`` in a jump's flight and the centre of mass's
+        ``lead`` (F,), radians per degree a stride (:func:`_lead`), which follows the turn as
+        the placement's curve does: averaged over a stride (``period`` (F,) s) around each
+        sample."""
         F = len(flying)
         takeoff = np.arange(F)
         for start, last in runs(flying):
@@ -194,8 +225,13 @@ class _Model:
         weight = (~flying).astype(float)
         rate = diags([-1.0, 1.0], [0, 1], shape=(F - 1, F)) / dt
         objective = block_diag([SMOOTHING * (rate.T @ rate) + 1e-9 * eye(F), 1e-9 * eye(F), diags(weight)])
-        return cls(*_heading_response(unit_twist, stance), takeoff=takeoff, weight=weight, objective=objective,
-                   dt=dt)
+        half = np.maximum(1, np.round(0.5 * period / dt)).astype(np.int64)
+        lo, hi = np.clip(np.arange(F) - half, 0, F), np.clip(np.arange(F) + half + 1, 0, F)
+        rows = np.repeat(np.arange(F), hi - lo)
+        cols = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)])
+        leading = csr_matrix(((lead / (hi - lo))[rows], (rows, cols)), shape=(F, F))
+        return cls(*_heading_response(unit_twist, stance), takeoff=takeoff, weight=weight, leading=leading,
+                   objective=objective, dt=dt)
 
     def solve(self, offset, speed, aim, first) -> np.ndarray:
         """(F,) degrees a stride of turn u (or of change to it) that minimises the sum of the
@@ -204,8 +240,8 @@ class _Model:
         (radians) from ``aim`` (F,) is ``first`` at the start and takes the placement's heading
         steps (:func:`~.placement.heading_steps`: each planted leg's untwist; without a paw down,
         the step the body left the ground with) less the aim's own; d starts at zero and moves by
-        the ground covered at ``speed`` (F,) times h, except that in a jump's flight the centre
-        of mass flies on along the line it took off on. About a pass, ``aim`` is zero,
+        the ground covered at ``speed`` (F,) times h and the centre of mass's lead, except that
+        in a jump's flight the centre of mass flies on along the line it took off on. About a pass, ``aim`` is zero,
         ``offset`` that pass's and u a change; about the track, ``aim`` its heading, ``offset``
         zero and u the turn itself. One sparse linear (KKT) system."""
         F, takeoff = len(offset), self.takeoff
@@ -226,6 +262,9 @@ class _Model:
         vals += [np.array([1.0]), np.ones(F - 1), -np.ones(F - 1), -moves[k - 1]]
         constraints = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                  shape=(2 * F, 3 * F)).tocsr()
+        # The centre of mass moves along the heading and its lead, the lead the turn gives it.
+        led = coo_matrix(-diags(moves[:-1]) @ self.leading[takeoff[:-1]])
+        constraints = constraints + coo_matrix((led.data, (F + 1 + led.row, led.col)), shape=(2 * F, 3 * F))
         given = np.r_[first, -np.diff(aim), 0.0, moves[:-1] * (aim[takeoff[:-1]] - aim[:-1])]
         system = bmat([[self.objective, constraints.T], [constraints, None]]).tocsc()
         right = np.r_[np.zeros(2 * F), -self.weight * offset, given]
