@@ -13,7 +13,7 @@ CORE = REPO / "dog_gait" / "core"
 # it, and the stage that resolves a course through them; then what reads, writes and retargets.
 LAYERS = ["names", "files", "rigspec", "skeleton", "footfall", "gait", "timeline", "standing", "path", "course",
           "flight", "leg_ik", "jump", "placement", "joints", "body_frame", "legs", "corrections", "sampling",
-          "simulation", "tables", "planner", "steering", "prepare",
+          "simulation", "tables", "planner", "steering", "bends", "prepare",
           "retarget", "automap", "armature_pose", "readouts", "metrics", "bvh", "extract"]
 
 

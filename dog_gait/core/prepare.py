@@ -16,6 +16,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from .bends import slow_for_bends
 from .course import JUMP_SPEED_RANGE, Course, CourseError, check_jumps, length_speed
 from .path import make_path
 from .planner import plan
@@ -49,6 +50,7 @@ def _resolve(course: Course) -> Course:
     course = resolve_target(course)
     course = _first_flights(course)
     check_jumps(course)
+    course = slow_for_bends(course)
     if course.hurdles:
         course = _as_if_straight(plan, course)
     if any({"length", "height"} & set(key["jump"]) for key in course.keys if "jump" in key):

@@ -1,0 +1,128 @@
+"""Slowing for bends (no bpy): a course whose gait is ``"auto"`` slows, along its path, into a
+gait that takes a bend its own gait cannot follow, and speeds up again after it.
+
+A gait follows no tighter than its ``tightest_radius`` (its gait file), nor tighter than its
+stride turned by the turn control's most in a stride. For each stretch of the path that bends
+tighter than the course's gait follows, the fastest of the gaits ``"auto"`` chooses from that
+follows the stretch's tightest point runs over it, at the top of its Froude band (the speed at
+which a dog would change up out of it) or the course's speed if that is slower. It begins
+``ENTRY_STRIDES`` of the course's strides before the stretch and ends ``EXIT_STRIDES`` of its
+own after it, back in the course's gait and controls; stretches that close in on each other are
+run as one, in the slowest gait any of them needs. Each change is a key at the instant the dog
+reaches its distance along the path, found by running the course as keyed so far (a steered dog
+covers the same ground in the same time: :mod:`.steering`). A bend no gait follows is refused,
+naming where.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .course import AUTO, TURN_RANGE, Course, CourseError, hip_height
+from .gait import G
+from .path import make_path
+from .simulation import Simulation
+from .standing import start_end
+from .tables import TargetError, gait_table
+from .timeline import runs
+
+ENTRY_STRIDES = 3.0     # of the course's strides before a bend: the slower gait's blend (a stride) and one to settle
+EXIT_STRIDES = 2.0      # of the slower gait's strides after a bend before the course's gait comes back
+
+
+@dataclass(frozen=True)
+class _Pace:
+    """A gait as a course may run it on a bend: its controls, stride and the tightest radius it follows."""
+
+    gait: str
+    alpha: float
+    period: float
+    stride: float           # m
+    radius: float           # m, the tightest it follows
+
+
+def slow_for_bends(course: Course) -> Course:
+    """``course`` (at the engine's rate, its target resolved) with the keys that slow it into a
+    gait that takes each bend of its path its own gait does not follow, if its gait is
+    ``"auto"``, it has a path, and no keys or hurdles of its own (a hurdle course runs at one
+    gait); otherwise as it is."""
+    if course.data.get("gait") != AUTO or course.path is None or course.keys or course.hurdles:
+        return course
+    path = make_path(course.path)
+    own = _pace(course, course.gait, course.alpha, course.period)
+    slower = sorted((_slowed(course, name) for name, gait in course.gaits.items()
+                     if name != course.gait and gait.kind == "cyclic" and gait.froude[1] > 0
+                     and math.sqrt(gait.froude[1] * G * hip_height(course.rig)) < own.stride / own.period),
+                    key=lambda pace: -pace.stride / pace.period)
+    bend = np.abs(path.curvature)
+    stretches = []              # (first m, last m along the path, the pace run over it)
+    for first, last in runs(bend * own.radius > 1.0 + 1e-9):
+        tightest = float(bend[first:last].max())
+        pace = next((pace for pace in slower if tightest * pace.radius <= 1.0 + 1e-9), None)
+        if pace is None:
+            follows = min([own, *slower], key=lambda p: p.radius)
+            raise CourseError(f"{course.source}: path: bends to a radius of {1.0 / tightest:.2f} m "
+                              f"{path.s[first + int(np.argmax(bend[first:last]))]:.1f} m along it; of the gaits "
+                              f'"{AUTO}" chooses, the {follows.gait} follows the tightest bends, no tighter than '
+                              f"{follows.radius:.2f} m")
+        start, end = path.s[first] - ENTRY_STRIDES * own.stride, path.s[last - 1] + EXIT_STRIDES * pace.stride
+        if stretches and start <= stretches[-1][1]:
+            before = stretches.pop()
+            pace = min(before[2], pace, key=lambda p: p.stride / p.period)
+            start = before[0]
+        stretches.append((start, end, pace))
+    keys = []
+    for start, end, pace in stretches:
+        slowing = _reached(course, keys, start, latest=start + ENTRY_STRIDES * own.stride)
+        if slowing is None:
+            break
+        keys.append({"time": slowing, "gait": pace.gait, "alpha": pace.alpha, "period": pace.period})
+        back = _reached(course, keys, end) if end < path.length else None
+        if back is None:            # (past the path's end the dog runs on, or stops, in the slower gait)
+            break
+        keys.append({"time": back, "gait": course.gait, "alpha": course.alpha, "period": course.period})
+    return replace(course, keys=tuple(keys))
+
+
+def _pace(course: Course, name: str, alpha: float, period: float) -> _Pace:
+    stride = gait_table(course.rig, course.gaits, name, course.engine_rate).stride_at(alpha, period)
+    return _Pace(gait=name, alpha=alpha, period=period, stride=stride,
+                 radius=max(course.gaits[name].tightest_radius, stride / math.radians(TURN_RANGE[1])))
+
+
+def _slowed(course: Course, name: str) -> _Pace:
+    """The gait ``name`` at the top of its Froude band, or at the table's fastest short of it."""
+    table = gait_table(course.rig, course.gaits, name, course.engine_rate)
+    top = math.sqrt(course.gaits[name].froude[1] * G * hip_height(course.rig))
+    try:
+        alpha, period = table.solve(speed=top, alpha=1.0, alpha_free=True)
+    except TargetError:
+        fastest = np.unravel_index(np.argmax(table.speed), table.speed.shape)
+        alpha, period = float(table.alpha[fastest[0]]), float(table.period[fastest[1]])
+    return _pace(course, name, alpha, period)
+
+
+def _reached(course: Course, keys: list, distance: float, latest: float | None = None) -> float | None:
+    """The instant (s) the dog, keyed by ``keys``, has run ``distance`` m along its path (as if it
+    ran straight), None if it never does. With a standing start, no earlier than the start has
+    its gait engaged; a dog that has run past ``latest`` m by then is a
+    :class:`~.course.CourseError` (the bend there comes before it can slow)."""
+    run = Simulation(replace(course, keys=tuple(keys), path=None, finish=None), legs=False)
+    com = run.run()["com"][:, :2]
+    travelled = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(com, axis=0), axis=1))]
+    time = run.engine.time
+    if travelled[-1] < distance:
+        return None
+    instant = float(np.interp(distance, travelled, time))
+    if course.standing:
+        engaged = start_end(time, run.engine.period)
+        if instant < engaged:
+            if latest is not None and float(np.interp(engaged, time, travelled)) > latest + 1e-9:
+                raise CourseError(f"{course.source}: path: bends tighter than the {course.gait} follows "
+                                  f"{latest:.1f} m along it, before its standing start is up to speed "
+                                  f"({engaged:.2f} s): a straighter start lets it slow for the bend")
+            instant = engaged
+    return instant
