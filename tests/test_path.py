@@ -140,6 +140,15 @@ def test_a_gallop_round_a_u_bend_keeps_near_it():
     assert skate(motion) <= SKATE
 
 
+def test_a_trot_round_a_tight_u_bend_keeps_to_it():
+    # The lead, modelled, costs a trot on tight bends (it nearly cancels at a trot, and the
+    # passes' correction misses by more): 17.5 mm here before it was modelled, 30 now (README).
+    _, motion = run({"gait": "trot", "duration": 12.0, "path": u_bend(2.5)})
+    off = path_deviation(motion)
+    assert off["max_mm"] <= MAX_OFF and off["rms_mm"] <= RMS_OFF, off
+    assert skate(motion) <= SKATE
+
+
 def test_a_gallop_that_trots_round_a_tight_bend_keeps_to_it():
     # Keys slow a gallop into a trot for a 2.5 m U-bend and back: 127 mm off the path (53 RMS)
     # before the lead was modelled, as the turn's passes all came out worse than the first.

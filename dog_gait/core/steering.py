@@ -20,7 +20,8 @@ out), following the turn averaged over a stride as the placement's curve does. A
 off by an angle moves the centre of mass sideways at its speed times that angle; in a
 flight it flies on along the line it took off on, so the track to follow is the path with each
 flight's stretch replaced by the chord between its take-off and its touchdown. (The landing,
-whose track eases from the flight's line back onto the heading, is not modelled either.)
+whose track eases from the flight's line back onto the heading, is modelled only as far as the
+unit-turn run's lead after a touchdown holds it.)
 
 The first guess is the smooth least-squares turn that keeps the centre of mass on that track
 under the model linearised about the track itself (the dog on it, heading along it). Each pass
@@ -133,7 +134,7 @@ def _lead(unit, straight, steps, dt) -> np.ndarray:
     ``straight`` at none (whose own sway is the gait's, not the turn's). The placement turns the
     body about its planted paws, points the pelvis along the curve and bends the paws' paths
     onto it (:mod:`.placement`): each moves the centre of mass off the line the heading gives.
-    None where the dog stands or barely moves."""
+    Zero where the dog stands or barely moves."""
     def direction(motion):
         step = np.diff(motion["com"][:, :2], axis=0)
         return heading_of(step), np.linalg.norm(step, axis=1) / dt
