@@ -3,6 +3,7 @@ gait without dragging a paw and runs on at the gait's own speed; a finish slows 
 square again, at the path's end or at the course's; both show in the motion file."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -281,3 +282,16 @@ def test_the_least_distance_a_standing_start_refusal_gives_is_beyond_the_hurdle_
             prepare(parse_course({**data, "hurdles": [{"distance": distance, "height": 0.4}]}))
         least = float(str(refused.value).rsplit("at least ", 1)[1].split(" m")[0])
         assert least > distance
+
+
+@pytest.mark.parametrize("duration", [11.0, 11.5, 13.2])
+def test_a_course_too_short_to_stop_at_its_paths_end_says_how_long_it_must_be(duration):
+    # "a longer course lets it" said nothing of how long (a user trial): the course resolved
+    # again longer tells when the dog comes to rest and stands square, and that course runs.
+    data = {"gait": "trot", "path": [[0, 0], [0, -20]], "start": {"standing": True}, "finish": "stand"}
+    with pytest.raises(CourseError, match=r"; a course of at least (\d+\.\d\d) s lets it$") as refused:
+        prepare(parse_course({**data, "duration": duration}))
+    least = float(re.search(r"at least (\d+\.\d\d) s", str(refused.value)).group(1))
+    assert least > duration
+    course = prepare(parse_course({**data, "duration": least}))
+    assert course.stop is not None and course.stop <= least

@@ -11,6 +11,7 @@ figure 2), checking each against the engine's own runs, and returns a course tha
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -97,7 +98,8 @@ def resolve_stop(course: Course) -> Course:
         along = (motion["com"][:, :2] - np.asarray(course.start_position)) @ course.direction
         if along[-1] < length:
             raise CourseError(f"{course.source}: finish: the dog runs {along[-1]:.1f} m of the path's {length:.1f} m "
-                              f"in the course's {course.duration:g} s; it cannot stop at the path's end")
+                              f"in the course's {course.duration:g} s; it cannot stop at the path's end"
+                              f"{_least_duration(course, length - along[-1])}")
         reaches = float(np.interp(length, along, time))     # (a track that runs on only moves forward)
         speed = float(np.gradient(along, time)[int(np.searchsorted(time, reaches))])
         # A first guess: the stop's ease covers about a third of the ground the gait would.
@@ -110,12 +112,31 @@ def resolve_stop(course: Course) -> Course:
                 break
             stop += miss / max(speed, 1e-3)
         else:
+            least = _least_duration(course, max(miss, 0.0)) if miss > 0 else ""
             raise CourseError(f"{course.source}: finish: the dog comes to rest {abs(miss):.2f} m "
-                              f"{'short of' if miss > 0 else 'past'} the path's end; a longer course lets it "
-                              f"stop there")
+                              f"{'short of' if miss > 0 else 'past'} the path's end"
+                              f"{least or '; a longer course lets it stop there'}")
     spans = unstopped.engine.joints.jump_spans if unstopped is not None else np.zeros((0, 2))
     _check_stop(course, spans, time, gait, period, stop)
     return replace(course, stop=stop)
+
+
+def _least_duration(course: Course, short: float) -> str:
+    """'; a course of at least X s lets it' for a course with a path and a finish that ends
+    before the dog can stop at the path's end, ``short`` m of the way still to run: the course
+    resolved again, longer by the time that takes and the stop's own, tells when the dog comes
+    to rest and stands square. Empty where that does not tell (a course whose controls are
+    given per frame, or one that still cannot stop)."""
+    if course.tracks or course.sample_tracks:
+        return ""
+    speed = max(float(gait_table(course.rig, course.gaits, course.gait, course.engine_rate).speed_at(
+        course.alpha, course.period)), 0.1)
+    longer = replace(course, duration=course.duration + 2.0 * short / speed + 3.0 * FINISH_HOLD)
+    try:
+        stop = resolve_stop(longer).stop
+    except CourseError:
+        return ""
+    return f"; a course of at least {math.ceil((stop + SQUARING) * 100) / 100:.2f} s lets it"
 
 
 def _check_stop(course: Course, spans, time, gait, period, stop: float) -> None:
@@ -126,7 +147,8 @@ def _check_stop(course: Course, spans, time, gait, period, stop: float) -> None:
     where = f"{course.source}: finish"
     if stop + SQUARING > course.duration + 1e-9:
         raise CourseError(f"{where}: the dog comes to rest at {stop:.2f} s and steps square until "
-                          f"{stop + SQUARING:.2f} s, after the course's {course.duration:g} s; a longer course lets it")
+                          f"{stop + SQUARING:.2f} s, after the course's {course.duration:.2f} s; a course of at least "
+                          f"{math.ceil((stop + SQUARING) * 100) / 100:.2f} s lets it")
     moving = start_end(time, period) if course.standing else 0.0
     if begins < moving - 1e-9:
         after = f"the standing start has ended ({moving:.2f} s)" if course.standing else "the course begins"
