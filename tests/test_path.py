@@ -102,6 +102,14 @@ def test_a_path_that_passes_near_itself_is_followed_not_jumped():
     xy, _ = path.at(along)
     found, off = path.project(xy)
     assert np.allclose(found, along, atol=0.02) and np.abs(off).max() < 0.005
+    # Points 0.3 m to their left, where the other part of the loop is nearer than their own:
+    # they keep to their own part all the same.
+    _, heading = path.at(along)
+    beside = xy + 0.3 * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    elsewhere = np.array([abs(path.locate(point)[0] - s) > 1.0 for point, s in zip(beside, along)])
+    assert elsewhere.sum() > 100                    # (the nearest of all the samples is on the other part)
+    found, off = path.project(beside)
+    assert np.allclose(found, along, atol=0.02) and np.allclose(off, 0.3, atol=0.005)
 
 
 # The dog on it.

@@ -16,9 +16,10 @@ left (counter-clockwise).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 STEP = 0.01             # m between the curve's samples (a path over 20 km: coarser, within the budget below)
 PATH_GAP = 0.01         # m: points of a path closer than this to the one before repeat it
@@ -107,32 +108,41 @@ class Path:
     def project(self, points: np.ndarray, start: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """For points (M, 2) that travel along the path in order, each one's distance along it
         and its offset from it (m, positive to the left), found near the previous point's (the
-        first near ``start``), so that a path that passes near itself is followed, not jumped."""
-        M = len(points)
-        along, offset = np.empty(M), np.empty(M)
+        first near ``start``), so that a path that passes near itself is followed, not jumped:
+        the nearest of the path's samples from ``_SEARCH_BACK`` behind the previous point's
+        distance to ``_SEARCH_AHEAD`` ahead of it. (The nearest of all the samples is that one
+        wherever it lies within those; only the points where it does not are searched again.)"""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        nearest = self._tree.query(points)[1] if len(points) else np.zeros(0, dtype=np.int64)
+        along, offset = self._refined(points, nearest)
         previous = start
-        for m, point in enumerate(points):
-            lo = np.searchsorted(self.s, previous - _SEARCH_BACK)
-            hi = np.searchsorted(self.s, previous + _SEARCH_AHEAD) + 1
-            near = slice(max(lo - 1, 0), min(hi, len(self.s)))
-            k = near.start + int(np.argmin(np.sum((self.xy[near] - point) ** 2, axis=1)))
-            along[m], offset[m] = self._refine(point, k)
+        for m in range(len(points)):
+            lo = max(int(np.searchsorted(self.s, previous - _SEARCH_BACK)) - 1, 0)
+            hi = min(int(np.searchsorted(self.s, previous + _SEARCH_AHEAD)) + 1, len(self.s))
+            if not lo <= nearest[m] < hi:
+                k = lo + int(np.argmin(np.sum((self.xy[lo:hi] - points[m]) ** 2, axis=1)))
+                along[m], offset[m] = (value[0] for value in self._refined(points[m:m + 1], np.array([k])))
             previous = along[m]
         return along, offset
 
     def locate(self, point) -> tuple[float, float]:
         """A single point's distance along the path and offset from it (m, positive to the
         left), from the nearest of all its samples."""
-        k = int(np.argmin(np.sum((self.xy - np.asarray(point, dtype=float)) ** 2, axis=1)))
-        return self._refine(np.asarray(point, dtype=float), k)
+        point = np.asarray(point, dtype=float).reshape(1, 2)
+        along, offset = self._refined(point, self._tree.query(point)[1])
+        return float(along[0]), float(offset[0])
 
-    def _refine(self, point, k):
-        """The distance along and offset of ``point`` from the line through sample ``k`` along
-        the path's heading there (beyond the ends, its straight run-ons)."""
+    @cached_property
+    def _tree(self) -> cKDTree:
+        return cKDTree(self.xy)
+
+    def _refined(self, points, k) -> tuple[np.ndarray, np.ndarray]:
+        """The distances along and offsets of ``points`` (M, 2) from the lines through samples
+        ``k`` (M,) along the path's heading there (beyond the ends, its straight run-ons)."""
         direction = direction_of(self.heading[k])
-        d = point - self.xy[k]
-        ahead = float(d @ direction)
-        left = float(d @ np.array([-direction[1], direction[0]]))
+        d = points - self.xy[k]
+        ahead = d[:, 0] * direction[:, 0] + d[:, 1] * direction[:, 1]
+        left = d[:, 1] * direction[:, 0] - d[:, 0] * direction[:, 1]
         return self.s[k] + ahead, left
 
 
