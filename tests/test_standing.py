@@ -295,3 +295,10 @@ def test_a_course_too_short_to_stop_at_its_paths_end_says_how_long_it_must_be(du
     assert least > duration
     course = prepare(parse_course({**data, "duration": least}))
     assert course.stop is not None and course.stop <= least
+
+
+def test_a_path_no_course_is_long_enough_to_stop_at_is_refused_without_a_duration():
+    # Walked, 3 km takes longer than any course may run: no duration is offered (nor run for).
+    with pytest.raises(CourseError, match=r"finish: the dog runs \d+\.\d m of the path's 3000\.0 m in the course's "
+                                          r"5 s; it cannot stop at the path's end$"):
+        prepare(parse_course({"gait": "walk", "duration": 5.0, "path": [[0, 0], [0, -3000]], "finish": "stand"}))

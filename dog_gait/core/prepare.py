@@ -18,7 +18,8 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from .bends import slow_for_bends
-from .course import JUMP_SPEED_RANGE, Course, CourseError, check_jumps, length_speed
+from .course import (
+    JUMP_SPEED_RANGE, MAX_ENGINE_SAMPLES, Course, CourseError, check_jumps, engine_samples, length_speed)
 from .path import make_path
 from .planner import plan
 from .simulation import Simulation
@@ -78,7 +79,7 @@ def _straight(course: Course) -> Course:
     return replace(course, path=None, finish=None)
 
 
-def resolve_stop(course: Course) -> Course:
+def resolve_stop(course: Course, explain: bool = True) -> Course:
     """The course (at the engine's rate) with its finish's ``stop``: the instant the dog comes to
     rest, ``FINISH_HOLD`` before the course's end or, with a path, where the centre of mass
     comes to rest within ``STOP_TOLERANCE`` of the path's end, found on the course run as if its
@@ -99,7 +100,7 @@ def resolve_stop(course: Course) -> Course:
         if along[-1] < length:
             raise CourseError(f"{course.source}: finish: the dog runs {along[-1]:.1f} m of the path's {length:.1f} m "
                               f"in the course's {course.duration:g} s; it cannot stop at the path's end"
-                              f"{_least_duration(course, length - along[-1])}")
+                              f"{_least_duration(course, length - along[-1]) if explain else ''}")
         reaches = float(np.interp(length, along, time))     # (a track that runs on only moves forward)
         speed = float(np.gradient(along, time)[int(np.searchsorted(time, reaches))])
         # A first guess: the stop's ease covers about a third of the ground the gait would.
@@ -112,7 +113,7 @@ def resolve_stop(course: Course) -> Course:
                 break
             stop += miss / max(speed, 1e-3)
         else:
-            least = _least_duration(course, max(miss, 0.0)) if miss > 0 else ""
+            least = _least_duration(course, miss) if explain and miss > 0 else ""
             raise CourseError(f"{course.source}: finish: the dog comes to rest {abs(miss):.2f} m "
                               f"{'short of' if miss > 0 else 'past'} the path's end"
                               f"{least or '; a longer course lets it stop there'}")
@@ -126,14 +127,17 @@ def _least_duration(course: Course, short: float) -> str:
     before the dog can stop at the path's end, ``short`` m of the way still to run: the course
     resolved again, longer by the time that takes and the stop's own, tells when the dog comes
     to rest and stands square. Empty where that does not tell (a course whose controls are
-    given per frame, or one that still cannot stop)."""
+    given per frame, one that would be longer than a course may be, or one that still cannot
+    stop: that is not explained again, so nothing runs more than twice)."""
     if course.tracks or course.sample_tracks:
         return ""
     speed = max(float(gait_table(course.rig, course.gaits, course.gait, course.engine_rate).speed_at(
         course.alpha, course.period)), 0.1)
-    longer = replace(course, duration=course.duration + 2.0 * short / speed + 3.0 * FINISH_HOLD)
+    duration = course.duration + 2.0 * short / speed + 3.0 * FINISH_HOLD
+    if engine_samples(duration, course.engine_rate) > MAX_ENGINE_SAMPLES:
+        return ""           # (longer than any course runs: no help)
     try:
-        stop = resolve_stop(longer).stop
+        stop = resolve_stop(replace(course, duration=duration), explain=False).stop
     except CourseError:
         return ""
     return f"; a course of at least {math.ceil((stop + SQUARING) * 100) / 100:.2f} s lets it"
