@@ -90,6 +90,10 @@ def test_the_agility_courses_take_offs_spread_little_for_bars_of_one_height(agil
 @settings(max_examples=examples(6), deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @example("gallop", 0.8, [6.0, 6.5, 6.0, 6.5, 6.0], 6.0, [0.2, -0.2], True, 24, [0.35, 0.45, 0.55, 0.4] * 3)
+# Found by a sweep: a stride aimed by a carried shortfall out of the gallop's reach (1.008 m) at
+# the second bar, which planned before shortfalls were carried (and does again: planned without).
+@example("gallop", 0.0946, [4.3822, 9.7908, 4.5861], 7.4548, [-0.1987, 0.4928], True, 24,
+         [0.373, 0.4111, 0.208, 0.3647, 0.3493, 0.4412, 0.3103, 0.348, 0.2077, 0.4077, 0.4898, 0.4341])
 @given(st.sampled_from(["trot", "gallop", "auto"]), st.floats(0.0, 1.0), st.lists(st.floats(3.6, 10.0), max_size=11),
        st.floats(3.0, 8.0), st.lists(st.floats(-0.5, 0.5), min_size=1, max_size=4), st.booleans(),
        st.sampled_from([24, 30, 60]), st.lists(st.floats(0.2, 0.5), min_size=12, max_size=12))

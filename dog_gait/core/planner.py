@@ -52,10 +52,6 @@ class PlanError(CourseError):
     """A hurdle course that cannot be run; the message names the hurdle and the limit."""
 
 
-class TooClose(PlanError):
-    """A hurdle too close to the previous landing, or to the start, for the stride adjustment."""
-
-
 @dataclass(frozen=True)
 class Approach:
     """How the dog runs at every hurdle of a course: its free stride, the tables that adjust the
@@ -107,8 +103,9 @@ def plan(course):
             raise PlanError(f"{course.source}: hurdles[{i}]: height {hurdle['height']:g} m is more than this dog "
                             f"clears at a {course.gait} (up to {highest(jumps):.2f} m)")
     # A zone aimed by a carried shortfall takes off a little elsewhere in the bar's clear span
-    # than its own passes would put it, and so lands a little earlier or later: where that
-    # leaves a later hurdle too close, the course is planned again without carrying them.
+    # than its own passes would put it, and so lands a little earlier or later, and its stride
+    # is another: where that leaves a later hurdle too close, or a stride out of the gait's
+    # reach, the course is planned again without carrying them, as it was before they were.
     keys = _plan_hurdles(course, approach, carry=True)
     if keys is None:
         keys = _plan_hurdles(course, approach, carry=False)
@@ -118,14 +115,14 @@ def plan(course):
 def _plan_hurdles(course, approach: Approach, carry: bool) -> list | None:
     """The keys that run the course's hurdles, one after another, each zone aimed by the
     shortfall of the last zone of as many strides (without ``carry``, by its own passes alone);
-    None where, carrying them, a hurdle planned after one came too close."""
+    None where, carrying them, a hurdle planned after one was refused."""
     keys, shortfalls = [], {}
     for i in range(len(course.hurdles)):
         # (A hurdle too close to the previous landing is refused once the dog's steps after it
         # are known, with the least gap the first of them sets.)
         try:
             keys, shortfalls = _plan_hurdle(course, keys, i, approach, shortfalls)
-        except TooClose:
+        except PlanError:
             if shortfalls:
                 return None
             raise
@@ -161,7 +158,7 @@ def _standing_start(motion, along, free: float) -> StandingStart:
     return StandingStart(engaged=engaged, deficit=strides - float(along[engaged] - along[0]) / free)
 
 
-def _too_close(course, i: int, needs: float, left: float) -> TooClose:
+def _too_close(course, i: int, needs: float, left: float) -> PlanError:
     """The refusal of hurdle ``i``, too close to the previous landing (or the start) for the
     stride adjustment, which ``needs`` m before the step the jump leaves from where ``left`` m
     are left: with the least gap (or distance from the start) that the adjustment needs, a bound,
@@ -175,7 +172,7 @@ def _too_close(course, i: int, needs: float, left: float) -> TooClose:
     else:
         shortest = (f"a first hurdle less than {_up(hurdle['distance'] + short):.2f} m from the start is too close "
                     f"for this {course.gait}")
-    return TooClose(f"{where}: too close to {before} to adjust for: the stride adjustment needs {_up(needs):.2f} m "
+    return PlanError(f"{where}: too close to {before} to adjust for: the stride adjustment needs {_up(needs):.2f} m "
                      f"before the step it takes off from, {math.floor(left * 100) / 100:.2f} m are left; {shortest}")
 
 
