@@ -94,6 +94,12 @@ def test_the_agility_courses_take_offs_spread_little_for_bars_of_one_height(agil
 # the second bar, which planned before shortfalls were carried (and does again: planned without).
 @example("gallop", 0.0946, [4.3822, 9.7908, 4.5861], 7.4548, [-0.1987, 0.4928], True, 24,
          [0.373, 0.4111, 0.208, 0.3647, 0.3493, 0.4412, 0.3103, 0.348, 0.2077, 0.4077, 0.4898, 0.4341])
+# Found by the same sweep (and refused before this session too): a standing start that is its
+# first bar's zone changed its count on every pass, its stride swinging 1.25 <-> 2.16 m and its
+# take-off past the bar's clear span each time ("no jump clears 0.40 m ... (best 0.45 m)").
+@example("auto", 0.4244, [5.3314, 3.6809, 4.6934, 7.0752, 4.2521, 3.9457, 4.4761, 8.8791, 9.7953], 3.6760,
+         [0.0584, 0.1806, -0.4295, 0.3801], True, 60,
+         [0.4043, 0.3441, 0.4370, 0.4475, 0.2857, 0.2711, 0.4950, 0.3454, 0.3238, 0.4804, 0.4164, 0.4240])
 @given(st.sampled_from(["trot", "gallop", "auto"]), st.floats(0.0, 1.0), st.lists(st.floats(3.6, 10.0), max_size=11),
        st.floats(3.0, 8.0), st.lists(st.floats(-0.5, 0.5), min_size=1, max_size=4), st.booleans(),
        st.sampled_from([24, 30, 60]), st.lists(st.floats(0.2, 0.5), min_size=12, max_size=12))

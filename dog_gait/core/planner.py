@@ -256,10 +256,19 @@ def _plan_hurdle(course, keys, i: int, approach: Approach, shortfalls: dict):
     wanted = hurdle["height"] + MARGIN
     missed, last_moved = None, 0.0      # how far the last pass's take-off missed, and the step that followed
     switched = False                    # whether a short zone's count has changed once already
+    from_start_count = None             # a standing start's count, once chosen
     for _ in range(PASSES):
         step = ideal + gather_distance + shortfall
         if from_start:
-            count = _start_count(strides, step - along[0], free, period, standing.deficit, where, hurdle)
+            nearest = _start_count(strides, step - along[0], free, period, standing.deficit, where, hurdle)
+            # As a short zone's: its count changes once at most while the one it has still reaches.
+            kept = from_start_count is not None and switched and _reaches(
+                strides, (step - along[0]) / (from_start_count - standing.deficit), free, period)
+            if from_start_count is None or (nearest != from_start_count and not kept):
+                if from_start_count is not None:
+                    switched, missed = True, None
+                from_start_count = nearest
+            count = from_start_count
             stride = (step - along[0]) / (count - standing.deficit)
         else:
             if count < ZONE_STRIDES:      # a short zone: its take-off point moved, so may its count
