@@ -398,3 +398,18 @@ def test_the_dog_jumps_a_hurdle_as_it_is_drawn_scaled_or_not(blender, live_dog):
     blender.context.view_layer.update()
     assert addon_module("panel").readouts(live_dog, scene) == {
         "error": f"Labrador: hurdle '{hurdle.name}': height 1.8 is out of range [0, 1]"}
+
+
+def test_the_panel_says_when_a_bake_has_gone_stale(blender, live_dog):
+    # A bake stays assigned after later edits and plays the motion as it was (a user trial):
+    # the panel says so once a setting changes, and no longer once baked again.
+    scene, settings = blender.context.scene, live_dog.dog_gait
+    bake_note = addon_module("panel").bake_note
+    assert bake_note(live_dog, scene) is None                    # (nothing baked yet)
+    assert blender.ops.dog_gait.bake() == {"FINISHED"}
+    assert bake_note(live_dog, scene) == (f"Baked into Action '{settings.baked_action}'", "CHECKMARK")
+    settings.alpha = 1.2
+    text, icon = bake_note(live_dog, scene)
+    assert icon == "ERROR" and text.startswith(f"Action '{settings.baked_action}' was baked before the last change")
+    assert blender.ops.dog_gait.bake() == {"FINISHED"}
+    assert bake_note(live_dog, scene)[1] == "CHECKMARK"

@@ -20,7 +20,9 @@ def bake(obj, scene, frame_start: int, frame_end: int, progress=None) -> bpy.typ
     made = cache.entry(obj, scene)
     if made.simulation is None:
         raise ValueError(made.error)
-    return bake_simulation(obj, made.simulation, made.start_frame, frame_start, frame_end, progress)
+    action = bake_simulation(obj, made.simulation, made.start_frame, frame_start, frame_end, progress)
+    obj.dog_gait.baked_signature = made.signature.hex()      # (so the panel can tell a bake gone stale)
+    return action
 
 
 def bake_simulation(obj, simulation, start_frame: int, frame_start: int, frame_end: int,

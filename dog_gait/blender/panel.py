@@ -92,8 +92,26 @@ class DOGGAIT_PT_main(_DogTab, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator(DOGGAIT_OT_add_hurdle.bl_idname, icon="MESH_CUBE")
         row.operator(DOGGAIT_OT_bake.bl_idname, icon="ACTION")
-        if settings.baked_action:
-            layout.label(text=f"Baked into Action '{settings.baked_action}'", icon="CHECKMARK")
+        baked = bake_note(obj, context.scene)
+        if baked is not None:
+            for line in _wrapped(baked[0]):
+                layout.label(text=line, icon=baked[1])
+
+
+def bake_note(obj, scene):
+    """(text, icon) the panel says of the dog's last bake, or None: the Action it wrote, and
+    whether a setting, a keyframe, the Path or a hurdle has changed since (the bake then plays
+    the motion as it was; a panel lets no exception out)."""
+    try:
+        name = obj.dog_gait.baked_action
+        if not name or name not in bpy.data.actions:
+            return None
+        if cache.entry(obj, scene).signature.hex() != obj.dog_gait.baked_signature:
+            return (f"Action '{name}' was baked before the last change: Bake again to keep it to the dog's "
+                    f"motion", "ERROR")
+        return f"Baked into Action '{name}'", "CHECKMARK"
+    except Exception as exc:
+        return cache.failure(obj, exc), "ERROR"
 
 
 def _wrapped(text: str, width: int = 48):

@@ -88,6 +88,9 @@ class DogGaitSettings(bpy.types.PropertyGroup):
                     "before the scene's End; otherwise it runs on")
     baked_action: bpy.props.StringProperty(
         name="Baked Action", default="", description="The Action the last bake wrote")
+    baked_signature: bpy.props.StringProperty(
+        name="Baked Signature", default="", options={"HIDDEN"},
+        description="What the dog's motion depended on when the last bake wrote it, hashed")
 
 
 def _hurdle_changed(settings, context):
