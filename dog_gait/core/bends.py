@@ -28,6 +28,7 @@ from .gait import G
 from .path import make_path
 from .simulation import Simulation
 from .standing import STOP_STRIDES, start_end
+from .steering import ground_travelled
 from .tables import TargetError, gait_table
 from .timeline import runs
 
@@ -57,7 +58,7 @@ def slow_for_bends(course: Course) -> Course:
     own = _pace(course, course.gait, course.alpha, course.period)
     slower = sorted((_slowed(course, name) for name, gait in course.gaits.items()
                      if name != course.gait and gait.kind == "cyclic" and gait.froude[1] > 0
-                     and math.sqrt(gait.froude[1] * G * hip_height(course.rig)) < own.stride / own.period),
+                     and _froude_top(course, name) < own.stride / own.period),
                     key=lambda pace: -pace.stride / pace.period)
     bend = np.abs(path.curvature)
     stretches = []              # [first tight m, last tight m, the pace run over them]
@@ -114,14 +115,18 @@ def _slowed(course: Course, name: str) -> _Pace:
     """The gait ``name`` at the top of its Froude band, or as near it as its table reaches."""
     table = gait_table(course.rig, course.gaits, name, course.engine_rate)
     speeds = table.speed
-    top = float(np.clip(math.sqrt(course.gaits[name].froude[1] * G * hip_height(course.rig)),
-                        speeds.min() + 1e-6, speeds.max() - 1e-6))
+    top = float(np.clip(_froude_top(course, name), speeds.min() + 1e-6, speeds.max() - 1e-6))
     try:
         alpha, period = table.solve(speed=top, alpha=1.0, alpha_free=True)
     except TargetError:     # (between the grid's speeds, where the table's spline falls short)
         nearest = np.unravel_index(np.argmin(np.abs(speeds - top)), speeds.shape)
         alpha, period = float(table.alpha[nearest[0]]), float(table.period[nearest[1]])
     return _pace(course, name, alpha, period)
+
+
+def _froude_top(course: Course, name: str) -> float:
+    """m/s: the top of the gait ``name``'s Froude band (v^2 / (g h), h the rig's hip height)."""
+    return math.sqrt(course.gaits[name].froude[1] * G * hip_height(course.rig))
 
 
 def _reached(course: Course, keys: list, distance: float, bend: float | None = None,
@@ -131,8 +136,7 @@ def _reached(course: Course, keys: list, distance: float, bend: float | None = N
     its gait engaged; a dog that has run past ``latest`` m by then, too far to slow for the
     ``bend`` there, is a :class:`~.course.CourseError`."""
     run = Simulation(replace(course, keys=tuple(keys), path=None, finish=None), legs=False)
-    com = run.run()["com"][:, :2]
-    travelled = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(com, axis=0), axis=1))]
+    travelled = ground_travelled(run.run())
     time = run.engine.time
     if travelled[-1] < distance:
         return None

@@ -239,7 +239,7 @@ def _plan_hurdle(course, keys, i: int, approach: Approach, shortfalls: dict):
         left = step - (along[later[0]] if later.size else along[-1])
         raise _too_close(course, i, FEWEST_STRIDES * free, left)
     if from_start:
-        first = 0                       # (its count is the pass's, below)
+        first, count = 0, None          # (its count is the first pass's, below)
     else:
         roomy = candidates[along[candidates] <= step - ZONE_STRIDES * free + 1e-9]
         first = int(roomy[-1] if roomy.size else candidates[0])
@@ -256,27 +256,20 @@ def _plan_hurdle(course, keys, i: int, approach: Approach, shortfalls: dict):
     wanted = hurdle["height"] + MARGIN
     missed, last_moved = None, 0.0      # how far the last pass's take-off missed, and the step that followed
     switched = False                    # whether a short zone's count has changed once already
-    from_start_count = None             # a standing start's count, once chosen
     for _ in range(PASSES):
         step = ideal + gather_distance + shortfall
         if from_start:
             nearest = _start_count(strides, step - along[0], free, period, standing.deficit, where, hurdle)
-            # As a short zone's: its count changes once at most while the one it has still reaches.
-            kept = from_start_count is not None and switched and _reaches(
-                strides, (step - along[0]) / (from_start_count - standing.deficit), free, period)
-            if from_start_count is None or (nearest != from_start_count and not kept):
-                if from_start_count is not None:
-                    switched, missed = True, None
-                from_start_count = nearest
-            count = from_start_count
+            if count is None:
+                count = nearest
+            elif _switches(count, nearest, switched, strides, (step - along[0]) / (count - standing.deficit), free,
+                           period):
+                count, switched, missed = nearest, True, None
             stride = (step - along[0]) / (count - standing.deficit)
         else:
             if count < ZONE_STRIDES:      # a short zone: its take-off point moved, so may its count
                 nearest = _stride_count(strides, step - along[first], free, period)
-                # Once only while the count it has still reaches: a count changed back and forth
-                # swung the take-off from one count's reach to the other's, past the bar each time.
-                if nearest != count and not (switched and _reaches(strides, (step - along[first]) / count, free,
-                                                                    period)):
+                if _switches(count, nearest, switched, strides, (step - along[first]) / count, free, period):
                     count, switched, missed = nearest, True, None
                     if count in shortfalls:     # its own shortfall stands for what the other's passes moved
                         ideal, shortfall = planned, shortfalls[count]
@@ -344,6 +337,14 @@ def _stride_count(strides, zone, free, period) -> int:
     return next((n for n in counts if _reaches(strides, zone / n, free, period)), counts[0])
 
 
+def _switches(count: int, nearest: int, switched: bool, strides, stride, free, period) -> bool:
+    """Whether a short zone (or a standing start that is one) changes its ``count`` of strides
+    to the ``nearest`` its moved take-off point has: once only while the count it has still
+    reaches (``stride``, at its count). A count changed back and forth swung the take-off from
+    one count's reach to the other's, past the bar each time."""
+    return nearest != count and not (switched and _reaches(strides, stride, free, period))
+
+
 def _reaches(strides, stride, free, period) -> bool:
     """Whether the gait's table reaches ``stride`` for an adjustment zone (:func:`_controls_for`)."""
     return _adjusted(strides, stride, free / period, period) is not None
@@ -383,7 +384,7 @@ def _cut(course, until: float):
     """The course (at the engine's rate) ending at ``until`` s, if that is before its end."""
     if until >= course.duration:
         return course
-    count = int(math.floor(until * course.fps + 1e-9)) + 1
+    count = replace(course, duration=until).frame_count
     return replace(course, duration=(count - 1) / course.fps,
                    tracks={name: values[:count] for name, values in course.tracks.items()})
 

@@ -79,7 +79,7 @@ def steer(course: Course) -> Course:
     unit_twist, stance = joints.yaw, joints.stance
     _, straight, _ = run(np.zeros(course.frame_count))
     lead = _lead(motion, straight, heading_steps(stance, unit_twist), dt)
-    travelled = _travelled(motion)
+    travelled = ground_travelled(motion)
     speed = np.gradient(travelled, dt)
     period = motion["period"]
     _check_tightness(course, path, travelled, motion["gait"], speed * period)
@@ -121,7 +121,7 @@ def steer(course: Course) -> Course:
     return best
 
 
-def _travelled(motion) -> np.ndarray:
+def ground_travelled(motion) -> np.ndarray:
     """(F,) m the centre of mass has travelled over the ground at each frame."""
     step = np.linalg.norm(np.diff(motion["com"][:, :2], axis=0), axis=1)
     return np.r_[0.0, np.cumsum(step)]
